@@ -52,9 +52,11 @@ from mpc_cueing.vehicle import make_scenario
 #: Hold mode with the controller's own predictor: the current deviation decaying over 0.5 s
 #: (it needs only the current sample, like ``hold``).
 HOLD_PREDICTOR = {"predictor": {"kind": "decay", "decay_time": 0.5}}
-#: The defaults before the hold weighting and the short first block (uniform 0.2 s blocks, one
-#: QP for every preview): the "before" rows.
-PREVIOUS_DEFAULTS = {"first_block": 0.2, "hold": {"detect": False}}
+#: The block, terminal and linearisation defaults before this version (ten uniform 0.2 s blocks,
+#: one terminal weight for every DOF, the model linearised about neutral only): the "before"
+#: rows.
+PREVIOUS_DEFAULTS = {"first_block": 0.2, "n_blocks": 10, "weights": {"terminal_position": 0.5},
+                     "linearisation": {"yaw_step": 0.0}}
 #: label -> (preview mode, parameters)
 RUNS: dict[str, tuple[str, dict[str, Any]]] = {
     "hold": ("hold", {}),
@@ -83,45 +85,62 @@ class _Timed:
 
 
 class _FirstMoveCheck:
-    """Every ``every`` steps, solve the MPC's current QP with a tight PIQP and record the
-    first-move error in units of the acceleration limit."""
+    """Every ``every`` solves, solve the MPC's current QP with a tight PIQP and record the
+    first-move error in units of the acceleration limit. Both of the controller's solvers
+    are watched (the base QP and, in ``hold`` mode, the held-preview QP), each against a
+    reference of its own that follows the same ``q``, ``l``, ``u``, ``A`` and ``P`` updates.
+    The time the references take is kept per solve (``wall_ms``, ``cpu_ms``) so that the step
+    times can be reported without it."""
 
     def __init__(self, alg: MPCCueing, every: int) -> None:
         self.alg, self.every = alg, every
         self.errors: list[float] = []
         self.ref_fail = 0
-        self._ref = PIQPSolver({"eps_abs": 1e-9, "eps_rel": 1e-10, "max_iter": 400})
-        qp = alg.qp
-        l0, u0 = qp.bounds(np.zeros(2 * alg.model.nd))
-        self._ref.setup(qp.P, np.zeros(qp.n), alg._A, np.clip(l0, -1e30, 1e30),
-                        np.clip(u0, -1e30, 1e30), A_mask=qp.A_mask)
-        self._A_seen = alg._A.copy()
+        self.wall_ms: list[float] = []
+        self.cpu_ms: list[float] = []
         self._k = 0
-        self._update = alg._solver.update
-        self._solve = alg._solver.solve
-        self._last: dict[str, Any] = {}
+        l0, u0 = alg.qp.bounds(np.zeros(2 * alg.model.nd))
+        for qp, solver in ((alg.qp, alg._solver), (alg.qp_hold, alg._solver_hold)):
+            if qp is not None and solver is not None:
+                self._wrap(qp, solver, np.clip(l0, -1e30, 1e30), np.clip(u0, -1e30, 1e30))
 
-        def update(q: Any = None, l: Any = None, u: Any = None, A: Any = None) -> None:
-            self._last = {"q": q, "l": l, "u": u}
-            if A is not None:
-                self._A_seen = A.copy()
-            self._update(q=q, l=l, u=u, A=A)
+    def _wrap(self, qp: Any, solver: Any, l0: np.ndarray, u0: np.ndarray) -> None:
+        ref = PIQPSolver({"eps_abs": 1e-9, "eps_rel": 1e-10, "max_iter": 400})
+        ref.setup(qp.P, np.zeros(qp.n), self.alg._A, l0, u0, A_mask=qp.A_mask,
+                  P_mask=qp.P_mask)
+        inner_update, inner_solve = solver.update, solver.solve
+        last: dict[str, Any] = {}
+
+        def update(q: Any = None, l: Any = None, u: Any = None, A: Any = None,
+                   P: Any = None) -> None:
+            last.update(q=q, l=l, u=u)
+            t0, c0 = time.perf_counter(), time.thread_time()
+            # matrices are passed on at once (the reference must not miss a change)
+            if A is not None or P is not None:
+                ref.update(A=A, P=P)
+            self._spent = [(time.perf_counter() - t0) * 1e3, (time.thread_time() - c0) * 1e3]
+            inner_update(q=q, l=l, u=u, A=A, P=P)
 
         def solve() -> Any:
-            res = self._solve()
+            res = inner_solve()
             self._k += 1
+            t0, c0 = time.perf_counter(), time.thread_time()
             if self._k % self.every == 0 and res.x is not None:
-                self._ref.update(A=self._A_seen, **self._last)
-                ref = self._ref.solve()
-                if ref.status == "solved" and ref.x is not None:
-                    nd = alg.model.nd
-                    self.errors.append(float(np.max(np.abs(res.x[:nd] - ref.x[:nd]))))
+                ref.update(**last)
+                r = ref.solve()
+                if r.status == "solved" and r.x is not None:
+                    nd = self.alg.model.nd
+                    self.errors.append(float(np.max(np.abs(res.x[:nd] - r.x[:nd]))))
                 else:
                     self.ref_fail += 1
+            spent = getattr(self, "_spent", [0.0, 0.0])
+            self.wall_ms.append(spent[0] + (time.perf_counter() - t0) * 1e3)
+            self.cpu_ms.append(spent[1] + (time.thread_time() - c0) * 1e3)
+            self._spent = [0.0, 0.0]
             return res
 
-        alg._solver.update = update
-        alg._solver.solve = solve
+        solver.update = update
+        solver.solve = solve
 
 
 def _stats(x: Any) -> dict[str, float]:
@@ -159,11 +178,17 @@ def run(scenarios: list[str], platform_name: str, perception_name: str, check_ev
         for label in labels or list(RUNS):
             mode, params = RUNS[label]
             alg = MPCCueing(plat, dt, perc, params)
-            check = _FirstMoveCheck(alg, check_every) if label == "oracle" else None
+            check = (_FirstMoveCheck(alg, check_every) if label in ("oracle", "hold")
+                     else None)
             tm = _Timed(alg)
             res = simulate(alg, plat, traj, perc, preview=mode)
             m = res.metrics()
             d = m["diagnostics"]
+            if check is not None:
+                # the step times without the reference solves (one solve per step)
+                wall = np.asarray(res.solve_ms, float) - np.asarray(check.wall_ms, float)
+                m["solve_ms"] = _stats(wall)
+                tm.cpu_ms = list(np.asarray(tm.cpu_ms, float) - np.asarray(check.cpu_ms, float))
             f_rms = [m["channels"][c]["rms_error"] for c in ("f_x", "f_y", "f_z")]
             f_ratio = float(np.sqrt(np.sum(np.square(f_rms)))
                             / max(np.sqrt(np.sum(np.square(row["classical"]["f_rms"]))), 1e-12))

@@ -19,7 +19,9 @@ pytestmark = pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("mak
                                 reason="gcc/make not installed")
 
 PARAMS = {"horizon": 1.0, "n_blocks": 10, "first_block": 0.05,
-          "constraints": {"actuators": False, "points": 6}}
+          "constraints": {"actuators": False, "points": 6},
+          # the generated controller keeps the neutral-yaw linearisation
+          "linearisation": {"yaw_step": 0.0}}
 
 
 def _reference(n: int) -> np.ndarray:

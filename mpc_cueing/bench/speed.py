@@ -111,7 +111,8 @@ class QPRecorder:
     ----------
     inner : QPSolver
     P : ndarray
-        The (constant) Hessian.
+        The Hessian at setup (replaced by an update before the window; an update inside the
+        window ends the window, so every recorded QP has the same ``P``).
     A : ndarray
         The constraint matrix at setup.
     start, count : int
@@ -139,7 +140,15 @@ class QPRecorder:
         self.inner.setup(*args, **kw)
 
     def update(self, q: np.ndarray | None = None, l: np.ndarray | None = None,
-               u: np.ndarray | None = None, A: np.ndarray | None = None) -> None:
+               u: np.ndarray | None = None, A: np.ndarray | None = None,
+               P: np.ndarray | None = None) -> None:
+        if P is not None:
+            # the yardsticks solve every recorded QP with one P: a new P (the MPC relinearised
+            # about the yaw) before the window replaces it, one inside the window ends it
+            if self.records:
+                self.count = min(self.count, self.k - self.start)
+            else:
+                self.P = np.array(P, float)
         if q is not None:
             self._q = np.array(q, float)
         if l is not None:
@@ -150,7 +159,7 @@ class QPRecorder:
             self._A = np.array(A, float)
         self._A_changed = A is not None
         t0, c0 = time.perf_counter(), time.thread_time()
-        self.inner.update(q=q, l=l, u=u, A=A)
+        self.inner.update(q=q, l=l, u=u, A=A, P=P)
         self._update_ms = (time.perf_counter() - t0) * 1e3
         self._update_cpu_ms = (time.thread_time() - c0) * 1e3
 

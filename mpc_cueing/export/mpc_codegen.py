@@ -145,14 +145,18 @@ def actuator_functions(alg: Any, mode: str = "preview"
     """CasADi functions of the actuator-row linearisation of a hexapod MPC (None when the QP
     has no actuator rows or the platform is not a hexapod):
 
-    * ``mc_mpc_act_linearise(s0, x_prev, use_prev) -> (p_bar, lengths, jac)``: the DOF poses
-      predicted at the constraint points from the previous accepted solution (or ``s0``'s
-      pose held, ``use_prev = 0``), the leg lengths there (inverse kinematics) and their
-      Jacobians w.r.t. the DOFs (by CasADi's AD), row-major ``(point, leg, dof)``;
-    * ``mc_mpc_act_matrix(jac) -> Ax_act``: the actuator rows' entries of ``A`` in the CSC
-      order of the solver's pattern (indices in ``info["ax_idx"]``);
-    * ``mc_mpc_act_bounds(s0, p_bar, lengths, jac) -> (l_act, u_act)``: their bounds (rows
-      ``info["row0"]`` on), as :meth:`CondensedQP.actuator_rows` computes them.
+    * ``mc_mpc_act_linearise(s0, x_prev, use_prev) -> (p_bar, lengths, jac, jac_v, v_bar)``:
+      the DOF look-ahead poses predicted at the constraint points from the previous accepted
+      solution (or ``s0``'s pose held, ``use_prev = 0``), the leg lengths there (inverse
+      kinematics) and their Jacobians w.r.t. the DOFs (by CasADi's AD), row-major ``(point,
+      leg, dof)``; the Jacobians at the predicted poses themselves (``jac_v``, for the speed
+      rows) and the predicted DOF velocities ``v_bar``;
+    * ``mc_mpc_act_matrix(jac, jac_v) -> Ax_act``: the actuator rows' entries of ``A`` in the
+      CSC order of the solver's pattern (indices in ``info["ax_idx"]``);
+    * ``mc_mpc_act_bounds(s0, p_bar, lengths, jac, jac_v, jac_v_now, v_bar) -> (l_act,
+      u_act)``: their bounds (rows ``info["row0"]`` on), as
+      :meth:`CondensedQP.actuator_rows` computes them (the speed rows exact at the
+      prediction).
     """
     import casadi as ca
 
@@ -171,14 +175,19 @@ def actuator_functions(alg: Any, mode: str = "preview"
         raise ValueError("actuator rows are not contiguous")
     Gp, Gv = np.asarray(qp._Gp_pts), np.asarray(qp._Gv_pts)
     Php, Phv = np.asarray(qp._Phi_p_pts), np.asarray(qp._Phi_v_pts)
+    Gx, Phx = np.asarray(qp._Gx_pts), np.asarray(qp._Phi_x_pts)
     npt = Gp.shape[0]
     s0 = ca.SX.sym("s0", 2 * nd)
     xp = ca.SX.sym("x_prev", n)
     use = ca.SX.sym("use_prev")
-    pds, lens, jacs = [], [], []
+    pds, lens, jacs, jacvs, vbs = [], [], [], [], []
     for k in range(npt):
         pred = ca.mtimes(ca.DM(Gp[k]), xp[:nu]) + ca.mtimes(ca.DM(Php[k]), s0)
         pk = ca.if_else(use > 0.5, pred, s0[:nd])
+        pos_k = ca.if_else(use > 0.5, ca.mtimes(ca.DM(Gx[k]), xp[:nu])
+                           + ca.mtimes(ca.DM(Phx[k]), s0), s0[:nd])
+        vel_k = ca.if_else(use > 0.5, ca.mtimes(ca.DM(Gv[k]), xp[:nu])
+                           + ca.mtimes(ca.DM(Phv[k]), s0), s0[nd:])
         q = ca.SX.sym("q", nd)
         pose = [ca.SX(0)] * 6
         for j, d in enumerate(dofs):
@@ -193,22 +202,30 @@ def actuator_functions(alg: Any, mode: str = "preview"
         jq = ca.jacobian(lq, q)
         fk = ca.Function("leg", [q], [lq, jq])
         lk, jk = fk(pk)
+        _, jvk = fk(pos_k)
         pds.append(pk)
         lens.append(lk)
         jacs.append(ca.reshape(jk.T, na * nd, 1))  # row-major (leg, dof)
+        jacvs.append(ca.reshape(jvk.T, na * nd, 1))
+        vbs.append(vel_k)
     f_lin = ca.Function("mc_mpc_act_linearise", [s0, xp, use],
-                        [ca.vertcat(*pds), ca.vertcat(*lens), ca.vertcat(*jacs)],
-                        ["s0", "x_prev", "use_prev"], ["p_bar", "lengths", "jac"])
+                        [ca.vertcat(*pds), ca.vertcat(*lens), ca.vertcat(*jacs),
+                         ca.vertcat(*jacvs), ca.vertcat(*vbs)],
+                        ["s0", "x_prev", "use_prev"],
+                        ["p_bar", "lengths", "jac", "jac_v", "v_bar"])
     jac = ca.SX.sym("jac", npt * na * nd)
+    jac_v = ca.SX.sym("jac_v", npt * na * nd)
+    jac_v_now = ca.SX.sym("jac_v_now", npt * na * nd)
+    v_bar = ca.SX.sym("v_bar", npt * nd)
 
-    def J(k: int) -> Any:  # (na, nd)
-        return ca.reshape(jac[k * na * nd:(k + 1) * na * nd], nd, na).T
+    def J(k: int, m_: Any = jac) -> Any:  # (na, nd)
+        return ca.reshape(m_[k * na * nd:(k + 1) * na * nd], nd, na).T
 
     half, lo, hi, spd = (np.asarray(v, dtype=float) for v in (qp.len_half, qp.len_lo,
                                                               qp.len_hi, qp.spd))
     rows_len = [ca.mtimes(ca.diag(ca.DM(1.0 / half)), ca.mtimes(J(k), ca.DM(Gp[k])))
                 for k in range(npt)]
-    rows_spd = [ca.mtimes(ca.diag(ca.DM(1.0 / spd)), ca.mtimes(J(k), ca.DM(Gv[k])))
+    rows_spd = [ca.mtimes(ca.diag(ca.DM(1.0 / spd)), ca.mtimes(J(k, jac_v), ca.DM(Gv[k])))
                 for k in range(npt)]
     A_act = ca.vertcat(*rows_len, *rows_spd)  # (2 npt na, nu)
     solver = _solver_of(alg, mode)
@@ -217,8 +234,8 @@ def actuator_functions(alg: Any, mode: str = "preview"
     sel = np.flatnonzero((pattern_rows >= gl.start) & (pattern_rows < gv.stop)
                          & (pattern_cols < nu))
     entries = [A_act[int(pattern_rows[i]) - gl.start, int(pattern_cols[i])] for i in sel]
-    f_A = ca.Function("mc_mpc_act_matrix", [jac], [ca.vertcat(*entries)], ["jac"],
-                      ["Ax_act"])
+    f_A = ca.Function("mc_mpc_act_matrix", [jac, jac_v], [ca.vertcat(*entries)],
+                      ["jac", "jac_v"], ["Ax_act"])
     pb = ca.SX.sym("p_bar", npt * nd)
     ln = ca.SX.sym("lengths", npt * na)
     l_len, u_len, l_spd, u_spd = [], [], [], []
@@ -228,12 +245,15 @@ def actuator_functions(alg: Any, mode: str = "preview"
         l_len.append((ca.DM(lo) - base) / ca.DM(half))
         u_len.append((ca.DM(hi) - base) / ca.DM(half))
         vv = ca.mtimes(ca.DM(Phv[k]), s0)
-        sv = ca.mtimes(J(k), vv) / ca.DM(spd)
+        vb = v_bar[k * nd:(k + 1) * nd]
+        sv = (ca.mtimes(J(k, jac_v), vv)
+              + ca.mtimes(J(k, jac_v_now) - J(k, jac_v), vb)) / ca.DM(spd)
         l_spd.append(-1.0 - sv)
         u_spd.append(1.0 - sv)
-    f_b = ca.Function("mc_mpc_act_bounds", [s0, pb, ln, jac],
+    f_b = ca.Function("mc_mpc_act_bounds", [s0, pb, ln, jac, jac_v, jac_v_now, v_bar],
                       [ca.vertcat(*l_len, *l_spd), ca.vertcat(*u_len, *u_spd)],
-                      ["s0", "p_bar", "lengths", "jac"], ["l_act", "u_act"])
+                      ["s0", "p_bar", "lengths", "jac", "jac_v", "jac_v_now", "v_bar"],
+                      ["l_act", "u_act"])
     ax0 = np.asarray(solver._pattern.values(alg._A), dtype=float)
     info = {"ax_idx": sel, "row0": gl.start, "n_rows": gv.stop - gl.start, "npt": npt,
             "na": na, "ax0": ax0,
@@ -285,6 +305,7 @@ typedef struct {{
                                                        before (for mc_mpc_reject) */
     int has_prev, had_backup, last_updated;
     double jac[MC_MPC_NPT * MC_MPC_NA * MC_MPC_ND];  /* the last actuator Jacobians */
+    double jac_v[MC_MPC_NPT * MC_MPC_NA * MC_MPC_ND];  /* and those of the speed rows */
     long since_relin;
 #endif
 }} mc_mpc_t;
@@ -433,22 +454,24 @@ int mc_mpc_step(mc_mpc_t *s, const double ref[6], const double *preview,
     {
         static double pbar[MC_MPC_NPT * MC_MPC_ND], lens[MC_MPC_NPT * MC_MPC_NA];
         static double jnew[MC_MPC_NPT * MC_MPC_NA * MC_MPC_ND];
+        static double jvnew[MC_MPC_NPT * MC_MPC_NA * MC_MPC_ND], vbar[MC_MPC_NPT * MC_MPC_ND];
         static double lb[MC_MPC_ACT_NROWS], ub[MC_MPC_ACT_NROWS], axa[MC_MPC_AX_NACT];
         double use = s->has_prev ? 1.0 : 0.0;
         const double *a[3] = {s0, s->x_prev, &use};
-        double *o[3] = {pbar, lens, jnew};
+        double *o[5] = {pbar, lens, jnew, jvnew, vbar};
         call(mc_mpc_act_linearise, a, o);
         relin = s->since_relin >= MC_MPC_RELIN || s->since_relin < 0;
         if (relin) {
             memcpy(s->jac, jnew, sizeof s->jac);
-            const double *b[1] = {s->jac};
+            memcpy(s->jac_v, jvnew, sizeof s->jac_v);
+            const double *b[2] = {s->jac, s->jac_v};
             double *p[1] = {axa};
             call(mc_mpc_act_matrix, b, p);
             for (int i = 0; i < MC_MPC_AX_NACT; ++i) mc_mpc_Ax[MC_MPC_AX_ACT_IDX[i]] = axa[i];
             s->since_relin = 0;
         }
         s->since_relin += 1;
-        const double *c[4] = {s0, pbar, lens, s->jac};
+        const double *c[7] = {s0, pbar, lens, s->jac, s->jac_v, jvnew, vbar};
         double *r2[2] = {lb, ub};
         call(mc_mpc_act_bounds, c, r2);
         for (int i = 0; i < MC_MPC_ACT_NROWS; ++i) {
@@ -552,7 +575,18 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
     -------
     Path
         ``outdir``.
+
+    Notes
+    -----
+    The generated controller keeps the prediction model linearised about neutral yaw: it
+    does not relinearise about the platform's current yaw (``linearisation.yaw_step``), so
+    on a platform that yaws it matches a Python controller with ``yaw_step = 0`` (a
+    ``UserWarning`` says so when the exported one has it on). Yaw limits of a few tens of
+    degrees keep the difference small (cos 20 deg = 0.94); an unlimited yaw needs the Python
+    controller.
     """
+    import warnings
+
     import casadi as ca
 
     if alg.qp is None or getattr(alg, "_backend", "osqp") != "osqp":
@@ -565,6 +599,10 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
         mode = "hold" if getattr(alg, "qp_hold", None) is not None else "preview"
     if mode not in ("hold", "preview"):
         raise ValueError(f"mode must be 'hold' or 'preview', got {mode!r}")
+    if alg.qp.yaw_dependent and getattr(alg, "_yaw_step", 0.0):
+        warnings.warn("the generated MPC is linearised about neutral yaw; it reproduces the "
+                      "controller with linearisation.yaw_step = 0, not this one's "
+                      f"{alg._yaw_step} rad relinearisation", UserWarning, stacklevel=2)
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     osqp_dir = out / "osqp"

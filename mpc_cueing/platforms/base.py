@@ -439,6 +439,10 @@ class Platform(ABC):
 
     #: The DOFs every platform of this kind has (files cannot change them).
     KIND_DOFS: ClassVar[tuple[str, ...]] = POSE_NAMES
+    #: Whether the pose's translations are measured in the yawing frame (they turn with the
+    #: yaw, as a rail on a turret does) instead of the world frame; models linearised about
+    #: the current yaw (the MPC) rotate world-frame translations only.
+    translations_follow_yaw: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         unknown = [d for d in self.dofs if d not in POSE_NAMES]
@@ -667,14 +671,23 @@ class Platform(ABC):
         return out
 
     def actuators_ok(self, lengths: np.ndarray, previous: np.ndarray, dt: float,
-                     tol: float = 1e-12) -> bool:
-        """Whether lengths are within stroke and reached from ``previous`` within speed."""
+                     tol: float = 1e-12, braking: bool = False) -> bool:
+        """Whether lengths are within stroke and reached from ``previous`` within speed; with
+        ``braking``, also whether each actuator can still stop before its stroke end at its
+        acceleration limit (the chord speed within the braking bound :meth:`project` uses)."""
         act = self.actuator_limits
         if act is None:
             return True
-        return bool(np.all(lengths >= act.min_length - tol)
-                    and np.all(lengths <= act.max_length + tol)
-                    and np.all(np.abs(lengths - previous) <= act.max_velocity * dt + tol))
+        chord = np.abs(lengths - previous)
+        ok = bool(np.all(lengths >= act.min_length - tol)
+                  and np.all(lengths <= act.max_length + tol)
+                  and np.all(chord <= act.max_velocity * dt + tol))
+        if ok and braking and np.any(np.isfinite(act.max_acceleration)):
+            speed = (lengths - previous) / dt
+            up = _braking_speeds(act.max_length - previous, act.max_acceleration, dt)
+            down = _braking_speeds(previous - act.min_length, act.max_acceleration, dt)
+            ok = bool(np.all(speed <= up + tol / dt) and np.all(-speed <= down + tol / dt))
+        return ok
 
     def _margins(self, pose: np.ndarray, p0: np.ndarray, l0: np.ndarray, dt: float,
                  bounds: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

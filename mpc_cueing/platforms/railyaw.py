@@ -290,6 +290,7 @@ class RailYawPlatform(Platform):
     max_effort: np.ndarray | None = None
 
     KIND_DOFS: ClassVar[tuple[str, ...]] = _DOFS
+    translations_follow_yaw: ClassVar[bool] = True  # the rail turns with the turret
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -18,9 +18,11 @@ vehicle perception state.
 Fallbacks, each counted in :meth:`MPCCueing.diagnostics`: when the solver does not return a
 solved status (iteration cap, time limit, infeasibility, numerical failure, an injected
 failure) or its first move would be changed materially by the platform's safety projection,
-the controller applies the previous plan shifted by one step (open loop, checked the same way);
-when that plan is exhausted or fails the check, a critically damped washout to neutral within
-the acceleration limits. The harness's safety layer still projects whatever is applied.
+the controller applies the previous plan shifted by one step (open loop, checked the same way,
+and only while the washout could still stop the platform from where it leads);
+when that plan is exhausted or fails the check, a safe washout: the platform stops at its
+acceleration limits, then returns to neutral, critically damped. The harness's safety layer
+still projects whatever is applied.
 """
 
 from __future__ import annotations
@@ -50,16 +52,19 @@ class MPCCueing(CueingAlgorithm):
     horizon : float
         Prediction horizon, s (default 2.0); a multiple of ``dt``.
     n_blocks : int
-        Move blocks over the horizon (default 10).
+        Move blocks over the horizon (default 12).
     first_block : float
-        Length of the first block, s (a multiple of ``dt``; default 0.2: ten uniform blocks of
-        0.2 s over the 2 s horizon); the others grow geometrically to fill the horizon
-        (uniform when ``n_blocks * first_block == horizon``; see
-        :func:`~mpc_cueing.cueing.mpc.model.make_blocks`). 0.05 (blocks 0.05 .. 0.48 s)
-        measured better scores (oracle bumpy-road 0.74 -> 0.24 x the tuned classical, hold
-        better on every scenario with the hold weights) but safety-layer clamps (up to 57 on a
-        slalom), first moves off by up to 20 % of ``a_max`` against the exact solution at the
-        OSQP tolerance, and CPU tails above 10 ms: not the default until those are fixed.
+        Length of the first block, s (a multiple of ``dt``; default 0.1); the others grow
+        geometrically to fill the horizon (uniform when ``n_blocks * first_block ==
+        horizon``; see :func:`~mpc_cueing.cueing.mpc.model.make_blocks`). The default: blocks
+        of 10, 11, 12, 13, 14, 15, 17, 18, 20, 22, 23 and 25 steps at 100 Hz over 2 s (72
+        inputs on six DOFs). Measured on the hexapod with Reid & Nahon against ten uniform
+        blocks of 0.2 s (hold / oracle score over the tuned classical's): lane change 0.76 -> 0.70 / 0.27 -> 0.25, bumpy road 0.89 -> 0.85 /
+        0.74 -> 0.36. A first block of one step (0.01) follows road bumps better still
+        (oracle bumpy road 0.16 x, within 1.43 x of the offline design) and improves the hold
+        lane change to 0.62 x, but OSQP at eps 1e-4 then leaves the first move poorly
+        determined: up to 60-80 % of ``a_max`` off the exact solution of the same QP, against
+        about 5 % with 0.1 s (benchmarks/results/mpc_speed.md).
     weights : table
         ``perceived`` (6 channel weights on the perceived error in perceived thresholds, per
         second), ``perceived_decay_time`` (s, a number or six, one per channel; when positive
@@ -68,7 +73,10 @@ class MPCCueing(CueingAlgorithm):
         ``velocity`` / ``acceleration`` (washout and effort, per DOF, a scalar or six values
         x..yaw, on the quantity over its limit, per second), ``jerk`` (on the jerk over
         ``a_max`` per second, per second), ``terminal_position`` / ``terminal_velocity``
-        (at the horizon's end, s).
+        (at the horizon's end, s; the default terminal yaw weight is 100 x the others': a
+        2 s horizon cannot see the next turn, and a yaw left at its limit after one turn is
+        not there for the next; on the city drive the oracle score went 0.97 -> 0.81, the
+        offline design's 0.68).
     constraints : table
         ``points`` (constraint instants in the horizon, default 8: the block ends thinned
         geometrically), ``margin`` (fraction of each limit kept free, default 0.01),
@@ -118,6 +126,15 @@ class MPCCueing(CueingAlgorithm):
         up); ``detect = false`` restores the undiscounted hold.
     fallback : table
         ``washout_frequency`` (Hz, of the critically damped washout to neutral, default 0.3).
+    linearisation : table
+        ``yaw_step`` (rad, default 0.05): on a platform that yaws with world-frame
+        translations, the sensed force is linearised about the platform's current yaw (the
+        translational accelerations rotated into the yawed body frame, see
+        :class:`~mpc_cueing.cueing.mpc.model.PredictionModel`), and relinearised when the yaw
+        has moved this far since the last time (at most once every
+        ``constraints.relinearise_every`` steps: a new ``P`` costs OSQP a refactorisation);
+        0 = never (the model about neutral: it mistakes world-frame motion for body-frame
+        force once the platform has yawed, and on an unlimited yaw the plan diverges).
 
     Attributes
     ----------
@@ -139,8 +156,8 @@ class MPCCueing(CueingAlgorithm):
     def default_parameters(cls) -> dict[str, Any]:
         return {
             "horizon": 2.0,
-            "n_blocks": 10,
-            "first_block": 0.2,
+            "n_blocks": 12,
+            "first_block": 0.1,
             "weights": {
                 "perceived": [1.0, 1.0, 1.0, 1.0, 1.0, 1.0],
                 "perceived_decay_time": 0.0,
@@ -148,7 +165,7 @@ class MPCCueing(CueingAlgorithm):
                 "velocity": 0.02,
                 "acceleration": 0.002,
                 "jerk": 1e-4,
-                "terminal_position": 0.5,
+                "terminal_position": [0.5, 0.5, 0.5, 0.5, 0.5, 50.0],
                 "terminal_velocity": 0.5,
             },
             "constraints": {
@@ -168,6 +185,7 @@ class MPCCueing(CueingAlgorithm):
                 "piqp": dict(PIQP_DEFAULTS),
             },
             "fallback": {"washout_frequency": 0.3},
+            "linearisation": {"yaw_step": 0.05},
             "predictor": {"kind": "preview", "decay_time": 1.0, "lowpass_time": 1.0},
             "hold": {
                 "detect": True,
@@ -253,6 +271,11 @@ class MPCCueing(CueingAlgorithm):
                               "number or six (one per perceived channel)")
         if not float(p["fallback"]["washout_frequency"]) > 0:
             raise ConfigError("mpc: fallback.washout_frequency must be positive (Hz)")
+        yaw_step = p["linearisation"]["yaw_step"]
+        if (isinstance(yaw_step, bool) or not isinstance(yaw_step, (int, float))
+                or not 0 <= yaw_step < math.inf):
+            raise ConfigError(f"mpc: linearisation.yaw_step must be a number >= 0 rad (0 = "
+                              f"never relinearise), got {yaw_step!r}")
 
         perception = self.perception if self.perception is not None else IdentityPerception()
         self._perception = perception
@@ -274,7 +297,7 @@ class MPCCueing(CueingAlgorithm):
         self._A = self.qp.A.copy()
         l, u = self.qp.bounds(np.zeros(2 * self.model.nd))
         self._solver.setup(self.qp.P, np.zeros(self.qp.n), self._A, _finite(l), _finite(u),
-                           A_mask=self.qp.A_mask)
+                           A_mask=self.qp.A_mask, P_mask=self.qp.P_mask)
         # the hold QP: the same rows, the perceived error weighted for a preview that is only
         # the current sample held (trust the near horizon, discount the far)
         self.qp_hold: CondensedQP | None = None
@@ -288,7 +311,8 @@ class MPCCueing(CueingAlgorithm):
                                        {**cfg, "weights": wh}, thr)
             self._solver_hold = make_solver(self._backend, s[self._backend])
             self._solver_hold.setup(self.qp_hold.P, np.zeros(self.qp.n), self._A, _finite(l),
-                                    _finite(u), A_mask=self.qp.A_mask)
+                                    _finite(u), A_mask=self.qp.A_mask,
+                                    P_mask=self.qp_hold.P_mask)
         self._amax = self.platform.limits.acceleration[self.model.dofs]
         self._predictor = pr["kind"]
         self._decay = (None if pr["kind"] == "preview" else
@@ -297,6 +321,7 @@ class MPCCueing(CueingAlgorithm):
         self._omega_w = 2 * math.pi * float(p["fallback"]["washout_frequency"])
         self._vector_jac = True
         self._relin_every = int(c["relinearise_every"])
+        self._yaw_step = float(yaw_step) if self.qp.yaw_dependent else 0.0
         self.fail_next = 0  # test hook: the next ``fail_next`` solves are reported failed
         self._reset_internal(None, self.platform.neutral_state())
 
@@ -305,8 +330,13 @@ class MPCCueing(CueingAlgorithm):
         m = self.model
         u0 = np.zeros(6) if initial is None else initial.reference - REST
         self._z_veh = m.steady_state(u0)
-        self._z_sim = m.steady_state(m.sensed_exact(state.pose, state.velocity,
-                                                    state.acceleration))
+        self._z_sim = m.steady_state(self._sensed(state))
+        self._yaw_lin = 0.0  # the yaw the cost is linearised about (both QPs follow it)
+        self._since_yaw = 0
+        # the QPs whose solver has not yet been given the P of the current linearisation
+        self._P_pending: set[str] = {name for name, qc in (("preview", self.qp),
+                                                          ("hold", self.qp_hold))
+                                     if qc is not None and qc.yaw != 0.0}
         self._k = 0
         self._since_relin = -1
         self._x: np.ndarray | None = None  # last accepted solution
@@ -317,7 +347,7 @@ class MPCCueing(CueingAlgorithm):
         self._plan_pos = 0
         self._stats: dict[str, Any] = {"steps": 0, "solves": 0, "hold_solves": 0, "status": {},
                                        "fallback_shifted_plan": 0, "fallback_washout": 0,
-                                       "rejected_by_check": 0}
+                                       "rejected_by_check": 0, "yaw_relinearisations": 0}
         self._iters: list[int] = []
         self._solve_ms: list[float] = []
         self._cpu_ms: list[float] = []
@@ -334,7 +364,7 @@ class MPCCueing(CueingAlgorithm):
         # perception states: the simulator's from the achieved motion, the vehicle's from the
         # reference (harness convention: start in the steady state of the first sample)
         if self._k > 0:
-            u_sim = m.sensed_exact(state.pose, state.velocity, state.acceleration)
+            u_sim = self._sensed(state)
             if self._k == 1:
                 self._z_sim = m.steady_state(u_sim)
             else:
@@ -363,6 +393,18 @@ class MPCCueing(CueingAlgorithm):
         assert solver is not None and qc is not None
         s0 = np.concatenate([state.pose[dofs], state.velocity[dofs]])
         a_prev = state.acceleration[dofs]
+        self._since_yaw += 1
+        if (self._yaw_step and abs(state.pose[5] - self._yaw_lin) >= self._yaw_step
+                and self._since_yaw >= self._relin_every):
+            self._yaw_lin = float(state.pose[5])
+            self._since_yaw = 0
+            self._P_pending = {"preview", "hold"}
+            self._stats["yaw_relinearisations"] += 1
+        Pnew = None
+        if active in self._P_pending:
+            qc.set_yaw(self._yaw_lin)
+            Pnew = qc.P
+            self._P_pending.discard(active)
         q = qc.linear_cost(s0, self._z_sim - self._z_veh, r, a_prev)
         l, u = qp.bounds(s0)
         if qp.na and self._actuator_linearisation(s0, l, u):
@@ -375,7 +417,7 @@ class MPCCueing(CueingAlgorithm):
             solver.warm_start(self._x)
         self._active = active
         t0, c0 = time.perf_counter(), time.thread_time()
-        solver.update(q=q, l=_finite(l), u=_finite(u), A=A)
+        solver.update(q=q, l=_finite(l), u=_finite(u), A=A, P=Pnew)
         res = solver.solve()
         if hold:
             self._stats["hold_solves"] += 1
@@ -426,25 +468,44 @@ class MPCCueing(CueingAlgorithm):
         their Jacobians, about the plan predicted from ``s0``. Returns whether ``A`` changed."""
         qp = self.qp
         dofs = self.model.dofs
+        nd = self.model.nd
         if self._x is not None:
             pd = qp.predicted_poses(s0, self._x)
+            px = qp.predicted_positions(s0, self._x)
+            vd = qp.predicted_velocities(s0, self._x)
         else:
-            pd = np.repeat(s0[None, :self.model.nd], qp.points.size, axis=0)
+            pd = px = np.repeat(s0[None, :nd], qp.points.size, axis=0)
+            vd = np.repeat(s0[None, nd:], qp.points.size, axis=0)
         full = np.zeros((pd.shape[0], 6))
         full[:, dofs] = pd
         lengths = np.atleast_2d(self.platform.inverse_kinematics(full))
         relin = self._since_relin >= self._relin_every or self._since_relin < 0
-        jac = None
+        # the speed rows' Jacobians at the predicted poses every step (cheap, for the bounds);
+        # the rows' slopes only every relinearise_every steps (a new A is a refactorisation)
+        full_x = np.zeros((px.shape[0], 6))
+        full_x[:, dofs] = px
+        jac_v = self._jacobians(full_x)
+        jac = self._jacobians(full) if relin else None
         if relin:
-            jac = self.platform.jacobian(full) if self._vector_jac else None
-            if jac is None or np.ndim(jac) != 3:
-                jac = np.stack([self.platform.jacobian(p) for p in full])
-                self._vector_jac = False
-            jac = jac[:, :, dofs]
             self._since_relin = 0
         self._since_relin += 1
-        qp.actuator_rows(s0, pd, lengths, jac, self._A if relin else None, l, u)
+        qp.actuator_rows(s0, pd, lengths, jac, self._A if relin else None, l, u,
+                         jac_speed=jac_v, v_bar=vd)
         return relin
+
+    def _jacobians(self, poses: np.ndarray) -> np.ndarray:
+        """Actuator Jacobians (n, na, nd) on the MPC's DOFs at full 6-vector ``poses``."""
+        jac = self.platform.jacobian(poses) if self._vector_jac else None
+        if jac is None or np.ndim(jac) != 3:
+            jac = np.stack([self.platform.jacobian(p) for p in poses])
+            self._vector_jac = False
+        return jac[:, :, self.model.dofs]
+
+    def _sensed(self, state: PlatformState) -> np.ndarray:
+        """The exact deviation from rest ``(f - (0, 0, g), omega)`` (6,) at the head for the
+        achieved state, by the platform's own head motion (as the harness evaluates it)."""
+        f, omega = self.platform.head_motion(state.pose, state.velocity, state.acceleration)
+        return np.concatenate([np.asarray(f, float) - REST[:3], np.asarray(omega, float)])
 
     def _command(self, state: PlatformState, a: np.ndarray) -> PlatformCommand:
         """The command one step of DOF acceleration ``a`` reaches from ``state``."""
@@ -475,7 +536,7 @@ class MPCCueing(CueingAlgorithm):
         if ok and self.platform.actuator_limits is not None:
             lengths = self.platform.inverse_kinematics(cmd.pose)
             prev = self.platform.inverse_kinematics(state.pose)
-            ok = self.platform.actuators_ok(lengths, prev, self.dt)
+            ok = self.platform.actuators_ok(lengths, prev, self.dt, braking=True)
         if ok:
             return True
         safe, clamps = self.platform.project(cmd, state, self.dt)
@@ -484,11 +545,42 @@ class MPCCueing(CueingAlgorithm):
         step = np.abs(cmd.pose - state.pose)
         return bool(np.all(np.abs(safe.pose - cmd.pose) <= 0.02 * step + 1e-6))
 
+    def _stoppable(self, cmd: PlatformCommand) -> bool:
+        """Whether the safe washout's first phase (every DOF braking at its acceleration
+        limit) stops the platform from the state ``cmd`` reaches without leaving the DOF
+        position limits or the actuator strokes: the shifted plan runs open loop, so it is
+        only continued while the washout can still take over from where it leads."""
+        dofs = self.model.dofs
+        amax = self.platform.limits.acceleration[dofs]
+        p = cmd.pose[dofs].copy()
+        v = (cmd.velocity[dofs] if cmd.velocity is not None else np.zeros(dofs.size)).copy()
+        poses = []
+        for _ in range(10_000):
+            if not np.any(v):
+                break
+            a = np.clip(-v / self.dt, -amax, amax)
+            p = p + v * self.dt + 0.5 * a * self.dt ** 2
+            v = v + a * self.dt
+            v[np.abs(v) < 1e-12] = 0.0
+            poses.append(p.copy())
+        if not poses:
+            return True
+        full = np.zeros((len(poses), 6))
+        full[:, dofs] = np.array(poses)
+        lim = self.platform.limits.position
+        if np.any(full < lim[:, 0] - 1e-12) or np.any(full > lim[:, 1] + 1e-12):
+            return False
+        act = self.platform.actuator_limits
+        if act is None:
+            return True
+        lengths = np.atleast_2d(self.platform.inverse_kinematics(full))
+        return bool(np.all(lengths >= act.min_length) and np.all(lengths <= act.max_length))
+
     def _fallback(self, state: PlatformState) -> PlatformCommand:
         if self._plan is not None and self._plan_pos < self.H:
             cmd = self._command(state, self._plan[self._plan_pos])
             self._plan_pos += 1
-            if self._check(cmd, state):
+            if self._check(cmd, state) and self._stoppable(cmd):
                 self._stats["fallback_shifted_plan"] += 1
                 return cmd
         self._plan = None
@@ -497,11 +589,22 @@ class MPCCueing(CueingAlgorithm):
         return self._command(state, self._washout_acceleration(state))
 
     def _washout_acceleration(self, state: PlatformState) -> np.ndarray:
-        """Critically damped return to neutral, within the acceleration limits."""
+        """The safe washout: stop first (every DOF brakes at its acceleration limit, without
+        reversing), then a critically damped return to neutral within the limits.
+
+        Stopping first matters because the washout takes over when a plan has failed, often
+        near a limit and moving toward it: a gentle return from there would leave the braking
+        to the safety layer, which keeps the position limits by exceeding the acceleration
+        limits."""
         dofs = self.model.dofs
-        w = self._omega_w
-        a = -w * w * state.pose[dofs] - 2 * w * state.velocity[dofs]
         amax = self.platform.limits.acceleration[dofs]
+        v = state.velocity[dofs]
+        vmax = self.platform.limits.velocity[dofs]
+        vscale = np.where(np.isfinite(vmax) & (vmax > 0), vmax, 1.0)
+        if np.any(np.abs(v) > 0.02 * vscale):
+            return np.clip(-v / self.dt, -amax, amax)
+        w = self._omega_w
+        a = -w * w * state.pose[dofs] - 2 * w * v
         return np.clip(a, -amax, amax)
 
     # ------------------------------------------------------------------ diagnostics

@@ -12,7 +12,13 @@ The chain, per control step ``dt`` (the harness's sample time)
    ``omega = E(euler) d(euler)``), as a deviation from rest ``(f - (0, 0, g), omega)``; the MPC
    uses its Jacobian about neutral at rest: the gravity tilt coupling ``g (-theta, phi)``, the
    ``alpha x r`` term of the head offset, and ``omega = d(euler)``. The nonlinear expression is
-   kept as a compiled ``casadi.Function`` to track the simulator's perception state exactly.
+   kept as a compiled ``casadi.Function``. On a platform that yaws, with world-frame
+   translations, the Jacobian about rest at a yaw ``psi0`` differs from the one at neutral by a
+   rotation of the translational acceleration into the yawed body frame (``f_xy = Rz(psi0)^T
+   a_xy``): at ``psi0 = 90 deg`` a world-x acceleration is felt as ``f_y``. The model keeps the
+   exact decomposition ``Cs(psi0) = Cs0 + cos(psi0) Csc + sin(psi0) Css`` (the same for
+   ``Ds``), read from the CasADi Jacobian at three yaws and checked at two more, so the
+   controller can relinearise about the current yaw without CasADi in the loop.
 3. The vestibular model (``PerceptionModel.casadi_model``; none for
    :class:`~mpc_cueing.perception.IdentityPerception`) fed the sensed deviation sampled at the
    step instants and held over the step, exactly as the harness evaluates it
@@ -31,6 +37,7 @@ conditions; see :class:`LiftedModel`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -155,9 +162,14 @@ class PredictionModel:
     channel_index : ndarray of int
         The channels the perception model has.
     sensed : casadi.Function
-        The exact nonlinear ``(pose, velocity, acceleration) -> deviation`` (6-vectors).
+        The exact nonlinear ``(pose, velocity, acceleration) -> deviation`` (6-vectors), with
+        world-frame translations (``CONVENTIONS.md``).
     step : casadi.Function
         The fine step ``(s_prev, z, a) -> (s, z_next, y)`` of the linear model (for tests).
+    yaw_parts : tuple of ndarray or None
+        ``(Cs0, Csc, Css, Ds0, Dsc, Dss)``: the yaw dependence of ``(Cs, Ds)`` (see
+        :meth:`linearisation`); None when the linearisation does not depend on the yaw (no yaw
+        DOF, or translations that turn with the yaw, ``Platform.translations_follow_yaw``).
     """
 
     dofs: np.ndarray
@@ -173,6 +185,21 @@ class PredictionModel:
     channel_index: np.ndarray
     sensed: Any
     step: Any
+    yaw_parts: tuple[np.ndarray, ...] | None = None
+
+    @property
+    def yaw_dependent(self) -> bool:
+        """Whether :meth:`linearisation` depends on the yaw."""
+        return self.yaw_parts is not None
+
+    def linearisation(self, yaw: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """``(Cs, Ds)`` of the sensed deviation linearised about rest at platform yaw ``yaw``
+        (rad); at ``yaw = 0`` these are the model's ``Cs``, ``Ds``."""
+        if self.yaw_parts is None:
+            return self.Cs, self.Ds
+        c, s = math.cos(yaw), math.sin(yaw)
+        C0, Cc, Csn, D0, Dc, Dsn = self.yaw_parts
+        return C0 + c * Cc + s * Csn, D0 + c * Dc + s * Dsn
 
     @property
     def nd(self) -> int:
@@ -224,6 +251,9 @@ class PredictionModel:
                           [ca.jacobian(dev_s, s), ca.jacobian(dev_s, sa)])
         Cs_dm, Ds_dm = jac(np.zeros(nd), np.zeros(nd), np.zeros(nd))
         Cs, Ds = np.array(Cs_dm), np.array(Ds_dm)
+        yaw_parts = None
+        if 5 in dofs and not getattr(platform, "translations_follow_yaw", False):
+            yaw_parts = _yaw_decomposition(jac, nd, int(np.flatnonzero(dofs == 5)[0]))
         # perception
         chan_names = tuple(getattr(perception, "channel_names", CHANNELS))
         cidx = np.array([CHANNELS.index(c) for c in chan_names], dtype=int)
@@ -252,7 +282,8 @@ class PredictionModel:
         y_new = ca.mtimes(ca.DM(Cz), z) + ca.mtimes(ca.DM(Dz), u_new)
         step = ca.Function("mpc_step", [sprev, z, sa], [s_new, z_next, y_new],
                            ["s_prev", "z", "a"], ["s", "z_next", "y"])
-        return cls(dofs, float(dt), As, Bs, Cs, Ds, Az, Bz, Cz, Dz, cidx, sensed, step)
+        return cls(dofs, float(dt), As, Bs, Cs, Ds, Az, Bz, Cz, Dz, cidx, sensed, step,
+                   yaw_parts)
 
     def steady_state(self, u: np.ndarray) -> np.ndarray:
         """Perception state in equilibrium with a constant sensed deviation ``u`` (6,)."""
@@ -265,6 +296,35 @@ class PredictionModel:
                      acceleration: np.ndarray) -> np.ndarray:
         """Exact sensed deviation (6,) of a full 6-vector platform state (nonlinear)."""
         return np.array(self.sensed(pose, velocity, acceleration)).reshape(6)
+
+
+def _yaw_decomposition(jac: Any, nd: int, iyaw: int) -> tuple[np.ndarray, ...] | None:
+    """``(Cs0, Csc, Css, Ds0, Dsc, Dss)`` with ``M(psi) = M0 + cos(psi) Mc + sin(psi) Ms`` for
+    the Jacobians ``M = (Cs, Ds)`` about rest at yaw ``psi``, or None when they do not depend
+    on the yaw. Read at yaw 0, pi/2 and pi; verified at two other yaws (a model whose yaw
+    dependence is not of this form raises, rather than being relinearised wrongly)."""
+    def at(psi: float) -> tuple[np.ndarray, np.ndarray]:
+        p = np.zeros(nd)
+        p[iyaw] = psi
+        C, D = jac(p, np.zeros(nd), np.zeros(nd))
+        return np.array(C), np.array(D)
+
+    (C_0, D_0), (C_h, D_h), (C_p, D_p) = at(0.0), at(0.5 * math.pi), at(math.pi)
+    parts = []
+    for m0, mh, mp in ((C_0, C_h, C_p), (D_0, D_h, D_p)):
+        base = 0.5 * (m0 + mp)
+        parts += [base, 0.5 * (m0 - mp), mh - base]
+    if all(np.allclose(x, 0.0, atol=1e-12) for x in (parts[1], parts[2], parts[4], parts[5])):
+        return None
+    for psi in (0.7, -2.1):
+        C, D = at(psi)
+        c, s = math.cos(psi), math.sin(psi)
+        err = max(np.abs(parts[0] + c * parts[1] + s * parts[2] - C).max(),
+                  np.abs(parts[3] + c * parts[4] + s * parts[5] - D).max())
+        if err > 1e-9:
+            raise RuntimeError(f"the sensed-motion Jacobian's yaw dependence is not of the form "
+                               f"M0 + cos(psi) Mc + sin(psi) Ms (error {err:.3g})")
+    return tuple(parts)
 
 
 def _zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -303,6 +363,11 @@ class LiftedModel:
     Xi : ndarray, shape (H * 6, H * 6)
         Lower block-triangular map of the reference deviation to its perceived deviation
         (from a zero perception state).
+    yaw_parts : tuple of ndarray or None
+        ``(Phi_e0, Gam_e0, Phi_ec, Gam_ec, Phi_es, Gam_es)``: ``Phi_e`` and ``Gam_e`` are linear
+        in the model's ``(Cs, Ds)``, so with :attr:`PredictionModel.yaw_parts` they are
+        ``X0 + cos(psi) Xc + sin(psi) Xs`` about yaw ``psi`` (see :meth:`outputs_at`); None when
+        the model does not depend on the yaw.
     """
 
     blocks: tuple[int, ...]
@@ -313,6 +378,15 @@ class LiftedModel:
     Psi: np.ndarray
     Gam_e: np.ndarray
     Xi: np.ndarray
+    yaw_parts: tuple[np.ndarray, ...] | None = None
+
+    def outputs_at(self, yaw: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(Phi_e, Gam_e)`` of the model linearised about rest at yaw ``yaw`` (rad)."""
+        if self.yaw_parts is None:
+            return self.Phi_e, self.Gam_e
+        c, s = math.cos(yaw), math.sin(yaw)
+        P0, G0, Pc, Gc, Ps, Gs = self.yaw_parts
+        return P0 + c * Pc + s * Ps, G0 + c * Gc + s * Gs
 
     @property
     def H(self) -> int:
@@ -325,35 +399,16 @@ class LiftedModel:
     @classmethod
     def build(cls, model: PredictionModel, blocks: list[int]) -> LiftedModel:
         """Lift ``model`` over ``sum(blocks)`` samples by propagating the affine maps."""
-        nd, nz = model.nd, model.nz
-        ns = 2 * nd
         H = int(sum(blocks))
-        nb = len(blocks)
-        nu = nb * nd
-        bos = np.repeat(np.arange(nb), blocks)
-        Phi_s = np.zeros((H, ns, ns))
-        Gam_s = np.zeros((H, ns, nu))
-        Phi_e = np.zeros((H, 6, ns))
-        Psi = np.zeros((H, 6, nz))
-        Gam_e = np.zeros((H, 6, nu))
-        # propagated: s (ns x [s0 | U]), z (nz x [s0 | dz | U])
-        S_s0, S_U = np.eye(ns), np.zeros((ns, nu))
-        Z_s0, Z_dz, Z_U = np.zeros((nz, ns)), np.eye(nz), np.zeros((nz, nu))
-        for i in range(H):
-            Msel = np.zeros((nd, nu))
-            b = bos[i]
-            Msel[:, b * nd:(b + 1) * nd] = np.eye(nd)
-            S_s0 = model.As @ S_s0
-            S_U = model.As @ S_U + model.Bs @ Msel
-            Phi_s[i], Gam_s[i] = S_s0, S_U
-            U_s0 = model.Cs @ S_s0
-            U_U = model.Cs @ S_U + model.Ds @ Msel
-            Phi_e[i] = model.Cz @ Z_s0 + model.Dz @ U_s0
-            Psi[i] = model.Cz @ Z_dz
-            Gam_e[i] = model.Cz @ Z_U + model.Dz @ U_U
-            Z_s0 = model.Az @ Z_s0 + model.Bz @ U_s0
-            Z_dz = model.Az @ Z_dz
-            Z_U = model.Az @ Z_U + model.Bz @ U_U
+        bos = np.repeat(np.arange(len(blocks)), blocks)
+        Phi_s, Gam_s, Phi_e, Psi, Gam_e = _lift(model, blocks, model.Cs, model.Ds)
+        yaw_parts: tuple[np.ndarray, ...] | None = None
+        if model.yaw_parts is not None:
+            C0, Cc, Csn, D0, Dc, Dsn = model.yaw_parts
+            yaw_parts = ()
+            for C, D in ((C0, D0), (Cc, Dc), (Csn, Dsn)):
+                _, _, Pe, _, Ge = _lift(model, blocks, C, D)
+                yaw_parts += (Pe, Ge)
         # reference: y_ref_i = Cz z_i + Dz r_i, z_{i+1} = Az z_i + Bz r_i (z_0 = z_veh, which is
         # in Psi through dz); Xi maps r to the forced part
         Xi = np.zeros((H * 6, H * 6))
@@ -367,7 +422,8 @@ class LiftedModel:
         for i in range(H):
             for j in range(i + 1):
                 Xi[6 * i:6 * i + 6, 6 * j:6 * j + 6] = h[i - j]
-        return cls(tuple(int(b) for b in blocks), bos, Phi_s, Gam_s, Phi_e, Psi, Gam_e, Xi)
+        return cls(tuple(int(b) for b in blocks), bos, Phi_s, Gam_s, Phi_e, Psi, Gam_e, Xi,
+                   yaw_parts)
 
     def block_map(self, nd: int) -> np.ndarray:
         """``M`` of shape (H, nd, nb * nd): sample ``i``'s acceleration from ``U``."""
@@ -376,3 +432,39 @@ class LiftedModel:
         for i, b in enumerate(self.block_of_sample):
             M[i, :, b * nd:(b + 1) * nd] = np.eye(nd)
         return M
+
+
+def _lift(model: PredictionModel, blocks: list[int], Cs: np.ndarray, Ds: np.ndarray
+          ) -> tuple[np.ndarray, ...]:
+    """``Phi_s, Gam_s, Phi_e, Psi, Gam_e`` of :class:`LiftedModel` with the sensed-motion
+    matrices ``Cs``, ``Ds`` (the outputs are linear in them)."""
+    nd, nz = model.nd, model.nz
+    ns = 2 * nd
+    H = int(sum(blocks))
+    nb = len(blocks)
+    nu = nb * nd
+    bos = np.repeat(np.arange(nb), blocks)
+    Phi_s = np.zeros((H, ns, ns))
+    Gam_s = np.zeros((H, ns, nu))
+    Phi_e = np.zeros((H, 6, ns))
+    Psi = np.zeros((H, 6, nz))
+    Gam_e = np.zeros((H, 6, nu))
+    # propagated: s (ns x [s0 | U]), z (nz x [s0 | dz | U])
+    S_s0, S_U = np.eye(ns), np.zeros((ns, nu))
+    Z_s0, Z_dz, Z_U = np.zeros((nz, ns)), np.eye(nz), np.zeros((nz, nu))
+    for i in range(H):
+        Msel = np.zeros((nd, nu))
+        b = bos[i]
+        Msel[:, b * nd:(b + 1) * nd] = np.eye(nd)
+        S_s0 = model.As @ S_s0
+        S_U = model.As @ S_U + model.Bs @ Msel
+        Phi_s[i], Gam_s[i] = S_s0, S_U
+        U_s0 = Cs @ S_s0
+        U_U = Cs @ S_U + Ds @ Msel
+        Phi_e[i] = model.Cz @ Z_s0 + model.Dz @ U_s0
+        Psi[i] = model.Cz @ Z_dz
+        Gam_e[i] = model.Cz @ Z_U + model.Dz @ U_U
+        Z_s0 = model.Az @ Z_s0 + model.Bz @ U_s0
+        Z_dz = model.Az @ Z_dz
+        Z_U = model.Az @ Z_U + model.Bz @ U_U
+    return Phi_s, Gam_s, Phi_e, Psi, Gam_e

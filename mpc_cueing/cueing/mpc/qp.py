@@ -126,14 +126,17 @@ class QPSolver(ABC):
 
     @abstractmethod
     def setup(self, P: np.ndarray, q: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray,
-              A_mask: np.ndarray | None = None) -> None:
+              A_mask: np.ndarray | None = None, P_mask: np.ndarray | None = None) -> None:
         """Build the solver for dense ``P`` (symmetric), ``A`` with the structure ``A_mask``
-        (default: the nonzeros of ``A``)."""
+        (default: the nonzeros of ``A``) and ``P`` with the upper-triangular structure
+        ``P_mask`` (default: the nonzeros of ``P``'s upper triangle)."""
 
     @abstractmethod
     def update(self, q: np.ndarray | None = None, l: np.ndarray | None = None,
-               u: np.ndarray | None = None, A: np.ndarray | None = None) -> None:
-        """Change the vectors, and the values of ``A`` (dense, on the setup's structure)."""
+               u: np.ndarray | None = None, A: np.ndarray | None = None,
+               P: np.ndarray | None = None) -> None:
+        """Change the vectors, and the values of ``A`` and ``P`` (dense, on the setup's
+        structures)."""
 
     @abstractmethod
     def solve(self) -> QPResult:
@@ -149,16 +152,17 @@ class OSQPSolver(QPSolver):
     name = "osqp"
 
     def setup(self, P: np.ndarray, q: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray,
-              A_mask: np.ndarray | None = None) -> None:
+              A_mask: np.ndarray | None = None, P_mask: np.ndarray | None = None) -> None:
         import osqp
 
         self._osqp = osqp
         st = {**OSQP_DEFAULTS, **self.settings}
         self._pattern = SparsePattern(A != 0 if A_mask is None else A_mask)
-        Pu = sp.triu(sp.csc_matrix(P), format="csc")
+        self._P_pattern = _upper_pattern(P, P_mask)
         self._solver = osqp.OSQP()
         kw = {k: v for k, v in st.items() if not (k == "time_limit" and not v)}
-        self._solver.setup(Pu, np.asarray(q, float), self._pattern.matrix(A),
+        self._solver.setup(self._P_pattern.matrix(P), np.asarray(q, float),
+                           self._pattern.matrix(A),
                            np.asarray(l, float), np.asarray(u, float), verbose=False, **kw)
         S = osqp.SolverStatus
         self._status = {
@@ -170,7 +174,8 @@ class OSQPSolver(QPSolver):
         }
 
     def update(self, q: np.ndarray | None = None, l: np.ndarray | None = None,
-               u: np.ndarray | None = None, A: np.ndarray | None = None) -> None:
+               u: np.ndarray | None = None, A: np.ndarray | None = None,
+               P: np.ndarray | None = None) -> None:
         kw: dict[str, Any] = {}
         if q is not None:
             kw["q"] = q
@@ -180,6 +185,8 @@ class OSQPSolver(QPSolver):
             kw["u"] = u
         if A is not None:
             kw["Ax"] = self._pattern.values(A)
+        if P is not None:
+            kw["Px"] = self._P_pattern.values(P)
         if kw:
             self._solver.update(**kw)
 
@@ -205,7 +212,7 @@ class PIQPSolver(QPSolver):
     name = "piqp"
 
     def setup(self, P: np.ndarray, q: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray,
-              A_mask: np.ndarray | None = None) -> None:
+              A_mask: np.ndarray | None = None, P_mask: np.ndarray | None = None) -> None:
         import piqp
 
         self._piqp = piqp
@@ -220,8 +227,9 @@ class PIQPSolver(QPSolver):
                                np.asfortranarray(A), self._inf(l), self._inf(u))
         else:
             self._pattern = SparsePattern(A != 0 if A_mask is None else A_mask)
-            Pu = sp.triu(sp.csc_matrix(P), format="csc")
-            self._solver.setup(Pu, np.asarray(q, float), None, None, self._pattern.matrix(A),
+            self._P_pattern = _upper_pattern(P, P_mask)
+            self._solver.setup(self._P_pattern.matrix(P), np.asarray(q, float), None, None,
+                               self._pattern.matrix(A),
                                self._inf(l), self._inf(u))
 
     @staticmethod
@@ -232,8 +240,11 @@ class PIQPSolver(QPSolver):
         return v
 
     def update(self, q: np.ndarray | None = None, l: np.ndarray | None = None,
-               u: np.ndarray | None = None, A: np.ndarray | None = None) -> None:
+               u: np.ndarray | None = None, A: np.ndarray | None = None,
+               P: np.ndarray | None = None) -> None:
         kw: dict[str, Any] = {}
+        if P is not None:
+            kw["P"] = (np.asfortranarray(P) if self._dense else self._P_pattern.matrix(P))
         if q is not None:
             kw["c"] = np.asarray(q, float)
         if l is not None:
@@ -257,6 +268,14 @@ class PIQPSolver(QPSolver):
         if not np.all(np.isfinite(x)):
             x = None
         return QPResult(x, status, int(self._solver.result.info.iter), dt)
+
+
+def _upper_pattern(P: np.ndarray, P_mask: np.ndarray | None) -> SparsePattern:
+    """The upper-triangular structure of ``P``: ``P_mask``'s, else ``P``'s nonzeros (the
+    diagonal always: a proximal or ADMM solver may add to it)."""
+    mask = (np.asarray(P) != 0) if P_mask is None else np.asarray(P_mask, dtype=bool)
+    mask = np.triu(mask) | np.eye(mask.shape[0], dtype=bool)
+    return SparsePattern(mask)
 
 
 _BACKENDS: dict[str, type[QPSolver]] = {"osqp": OSQPSolver, "piqp": PIQPSolver}
@@ -341,14 +360,18 @@ class CondensedQP:
         # ---------------- cost on U~
         thr = np.asarray(perceived_thresholds, float)
         We = np.asarray(w["perceived"], float) / thr ** 2
-        Ge = lifted.Gam_e.reshape(H * 6, nu) * sa
-        Wev = (perceived_discount(w.get("perceived_decay_time", 0.0), H, dt)
-               * We[None, :]).ravel() * dt
-        self._Ge_w = (Ge * Wev[:, None]).T  # (nu, 6H)
-        P = Ge.T @ (Ge * Wev[:, None])
-        self.Q_s = self._Ge_w @ lifted.Phi_e.reshape(H * 6, ns)
-        self.Q_z = self._Ge_w @ lifted.Psi.reshape(H * 6, nz)
-        self.Q_r = -(self._Ge_w @ lifted.Xi)
+        self._Wev = (perceived_discount(w.get("perceived_decay_time", 0.0), H, dt)
+                     * We[None, :]).ravel() * dt
+        # the perceived-error terms depend on the yaw the model is linearised about
+        # (PredictionModel.linearisation): P_e, Q_s_e and Q_z, Q_r, kept apart from the rest
+        self.yaw = 0.0
+        self._Xi, self._Psi = lifted.Xi, lifted.Psi.reshape(H * 6, nz)
+        if lifted.yaw_parts is not None:
+            parts = lifted.yaw_parts
+            self._Q_zr_parts = [self._linear_terms(parts[2 * k + 1]) for k in range(3)]
+        P_e, Qs_e, Q_z, Q_r = self._perception_terms(lifted.Phi_e, lifted.Gam_e)
+        P = np.zeros((nu, nu))
+        self.Q_s = np.zeros((nu, ns))
         ws = np.concatenate([_per_dof(w["position"], dofs) / self.pos_scale ** 2,
                              _per_dof(w["velocity"], dofs) / self.vel_scale ** 2])
         Gs = lifted.Gam_s.reshape(H * ns, nu) * sa
@@ -378,6 +401,10 @@ class CondensedQP:
         # the first difference is against the achieved acceleration a_prev: q += -Dm0' Wj a_prev
         self.Q_a = -(Dm[:nd].T * Wj[:nd])  # (nu, nd)
         P = 0.5 * (P + P.T)
+        self._P_rest, self._Qs_rest = P, self.Q_s
+        P = P + 0.5 * (P_e + P_e.T)
+        self.Q_s = self.Q_s + Qs_e
+        self.Q_z, self.Q_r = Q_z, Q_r
         # braking look-ahead: p + c v stays inside the limits, c = dt + v_max / (2 a_max), a
         # linear inner bound of the safety layer's braking rule v dt + v^2 / (2 a_max) <= d
         self.brake_time = np.where(np.isfinite(amax) & np.isfinite(vmax),
@@ -500,6 +527,11 @@ class CondensedQP:
         self.P[nu:, nu:] = np.diag(2.0 * soft_w)
         self.Q_s, self.Q_z, self.Q_r, self.Q_a = (2.0 * self.Q_s, 2.0 * self.Q_z,
                                                   2.0 * self.Q_r, 2.0 * self.Q_a)
+        # upper triangle of the input block and the slack diagonal: the structure P keeps when
+        # the yaw linearisation moves (OSQP's Px updates need a fixed pattern)
+        self.P_mask = np.zeros((n, n), dtype=bool)
+        self.P_mask[:nu, :nu] = np.triu(np.ones((nu, nu), dtype=bool))
+        self.P_mask[nu:, nu:] = np.eye(n_soft, dtype=bool)
         # actuator helpers
         act_lim = platform.actuator_limits if c["actuators"] else None
         if act_lim is not None and act_lim.n and np.all(np.isfinite(act_lim.max_acceleration)):
@@ -510,9 +542,55 @@ class CondensedQP:
         # leg length rows use the braking look-ahead pose p + c v
         self._Gp_pts = Gs3[pts][:, :nd, :] + self.act_brake_time * Gs3[pts][:, nd:, :]
         self._Gv_pts = Gs3[pts][:, nd:, :]
+        self._Gx_pts = Gs3[pts][:, :nd, :]
+        self._Phi_x_pts = lifted.Phi_s[pts][:, :nd, :]
         self._Phi_p_pts = (lifted.Phi_s[pts][:, :nd, :]
                            + self.act_brake_time * lifted.Phi_s[pts][:, nd:, :])
         self._Phi_v_pts = lifted.Phi_s[pts][:, nd:, :]
+
+    # ------------------------------------------------------------------ yaw linearisation
+    def _linear_terms(self, Ge_raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``Q_z``, ``Q_r`` (before the factor 2) of a lifted ``Gam_e``: linear in it."""
+        Ge_w = (Ge_raw.reshape(self.H * 6, self.nu) * self.sa * self._Wev[:, None]).T
+        return Ge_w @ self._Psi, -(Ge_w @ self._Xi)
+
+    def _perception_terms(self, Phi_e: np.ndarray, Gam_e: np.ndarray
+                          ) -> tuple[np.ndarray, ...]:
+        """``P_e, Q_s_e, Q_z, Q_r`` (before the factor 2) of the perceived-error cost for the
+        lifted outputs ``Phi_e``, ``Gam_e``; ``Q_z``, ``Q_r`` from the precomputed yaw parts
+        when there are some (a product with the (6H, 6H) ``Xi`` is too slow for a step)."""
+        H, nu = self.H, self.nu
+        Ge = Gam_e.reshape(H * 6, nu) * self.sa
+        Ge_w = (Ge * self._Wev[:, None]).T  # (nu, 6H)
+        P_e = Ge_w @ Ge
+        Qs_e = Ge_w @ Phi_e.reshape(H * 6, self.ns)
+        if self.lifted.yaw_parts is None:
+            Q_z, Q_r = Ge_w @ self._Psi, -(Ge_w @ self._Xi)
+        else:
+            c, s = np.cos(self.yaw), np.sin(self.yaw)
+            (z0, r0), (zc, rc), (zs, rs) = self._Q_zr_parts
+            Q_z, Q_r = z0 + c * zc + s * zs, r0 + c * rc + s * rs
+        return P_e, Qs_e, Q_z, Q_r
+
+    @property
+    def yaw_dependent(self) -> bool:
+        """Whether :meth:`set_yaw` can change the problem."""
+        return self.lifted.yaw_parts is not None
+
+    def set_yaw(self, yaw: float) -> None:
+        """Relinearise the perceived-error cost about platform yaw ``yaw`` (rad): ``P`` (on
+        :attr:`P_mask`), ``Q_s``, ``Q_z`` and ``Q_r`` change, the constraints do not (they are
+        on the DOF coordinates). A no-op on a model without yaw dependence."""
+        if not self.yaw_dependent:
+            return
+        self.yaw = float(yaw)
+        Phi_e, Gam_e = self.lifted.outputs_at(self.yaw)
+        P_e, Qs_e, Q_z, Q_r = self._perception_terms(Phi_e, Gam_e)
+        nu = self.nu
+        P = self._P_rest + 0.5 * (P_e + P_e.T)
+        self.P[:nu, :nu] = 2.0 * P
+        self.Q_s = 2.0 * (self._Qs_rest + Qs_e)
+        self.Q_z, self.Q_r = 2.0 * Q_z, 2.0 * Q_r
 
     # ------------------------------------------------------------------ per step
     def linear_cost(self, s0: np.ndarray, dz: np.ndarray, r: np.ndarray,
@@ -532,25 +610,36 @@ class CondensedQP:
 
     def actuator_rows(self, s0: np.ndarray, p_bar: np.ndarray, lengths: np.ndarray,
                       jac: np.ndarray | None, A: np.ndarray | None, l: np.ndarray,
-                      u: np.ndarray) -> None:
+                      u: np.ndarray, jac_speed: np.ndarray | None = None,
+                      v_bar: np.ndarray | None = None) -> None:
         """Fill the actuator rows of ``l``, ``u`` (and of ``A`` when ``jac`` is given) in place.
 
-        The leg lengths at the constraint points are linearised about the predicted DOF poses
-        ``p_bar`` (npt, nd): ``l(p) = lengths + J (p - p_bar)`` with the exact ``lengths``
-        (npt, na) there and the Jacobians ``J`` (npt, na, nd). A new ``jac`` rewrites the rows
-        of ``A`` (a refactorisation in OSQP); with ``jac=None`` the last Jacobians are kept and
-        only the bounds move (the exact lengths at the new prediction with the previous slope).
+        Lengths: the leg lengths at the braking look-ahead poses of the constraint points are
+        linearised about the predicted look-ahead poses ``p_bar`` (npt, nd): ``l(p) = lengths
+        + J (p - p_bar)`` with the exact ``lengths`` (npt, na) there and the Jacobians ``J``
+        (npt, na, nd). A new ``jac`` rewrites the rows of ``A`` (a refactorisation in OSQP);
+        with ``jac=None`` the last Jacobians are kept and only the bounds move (the exact
+        lengths at the new prediction with the previous slope).
+
+        Speeds: ``J_v v`` at the points, with ``J_v`` the Jacobians at the predicted poses
+        themselves (not the look-ahead ones: the safety layer checks the speed where the legs
+        are). ``jac_speed`` (npt, na, nd) is given every step, with the predicted DOF
+        velocities ``v_bar`` (npt, nd): when ``jac`` is given too it becomes the rows' slope;
+        otherwise the kept slope ``J_v`` is corrected to be exact at the prediction, ``J_v v +
+        (jac_speed - J_v) v_bar``, so a stale slope errs only by ``(jac_speed - J_v)(v -
+        v_bar)``. Without ``jac_speed`` the length Jacobians serve for the speeds too.
         """
         if not self.na:
             return
         gl, gv = self.groups["actuator_length"], self.groups["actuator_speed"]
         if jac is not None:
             self._jac = jac.copy()
+            self._jac_v = (jac if jac_speed is None else jac_speed).copy()
             assert A is not None
             Jl = jac / self.len_half[None, :, None]
             A[gl.start:gl.stop, :self.nu] = np.einsum("kad,kdn->kan", Jl,
                                                       self._Gp_pts).reshape(-1, self.nu)
-            Jv = jac / self.spd[None, :, None]
+            Jv = self._jac_v / self.spd[None, :, None]
             A[gv.start:gv.stop, :self.nu] = np.einsum("kad,kdn->kan", Jv,
                                                       self._Gv_pts).reshape(-1, self.nu)
         J = self._jac
@@ -558,10 +647,25 @@ class CondensedQP:
         base = lengths + np.einsum("kad,kd->ka", J, pp - p_bar)
         l[gl.start:gl.stop] = ((self.len_lo - base) / self.len_half).ravel()
         u[gl.start:gl.stop] = ((self.len_hi - base) / self.len_half).ravel()
+        Jv = self._jac_v
         vv = np.einsum("kdn,n->kd", self._Phi_v_pts, s0)
-        sv = (np.einsum("kad,kd->ka", J, vv) / self.spd).ravel()
+        speed = np.einsum("kad,kd->ka", Jv, vv)
+        if jac_speed is not None and v_bar is not None:  # (a zero correction on a new slope)
+            speed = speed + np.einsum("kad,kd->ka", jac_speed - Jv, v_bar)
+        sv = (speed / self.spd).ravel()
         l[gv.start:gv.stop] = -1.0 - sv
         u[gv.start:gv.stop] = 1.0 - sv
+
+    def predicted_positions(self, s0: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """DOF poses (npt, nd) at the constraint points for the solution ``x`` (without the
+        braking look-ahead of :meth:`predicted_poses`)."""
+        return (np.einsum("kdn,n->kd", self._Gx_pts, x[:self.nu])
+                + np.einsum("kdn,n->kd", self._Phi_x_pts, s0))
+
+    def predicted_velocities(self, s0: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """DOF velocities (npt, nd) at the constraint points for the solution ``x``."""
+        return (np.einsum("kdn,n->kd", self._Gv_pts, x[:self.nu])
+                + np.einsum("kdn,n->kd", self._Phi_v_pts, s0))
 
     def predicted_poses(self, s0: np.ndarray, x: np.ndarray) -> np.ndarray:
         """DOF poses (npt, nd) at the constraint points for the solution ``x``."""
