@@ -59,11 +59,12 @@ class MPCCueing(CueingAlgorithm):
         horizon``; see :func:`~mpc_cueing.cueing.mpc.model.make_blocks`). The default: blocks
         of 10, 11, 12, 13, 14, 15, 17, 18, 20, 22, 23 and 25 steps at 100 Hz over 2 s (72
         inputs on six DOFs). Measured on the hexapod with Reid & Nahon against ten uniform
-        blocks of 0.2 s (hold / oracle score over the tuned classical's): lane change 0.76 -> 0.70 / 0.27 -> 0.25, bumpy road 0.89 -> 0.85 /
-        0.74 -> 0.36. A first block of one step (0.01) follows road bumps better still
-        (oracle bumpy road 0.16 x, within 1.43 x of the offline design) and improves the hold
-        lane change to 0.62 x, but OSQP at eps 1e-4 then leaves the first move poorly
-        determined: up to 60-80 % of ``a_max`` off the exact solution of the same QP, against
+        blocks of 0.2 s (hold / oracle score over the tuned classical's): lane change 0.76
+        -> 0.70 / 0.27 -> 0.25, bumpy road 0.89 -> 0.85 / 0.74 -> 0.36. A first block of one
+        step (0.01) follows road bumps better still (oracle bumpy road 0.16 x, within 1.43 x
+        of the offline design) and improves the hold lane change to 0.62 x, but OSQP at eps
+        1e-4 then leaves the first move poorly determined: up to 60-80 % of ``a_max`` off the
+        exact solution of the same QP, against
         about 5 % with 0.1 s (benchmarks/results/mpc_speed.md).
     weights : table
         ``perceived`` (6 channel weights on the perceived error in perceived thresholds, per
