@@ -205,3 +205,22 @@ def test_the_shifted_plan_stops_while_the_washout_can_still_brake():
     state = dataclasses.replace(plat.neutral_state(), pose=far.pose, velocity=v)
     a = alg._washout_acceleration(state)
     assert a[0] == pytest.approx(-plat.limits.acceleration[0])
+
+
+def test_an_unlimited_tilt_stays_inside_the_models_domain():
+    """On the unlimited platform a sustained lateral force held in the preview must not be
+    tilted for beyond the linear model's domain (constraints.model_tilt_limit)."""
+    plat = IdealPlatform()
+    perc = get_perception("reid-nahon")
+    n = 800
+    t = np.arange(n) * DT
+    f = np.zeros((n, 3))
+    f[:, 1] = 3.0 * np.clip((t - 0.5) / 0.5, 0, 1)
+    f[:, 2] = G
+    traj = Trajectory(t, f, np.zeros((n, 3)), name="sustained f_y")
+    alg = MPCCueing(plat, DT, perc, {})
+    res = simulate(alg, plat, traj, perc, preview="hold")
+    limit = alg.parameters["constraints"]["model_tilt_limit"]
+    assert np.abs(res.pose[:, 3:5]).max() <= 1.05 * limit
+    assert np.abs(res.pose[:, :3]).max() < 20.0  # no runaway translation
+    assert res.diagnostics["fallbacks"] == 0

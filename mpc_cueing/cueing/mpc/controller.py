@@ -87,8 +87,12 @@ class MPCCueing(CueingAlgorithm):
         follow the exact leg lengths of the predicted plan every step, the slopes are
         refreshed at this interval, because a new ``A`` costs OSQP a refactorisation),
         ``terminal`` (``"rest"``: at rest inside the limits at the horizon's end, or
-        ``"none"``), ``soft_penalty`` and ``terminal_penalty`` (weights of the squared slacks,
-        in limit units).
+        ``"none"``), ``model_tilt_limit`` (rad, default 0.3: the soft limit of a roll or pitch
+        DOF the platform does not limit; the prediction model is linearised about level, and
+        on the unlimited ``ideal-6dof`` the held-preview plan rolled past 50 deg and diverged,
+        hold score 864 on the brake run, 1.17 with this; 0 = none),
+        ``soft_penalty`` and ``terminal_penalty`` (weights of the squared slacks, in limit
+        units).
     solver : table
         ``backend`` (``"osqp"`` or ``"piqp"``), ``max_time_ms`` (a solve longer than this is
         treated as a failure, as a time overrun; default 0 = none: the OSQP iteration cap bounds
@@ -178,6 +182,7 @@ class MPCCueing(CueingAlgorithm):
                 "soft_penalty": 1e6,
                 "terminal_penalty": 1e2,
                 "relinearise_every": 10,
+                "model_tilt_limit": 0.3,
             },
             "solver": {
                 "backend": "osqp",
@@ -234,6 +239,10 @@ class MPCCueing(CueingAlgorithm):
         if not isinstance(c["relinearise_every"], int) or c["relinearise_every"] < 1:
             raise ConfigError(f"mpc: constraints.relinearise_every must be a positive integer "
                               f"(steps), got {c['relinearise_every']!r}")
+        mtl = c["model_tilt_limit"]
+        if isinstance(mtl, bool) or not isinstance(mtl, (int, float)) or not mtl >= 0:
+            raise ConfigError(f"mpc: constraints.model_tilt_limit must be a number >= 0 rad "
+                              f"(0 = none), got {mtl!r}")
         if c["terminal"] not in ("rest", "none"):
             raise ConfigError(f"mpc: constraints.terminal must be 'rest' or 'none', got "
                               f"{c['terminal']!r}")

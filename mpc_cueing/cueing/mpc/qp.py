@@ -348,7 +348,14 @@ class CondensedQP:
         self.nd, self.nz, self.ns, self.H, self.nb, self.nu = nd, nz, ns, H, nb, nu
         dofs = model.dofs
         lim = platform.limits
-        pos = lim.position[dofs]
+        pos = lim.position[dofs].astype(float)
+        # the model is linearised about level: an unlimited tilt gets the model's domain as
+        # its (soft) limit, or the plan tilts to where the linear model mistakes the force
+        tilt_domain = float(c.get("model_tilt_limit") or np.inf)
+        for j, d in enumerate(dofs):
+            if d in (3, 4):
+                pos[j] = np.where(np.isfinite(pos[j]), pos[j],
+                                  np.array([-tilt_domain, tilt_domain]))
         vmax = lim.velocity[dofs].astype(float)
         amax = lim.acceleration[dofs].astype(float)
         half = 0.5 * (pos[:, 1] - pos[:, 0])
