@@ -284,8 +284,9 @@ def write(out: dict[str, Any], directory: Path) -> None:
               "brake, lane-change, city, oracle score <= 0.55, oracle / offline <= 1.15; step "
               "CPU time median <= 2 ms, max <= 10 ms.", "",
               "| scenario | hold | hold f RMS | oracle | oracle/offline | hold-previous | "
-              "oracle-previous | hold CPU ms med/max | oracle CPU ms med/max |",
-              "|" + "---|" * 9]
+              "oracle-previous | hold CPU ms med/max | oracle CPU ms med/max | "
+              "first move err / a_max max (hold, oracle) |",
+              "|" + "---|" * 10]
 
     def g(row: dict[str, Any], label: str, key: str) -> str:
         return f"{row[label][key]:.3f}" if label in row else ""
@@ -296,6 +297,13 @@ def write(out: dict[str, Any], directory: Path) -> None:
         c = row[label]["step_cpu_ms"]
         return f"{c['median']:.2f}/{c['max']:.2f}"
 
+    def fm_max(row: dict[str, Any]) -> str:
+        vals = []
+        for label in ("hold", "oracle"):
+            fm = row.get(label, {}).get("first_move_error_over_amax")
+            vals.append(f"{fm['max']:.4f}" if fm else "-")
+        return ", ".join(vals)
+
     for sc, row in out["scenarios"].items():
         lines.append(f"| {sc} | {g(row, 'hold', 'ratio_to_classical')} | "
                      f"{g(row, 'hold', 'specific_force_rms_ratio')} | "
@@ -303,7 +311,7 @@ def write(out: dict[str, Any], directory: Path) -> None:
                      f"{row['oracle_over_offline']:.3f} | "
                      f"{g(row, 'hold-previous', 'ratio_to_classical')} | "
                      f"{g(row, 'oracle-previous', 'ratio_to_classical')} | "
-                     f"{cpu(row, 'hold')} | {cpu(row, 'oracle')} |")
+                     f"{cpu(row, 'hold')} | {cpu(row, 'oracle')} | {fm_max(row)} |")
     (directory / "mpc_speed.md").write_text("\n".join(lines) + "\n")
 
 

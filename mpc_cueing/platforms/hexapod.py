@@ -149,11 +149,8 @@ class HexapodPlatform(Platform):
         if p.ndim == 1:
             r = _rot(p[3:])
             return self._plat @ r.T + (self._offset + p[:3])
-        from ..kinematics import rotation_matrix
-
-        r = rotation_matrix(p[:, 3:])
-        return (np.einsum("nij,kj->nki", r, self._plat) + self._offset[None]
-                + p[:, None, :3])
+        r = _rotations(p[:, 3:])
+        return self._plat @ r.transpose(0, 2, 1) + (self._offset[None] + p[:, None, :3])
 
     def inverse_kinematics(self, pose: np.ndarray) -> np.ndarray:
         """Leg lengths (m): (6,) -> (6,), (N, 6) -> (N, 6)."""
@@ -191,12 +188,21 @@ class HexapodPlatform(Platform):
         p = np.asarray(pose, dtype=float)
         if p.ndim == 1:
             return self.lengths_and_jacobian(p)[1]
-        r, dr = rotation_and_derivatives(p[:, 3:])
-        d = (np.einsum("nij,kj->nki", r, self._plat) + self._offset[None] + p[:, None, :3])
-        u = d / np.linalg.norm(d, axis=-1, keepdims=True)
+        # the formula of lengths_and_jacobian, vectorised over the poses (closed-form
+        # rotation entries: far cheaper than composing elementary rotations for small N)
+        r = _rotations(p[:, 3:])
+        ct, cy, sy, st = np.cos(p[:, 4]), np.cos(p[:, 5]), np.sin(p[:, 5]), np.sin(p[:, 4])
+        rp = self._plat @ r.transpose(0, 2, 1)  # (N, 6, 3): R p_i
+        d = rp + (self._offset[None] + p[:, None, :3])
+        u = d / np.sqrt((d * d).sum(axis=-1))[..., None]
+        cross = rp[..., _I1] * u[..., _I2] - rp[..., _I2] * u[..., _I1]
+        axes = np.zeros((p.shape[0], 3, 3))
+        axes[:, 0, 0], axes[:, 0, 1] = cy * ct, -sy
+        axes[:, 1, 0], axes[:, 1, 1] = sy * ct, cy
+        axes[:, 2, 0], axes[:, 2, 2] = -st, 1.0
         jac = np.empty(p.shape[:1] + (6, 6))
         jac[..., :3] = u
-        jac[..., 3:] = np.einsum("nij,nkjl,il->nik", u, dr, self._plat)
+        jac[..., 3:] = cross @ axes
         return jac
 
     def forward_kinematics(self, lengths: np.ndarray, guess: np.ndarray | None = None,
@@ -414,3 +420,17 @@ class LegServoActuators(ActuatorModel):
         out = self._state.copy()
         out.reference = self._ref.copy()
         return out
+
+
+def _rotations(euler: np.ndarray) -> np.ndarray:
+    """``Rz(yaw) Ry(pitch) Rx(roll)`` for (N, 3) angles as (N, 3, 3), entry by entry (the
+    kinematics module's composition of elementary rotations costs several times more for
+    the handful of poses a controller step needs)."""
+    cp, sp = np.cos(euler[:, 0]), np.sin(euler[:, 0])
+    ct, st = np.cos(euler[:, 1]), np.sin(euler[:, 1])
+    cy, sy = np.cos(euler[:, 2]), np.sin(euler[:, 2])
+    r = np.empty((euler.shape[0], 3, 3))
+    r[:, 0, 0], r[:, 0, 1], r[:, 0, 2] = cy * ct, cy * st * sp - sy * cp, cy * st * cp + sy * sp
+    r[:, 1, 0], r[:, 1, 1], r[:, 1, 2] = sy * ct, sy * st * sp + cy * cp, sy * st * cp - cy * sp
+    r[:, 2, 0], r[:, 2, 1], r[:, 2, 2] = -st, ct * sp, ct * cp
+    return r

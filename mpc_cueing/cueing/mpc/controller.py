@@ -514,6 +514,9 @@ class MPCCueing(CueingAlgorithm):
     def _sensed(self, state: PlatformState) -> np.ndarray:
         """The exact deviation from rest ``(f - (0, 0, g), omega)`` (6,) at the head for the
         achieved state, by the platform's own head motion (as the harness evaluates it)."""
+        if type(self.platform).head_motion is Platform.head_motion:
+            # the generic kinematics: the model's compiled CasADi expression of the same
+            return self.model.sensed_exact(state.pose, state.velocity, state.acceleration)
         f, omega = self.platform.head_motion(state.pose, state.velocity, state.acceleration)
         return np.concatenate([np.asarray(f, float) - REST[:3], np.asarray(omega, float)])
 
