@@ -224,3 +224,35 @@ def test_an_unlimited_tilt_stays_inside_the_models_domain():
     assert np.abs(res.pose[:, 3:5]).max() <= 1.05 * limit
     assert np.abs(res.pose[:, :3]).max() < 20.0  # no runaway translation
     assert res.diagnostics["fallbacks"] == 0
+
+
+def test_actuator_check_with_braking_refuses_a_leg_that_cannot_stop():
+    plat = load_platform("hexapod")
+    act = plat.actuator_limits
+    dt = 0.01
+    # a leg 2 mm from its stroke end, moving toward it at 0.4 m/s: within stroke and speed,
+    # but the braking distance 0.4^2 / (2 * 10) = 8 mm is not there
+    prev = np.full(act.n, 1.5)
+    prev[0] = act.max_length[0] - 0.006
+    lengths = prev.copy()
+    lengths[0] += 0.4 * dt
+    assert plat.actuators_ok(lengths, prev, dt)
+    assert not plat.actuators_ok(lengths, prev, dt, braking=True)
+    # far from the end the same speed is fine
+    prev[0], lengths[0] = 1.5, 1.5 + 0.4 * dt
+    assert plat.actuators_ok(lengths, prev, dt, braking=True)
+
+
+def test_the_c_export_warns_that_it_keeps_the_neutral_yaw_linearisation(tmp_path):
+    from mpc_cueing.export.mpc_codegen import export_mpc_c
+
+    plat = load_platform("rpz-3dof")  # no yaw: nothing to warn about
+    per = get_perception("reid-nahon")
+    params = {"horizon": 0.5, "n_blocks": 5, "constraints": {"actuators": False}}
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        export_mpc_c(MPCCueing(plat, DT, per, params), tmp_path / "a")
+    with pytest.warns(UserWarning, match="neutral yaw"):
+        export_mpc_c(MPCCueing(load_platform("hexapod"), DT, per, params), tmp_path / "b")
