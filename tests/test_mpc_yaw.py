@@ -256,3 +256,36 @@ def test_the_c_export_warns_that_it_keeps_the_neutral_yaw_linearisation(tmp_path
         export_mpc_c(MPCCueing(plat, DT, per, params), tmp_path / "a")
     with pytest.warns(UserWarning, match="neutral yaw"):
         export_mpc_c(MPCCueing(load_platform("hexapod"), DT, per, params), tmp_path / "b")
+
+
+def test_the_blend_predictor_takes_one_time_per_channel():
+    """Per channel: a long low-pass with a short decay is a pure decay; a short low-pass with
+    a long decay holds the sample (the prediction the controller hands its QP)."""
+    plat = load_platform("hexapod")
+    perc = get_perception("reid-nahon")
+    params = {"horizon": 0.5, "n_blocks": 5,
+              "predictor": {"kind": "blend", "lowpass_time": [1e-3, 1e3, 1.0, 1.0, 1.0, 1.0],
+                            "decay_time": [1e3, 0.1, 1.0, 1.0, 1.0, 1.0]}}
+    alg = MPCCueing(plat, DT, perc, params)
+    seen = {}
+    orig = alg.qp.linear_cost
+
+    def linear_cost(s0, dz, r, a_prev):
+        seen["r"] = r.reshape(alg.H, 6)
+        return orig(s0, dz, r, a_prev)
+
+    alg.qp.linear_cost = linear_cost
+    from mpc_cueing.signals import Sample
+
+    # the low-pass starts in the steady state of the first sample (rest), then the step
+    rest = Sample(k=0, t=0.0, f=np.array([0.0, 0.0, G]), omega=np.zeros(3))
+    cmd = alg.step(rest, None, plat.neutral_state())
+    sample = Sample(k=1, t=DT, f=np.array([1.0, 1.0, G]), omega=np.zeros(3))
+    alg.step(sample, None, dataclasses.replace(plat.neutral_state(), pose=cmd.pose))
+    r = seen["r"]
+    t = np.arange(alg.H) * DT
+    np.testing.assert_allclose(r[:, 0], 1.0, rtol=1e-6)  # f_x held
+    # f_y: the low-pass has barely moved, the rest decays over 0.1 s
+    np.testing.assert_allclose(r[:, 1], np.exp(-t / 0.1), atol=2e-5)
+    with pytest.raises(Exception, match="predictor.decay_time"):
+        MPCCueing(plat, DT, perc, {"predictor": {"kind": "blend", "decay_time": [1.0, 2.0]}})

@@ -107,6 +107,16 @@ class MPCCueing(CueingAlgorithm):
         sample, for simulators without preview; ``kind = "blend"`` holds the low-passed
         reference (first order, ``lowpass_time`` s) and lets the rest (the current deviation
         minus its low-passed value) decay: sustained cues are held, transients decay.
+        ``decay_time`` and ``lowpass_time`` are a number or six (one per channel). Measured
+        in ``hold`` (hexapod, Reid & Nahon; score and f RMS over the tuned classical's,
+        against the default hold QP's in brackets): ``blend`` with 1 s and 1 s on every
+        channel, city 0.61 / 0.51 (0.77 / 0.70) but lane change 0.86 / 0.72 (0.70 / 0.64): a
+        held low-passed lateral force is the wrong guess in a lane change. Per channel,
+        ``lowpass_time = [0.5, 10, 10, 10, 10, 10]`` and ``decay_time = [3, 0.4, 0.15, 0.3,
+        0.7, 0.3]`` (a sustained longitudinal force is held, everything else decays): brake
+        0.49 / 0.47 (0.53 / 0.51), lane change 0.67 / 0.60 (0.70 / 0.64), city 0.65 / 0.59
+        (0.77 / 0.70), lap 0.61 (0.60), step steer 0.78 (0.75), but slalom 0.90 (0.81) and
+        bumpy road 1.01 (0.85); the same geometric mean, 0.71 x.
     hold : table
         The perceived-error weighting used when the preview carries no prediction: every row
         equal to the first (the harness's ``hold`` mode, or no preview) with ``predictor.kind =
@@ -267,8 +277,11 @@ class MPCCueing(CueingAlgorithm):
             raise ConfigError(f"mpc: predictor.kind must be 'preview', 'decay' or 'blend', "
                               f"got {pr['kind']!r}")
         for key in ("decay_time", "lowpass_time"):
-            if not float(pr[key]) > 0:
-                raise ConfigError(f"mpc: predictor.{key} must be positive (s)")
+            v = np.asarray(pr[key], dtype=float) if not isinstance(pr[key], str) else None
+            if v is None or v.shape not in ((), (6,)) or not np.all(v > 0) or not np.all(
+                    np.isfinite(v)):
+                raise ConfigError(f"mpc: predictor.{key} must be positive (s), a number or six "
+                                  f"(one per channel), got {pr[key]!r}")
         hd = p["hold"]
         if not isinstance(hd["detect"], bool):
             raise ConfigError("mpc: hold.detect must be true or false")
@@ -325,9 +338,11 @@ class MPCCueing(CueingAlgorithm):
                                     P_mask=self.qp_hold.P_mask)
         self._amax = self.platform.limits.acceleration[self.model.dofs]
         self._predictor = pr["kind"]
+        tau_d = np.broadcast_to(np.asarray(pr["decay_time"], float), (6,))
         self._decay = (None if pr["kind"] == "preview" else
-                       np.exp(-np.arange(H) * dt / float(pr["decay_time"]))[:, None])
-        self._lp_gain = 1.0 - math.exp(-dt / float(pr["lowpass_time"]))
+                       np.exp(-np.arange(H)[:, None] * dt / tau_d[None, :]))
+        self._lp_gain = 1.0 - np.exp(-dt / np.broadcast_to(np.asarray(pr["lowpass_time"],
+                                                                      float), (6,)))
         self._omega_w = 2 * math.pi * float(p["fallback"]["washout_frequency"])
         self._vector_jac = True
         self._relin_every = int(c["relinearise_every"])
