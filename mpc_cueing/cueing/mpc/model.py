@@ -48,7 +48,8 @@ from ...constants import CHANNELS, G
 from ...perception.base import PerceptionModel
 from ...platforms.base import Platform
 
-__all__ = ["PredictionModel", "LiftedModel", "sensed_motion_expression", "make_blocks"]
+__all__ = ["PredictionModel", "LiftedModel", "sensed_motion_expression", "make_blocks",
+           "at_yaw"]
 
 
 def _rot(phi: Any, theta: Any, psi: Any) -> Any:
@@ -197,9 +198,9 @@ class PredictionModel:
         (rad); at ``yaw = 0`` these are the model's ``Cs``, ``Ds``."""
         if self.yaw_parts is None:
             return self.Cs, self.Ds
-        c, s = math.cos(yaw), math.sin(yaw)
         C0, Cc, Csn, D0, Dc, Dsn = self.yaw_parts
-        return C0 + c * Cc + s * Csn, D0 + c * Dc + s * Dsn
+        Cs, Ds = at_yaw(((C0, D0), (Cc, Dc), (Csn, Dsn)), yaw)
+        return Cs, Ds
 
     @property
     def nd(self) -> int:
@@ -298,6 +299,13 @@ class PredictionModel:
         return np.array(self.sensed(pose, velocity, acceleration)).reshape(6)
 
 
+def at_yaw(parts: tuple[tuple[np.ndarray, ...], ...], yaw: float) -> tuple[np.ndarray, ...]:
+    """``X0 + cos(yaw) Xc + sin(yaw) Xs`` for each matrix of ``parts = (X0s, Xcs, Xss)`` (the
+    yaw dependence of the model's linearisation and of everything linear in it)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return tuple(x0 + c * xc + s * xs for x0, xc, xs in zip(*parts, strict=True))
+
+
 def _yaw_decomposition(jac: Any, nd: int, iyaw: int) -> tuple[np.ndarray, ...] | None:
     """``(Cs0, Csc, Css, Ds0, Dsc, Dss)`` with ``M(psi) = M0 + cos(psi) Mc + sin(psi) Ms`` for
     the Jacobians ``M = (Cs, Ds)`` about rest at yaw ``psi``, or None when they do not depend
@@ -384,9 +392,9 @@ class LiftedModel:
         """``(Phi_e, Gam_e)`` of the model linearised about rest at yaw ``yaw`` (rad)."""
         if self.yaw_parts is None:
             return self.Phi_e, self.Gam_e
-        c, s = math.cos(yaw), math.sin(yaw)
         P0, G0, Pc, Gc, Ps, Gs = self.yaw_parts
-        return P0 + c * Pc + s * Ps, G0 + c * Gc + s * Gs
+        Phi_e, Gam_e = at_yaw(((P0, G0), (Pc, Gc), (Ps, Gs)), yaw)
+        return Phi_e, Gam_e
 
     @property
     def H(self) -> int:

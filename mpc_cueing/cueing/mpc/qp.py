@@ -574,9 +574,9 @@ class CondensedQP:
         if self.lifted.yaw_parts is None:
             Q_z, Q_r = Ge_w @ self._Psi, -(Ge_w @ self._Xi)
         else:
-            c, s = np.cos(self.yaw), np.sin(self.yaw)
-            (z0, r0), (zc, rc), (zs, rs) = self._Q_zr_parts
-            Q_z, Q_r = z0 + c * zc + s * zs, r0 + c * rc + s * rs
+            from .model import at_yaw
+
+            Q_z, Q_r = at_yaw(tuple(self._Q_zr_parts), self.yaw)
         return P_e, Qs_e, Q_z, Q_r
 
     @property
