@@ -225,10 +225,7 @@ class MPCCueing(CueingAlgorithm):
         pv = np.asarray(w["perceived"], dtype=float)
         if pv.shape != (6,) or np.any(pv < 0) or not np.all(np.isfinite(pv)):
             raise ConfigError("mpc: weights.perceived must be 6 non-negative numbers")
-        tau = np.asarray(w["perceived_decay_time"], dtype=float)
-        if tau.shape not in ((), (6,)) or not np.all(tau >= 0) or not np.all(np.isfinite(tau)):
-            raise ConfigError("mpc: weights.perceived_decay_time must be >= 0 s (0 = none), a "
-                              "number or six (one per perceived channel)")
+        _per_channel(w["perceived_decay_time"], "weights.perceived_decay_time")
         for key in ("position", "velocity", "acceleration", "jerk", "terminal_position",
                     "terminal_velocity"):
             v = np.asarray(w[key], dtype=float)
@@ -277,21 +274,14 @@ class MPCCueing(CueingAlgorithm):
             raise ConfigError(f"mpc: predictor.kind must be 'preview', 'decay' or 'blend', "
                               f"got {pr['kind']!r}")
         for key in ("decay_time", "lowpass_time"):
-            v = np.asarray(pr[key], dtype=float) if not isinstance(pr[key], str) else None
-            if v is None or v.shape not in ((), (6,)) or not np.all(v > 0) or not np.all(
-                    np.isfinite(v)):
-                raise ConfigError(f"mpc: predictor.{key} must be positive (s), a number or six "
-                                  f"(one per channel), got {pr[key]!r}")
+            _per_channel(pr[key], f"predictor.{key}", positive=True)
         hd = p["hold"]
         if not isinstance(hd["detect"], bool):
             raise ConfigError("mpc: hold.detect must be true or false")
         hpv = np.asarray(hd["perceived"], dtype=float)
         if hpv.shape != (6,) or np.any(hpv < 0) or not np.all(np.isfinite(hpv)):
             raise ConfigError("mpc: hold.perceived must be 6 non-negative numbers")
-        htau = np.asarray(hd["perceived_decay_time"], dtype=float)
-        if htau.shape not in ((), (6,)) or not np.all(htau >= 0) or not np.all(np.isfinite(htau)):
-            raise ConfigError("mpc: hold.perceived_decay_time must be >= 0 s (0 = none), a "
-                              "number or six (one per perceived channel)")
+        htau = _per_channel(hd["perceived_decay_time"], "hold.perceived_decay_time")
         if not float(p["fallback"]["washout_frequency"]) > 0:
             raise ConfigError("mpc: fallback.washout_frequency must be positive (Hz)")
         yaw_step = p["linearisation"]["yaw_step"]
@@ -347,6 +337,8 @@ class MPCCueing(CueingAlgorithm):
         self._vector_jac = True
         self._relin_every = int(c["relinearise_every"])
         self._yaw_step = float(yaw_step) if self.qp.yaw_dependent else 0.0
+        # the generic kinematics: the model's compiled CasADi expression of the same
+        self._generic_head = type(self.platform).head_motion is Platform.head_motion
         self.fail_next = 0  # test hook: the next ``fail_next`` solves are reported failed
         self._reset_internal(None, self.platform.neutral_state())
 
@@ -529,8 +521,7 @@ class MPCCueing(CueingAlgorithm):
     def _sensed(self, state: PlatformState) -> np.ndarray:
         """The exact deviation from rest ``(f - (0, 0, g), omega)`` (6,) at the head for the
         achieved state, by the platform's own head motion (as the harness evaluates it)."""
-        if type(self.platform).head_motion is Platform.head_motion:
-            # the generic kinematics: the model's compiled CasADi expression of the same
+        if self._generic_head:
             return self.model.sensed_exact(state.pose, state.velocity, state.acceleration)
         f, omega = self.platform.head_motion(state.pose, state.velocity, state.acceleration)
         return np.concatenate([np.asarray(f, float) - REST[:3], np.asarray(omega, float)])
@@ -663,6 +654,22 @@ def _positive(p: Mapping[str, Any], key: str) -> float:
         raise ConfigError(f"mpc: {key} must be a number, got {p[key]!r}") from None
     if not (math.isfinite(v) and v > 0):
         raise ConfigError(f"mpc: {key} must be positive, got {p[key]!r}")
+    return v
+
+
+def _per_channel(value: Any, key: str, positive: bool = False) -> np.ndarray:
+    """A time per perceived channel, s: a number or six, finite and >= 0 (0 = none) or, with
+    ``positive``, > 0; raises :class:`ConfigError` naming ``key`` otherwise."""
+    try:
+        v = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        v = None
+    ok = v is not None and v.shape in ((), (6,)) and bool(np.all(np.isfinite(v)))
+    ok = ok and bool(np.all(v > 0) if positive else np.all(v >= 0))
+    if not ok:
+        need = "positive (s)" if positive else ">= 0 s (0 = none)"
+        raise ConfigError(f"mpc: {key} must be {need}, a number or six (one per perceived "
+                          f"channel), got {value!r}")
     return v
 
 

@@ -31,6 +31,8 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from .model import at_yaw
+
 __all__ = ["QPResult", "QPSolver", "OSQPSolver", "PIQPSolver", "make_solver", "SparsePattern",
            "OSQP_DEFAULTS", "PIQP_DEFAULTS"]
 
@@ -574,8 +576,6 @@ class CondensedQP:
         if self.lifted.yaw_parts is None:
             Q_z, Q_r = Ge_w @ self._Psi, -(Ge_w @ self._Xi)
         else:
-            from .model import at_yaw
-
             Q_z, Q_r = at_yaw(tuple(self._Q_zr_parts), self.yaw)
         return P_e, Qs_e, Q_z, Q_r
 
