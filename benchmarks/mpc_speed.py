@@ -52,11 +52,12 @@ from mpc_cueing.vehicle import make_scenario
 #: Hold mode with the controller's own predictor: the current deviation decaying over 0.5 s
 #: (it needs only the current sample, like ``hold``).
 HOLD_PREDICTOR = {"predictor": {"kind": "decay", "decay_time": 0.5}}
-#: The block, terminal and linearisation defaults before this version (ten uniform 0.2 s blocks,
-#: one terminal weight for every DOF, the model linearised about neutral only): the "before"
-#: rows.
-PREVIOUS_DEFAULTS = {"first_block": 0.2, "n_blocks": 10, "weights": {"terminal_position": 0.5},
-                     "linearisation": {"yaw_step": 0.0}}
+#: The defaults before this version (the solver on the plain inputs, not whitened; a held
+#: preview kept held, with the previous hold discount): the "before" rows. (The previous
+#: washout's braking, every DOF at its own limit, is not a parameter and is not reproduced.)
+PREVIOUS_DEFAULTS = {"solver": {"whiten": False},
+                     "hold": {"predictor": "held",
+                              "perceived_decay_time": [1.5, 0.4, 0.15, 0.3, 0.7, 0.3]}}
 #: label -> (preview mode, parameters)
 RUNS: dict[str, tuple[str, dict[str, Any]]] = {
     "hold": ("hold", {}),

@@ -259,6 +259,10 @@ def test_offline_design_is_feasible_and_beats_the_neutral_platform():
     ({"nonsense": 1}, "nonsense"),
     ({"hold": {"perceived": [1, 1, 1]}}, "hold.perceived"),
     ({"hold": {"perceived_decay_time": -1.0}}, "hold.perceived_decay_time"),
+    ({"hold": {"predictor": "crystal-ball"}}, "hold.predictor"),
+    ({"hold": {"decay_time": 0.0}}, "hold.decay_time"),
+    ({"hold": {"lowpass_time": [1.0, 2.0]}}, "hold.lowpass_time"),
+    ({"solver": {"whiten": "yes"}}, "solver.whiten"),
     ({"weights": {"perceived_decay_time": [1.0, 2.0]}}, "weights.perceived_decay_time"),
 ])
 def test_bad_parameters_name_the_key(params, key):
@@ -319,3 +323,31 @@ def test_a_held_preview_is_solved_with_the_hold_weights():
     res = simulate(off, plat, traj, perc, preview="hold")
     assert res.diagnostics["hold_solves"] == 0
     assert res.score != pytest.approx(runs["hold"].score, rel=1e-6)
+
+
+def test_the_hold_predictor_replaces_only_held_previews():
+    """``hold.predictor = "blend"``: a held preview is replaced by the blend prediction (the
+    same as ``predictor.kind = "blend"`` with those times), a true future is used as given."""
+    plat = load_platform("hexapod")
+    perc = get_perception("reid-nahon")
+    traj = _smooth_reference(150, np.array([2.0, 1.5, 0.3, 0.05, 0.05, 0.1]),
+                             np.array([0.3, 0.4, 0.5, 0.3, 0.4, 0.2]), np.zeros(6))
+    times = {"lowpass_time": [0.5, 10, 10, 10, 10, 10], "decay_time": [3, 0.4, 0.15, 0.3, 0.7,
+                                                                      0.3]}
+    base = {"horizon": 1.0, "n_blocks": 5}
+    # without a hold QP (hold weights = base weights), so both solve the base QP
+    in_hold = {**base, "hold": {"predictor": "blend", "perceived_decay_time": 0.0, **times}}
+    everywhere = {**base, "predictor": {"kind": "blend", **times}}
+    a = simulate(MPCCueing(plat, DT, perc, in_hold), plat, traj, perc, preview="hold")
+    b = simulate(MPCCueing(plat, DT, perc, everywhere), plat, traj, perc, preview="hold")
+    assert a.diagnostics["hold_predictions"] == traj.n
+    assert np.array_equal(a.pose, b.pose)
+    plain = {**base, "hold": {"predictor": "held", "perceived_decay_time": 0.0}}
+    c = simulate(MPCCueing(plat, DT, perc, plain), plat, traj, perc, preview="hold")
+    assert not np.allclose(a.pose, c.pose)
+    # oracle: the true future is used as is; only the last sample's preview (the trajectory's
+    # end, padded with it) is constant
+    o = simulate(MPCCueing(plat, DT, perc, in_hold), plat, traj, perc, preview="oracle")
+    p = simulate(MPCCueing(plat, DT, perc, plain), plat, traj, perc, preview="oracle")
+    assert o.diagnostics["hold_predictions"] == 1
+    assert np.array_equal(o.pose[:-1], p.pose[:-1])

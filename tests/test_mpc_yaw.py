@@ -207,6 +207,32 @@ def test_the_shifted_plan_stops_while_the_washout_can_still_brake():
     assert a[0] == pytest.approx(-plat.limits.acceleration[0])
 
 
+def test_the_washout_brakes_along_the_path():
+    """The state a lap's hold run reached with legs 3 and 4 within 3.5 mm of their full stroke
+    while surge and pitch moved tangent to it: braking every DOF at its own limit bends the
+    path and runs those legs 9 mm past their end; braking along the path (all DOFs stop
+    together) keeps them inside, and the check accepts the state."""
+    plat = load_platform("hexapod")
+    alg = MPCCueing(plat, DT, get_perception("reid-nahon"), {"horizon": 0.5, "n_blocks": 5})
+    from mpc_cueing.platforms.base import PlatformCommand
+
+    pose = np.array([-0.270, 0.0, 0.139, 0.0, 0.456, 0.0])
+    vel = np.array([-0.774, 0.001, -0.301, 0.012, 0.677, 0.002])
+    amax = plat.limits.acceleration
+    p, v, over = pose.copy(), vel.copy(), []
+    while np.any(v):  # each DOF at its own limit
+        a = np.clip(-v / DT, -amax, amax)
+        p, v = p + v * DT + 0.5 * a * DT ** 2, v + a * DT
+        v[np.abs(v) < 1e-12] = 0.0
+        over.append(np.max(plat.inverse_kinematics(p) - plat.actuator_limits.max_length))
+    assert max(over) > 0.005
+    assert alg._stoppable(PlatformCommand(pose, vel, np.zeros(6)))
+    a = alg._braking(vel, amax)
+    t = np.abs(vel) / amax
+    assert np.all(np.abs(a) <= amax * (1 + 1e-12))
+    assert np.allclose(a, -vel / t.max())  # all stop together, the slowest at its limit
+
+
 def test_an_unlimited_tilt_stays_inside_the_models_domain():
     """On the unlimited platform a sustained lateral force held in the preview must not be
     tilted for beyond the linear model's domain (constraints.model_tilt_limit)."""

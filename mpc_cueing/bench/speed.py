@@ -302,7 +302,8 @@ def _osqp_route(alg: Any, P: np.ndarray, first: dict[str, Any],
                 settings: dict[str, Any]) -> Callable[..., Any]:
     from ..cueing.mpc.qp import make_solver
 
-    s = make_solver("osqp", dict(settings))
+    # the controller's formulation: whitened inputs when it solves with them
+    s = make_solver("osqp", dict(settings), getattr(alg, "_whiten", 0))
     s.setup(P, first["q"], first["A"], first["l"], first["u"], A_mask=alg.qp.A_mask)
 
     def solve(r: dict[str, Any]) -> np.ndarray | None:

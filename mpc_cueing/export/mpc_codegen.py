@@ -6,8 +6,10 @@ What :func:`export_mpc_c` writes into a directory
 Which QP: the controller may hold two with the same rows, the base QP (for a preview) and
 the hold QP (perceived-error weights for a preview that is the current sample held: the
 real-time case). ``mode="hold"`` (the default when there is a hold QP) generates the hold
-QP's solver and cost, ``mode="preview"`` the base one; the controller's ``blend`` and
-``decay`` predictors are not generated (the caller passes the preview, or NULL to hold).
+QP's solver and cost, ``mode="preview"`` the base one. In ``hold`` mode the blend prediction
+that replaces a held preview (``hold.predictor = "blend"``, the default) is generated too
+(``mc_mpc_predictor.h``: the low-pass gains and the decay table); the ``predictor.kind``
+predictors are not (the caller passes the preview, or NULL to hold).
 
 ``osqp/``
     OSQP 1.x embedded code of the controller's QP (``solver.codegen``, embedded mode 2,
@@ -39,10 +41,17 @@ Actuator rows (``constraints.actuators = true``): for a hexapod they are generat
 Jacobians, the rows of ``A`` and their bounds, relinearised every ``relinearise_every`` steps
 as the Python controller does; ``mc_mpc_reject`` mirrors its choice of the previous plan).
 For the other platforms with actuators they are not generated: ``mc_mpc_step`` then takes
-the rows' ``A`` values (CSC data of the whole ``A``) and bounds from the caller (``Ax``,
+the rows' ``A`` values (CSC data of the whole ``A`` of the generated problem: ``A T`` when
+the solver whitens, see below) and bounds from the caller (``Ax``,
 ``l_act``, ``u_act``, NaN for rows to keep; NULL to keep all), which the Python side can
 compute (:meth:`MPCCueing._actuator_linearisation`); that path is compiled but not tested
 against Python.
+
+Whitened inputs (``solver.whiten = true``, the default): the generated OSQP solves the same
+problem as the Python solver, in the inputs ``v`` with ``x[:nu] = T v``
+(:mod:`~mpc_cueing.cueing.mpc.whiten`): the generated functions return ``T' q``, the
+actuator rows ``A T``, the predictions and the first move from ``v``, so ``mc_mpc_step``'s
+interface does not change.
 
 Not generated: the controller's safety check of each first move (``Platform.project``) and
 its fallbacks (shifted plan, washout), and its solve-time budget: ``mc_mpc_step`` returns the
@@ -82,6 +91,19 @@ def _solver_of(alg: Any, mode: str) -> Any:
     return alg._solver
 
 
+def _whitening(alg: Any, mode: str) -> np.ndarray | None:
+    """The input transformation ``T`` (nu, nu) of ``mode``'s solver when it solves in
+    whitened inputs (``x[:nu] = T v``: the generated OSQP works in ``v``), else None."""
+    T = getattr(_solver_of(alg, mode), "T", None)
+    return None if T is None else np.asarray(T, dtype=float)
+
+
+def _inner_solver(alg: Any, mode: str) -> Any:
+    """The backend solver object holding the problem OSQP generates code for."""
+    solver = _solver_of(alg, mode)
+    return getattr(solver, "inner", solver)
+
+
 def mpc_functions(alg: Any, mode: str = "preview") -> list[Any]:
     """The CasADi functions of a built :class:`~mpc_cueing.cueing.mpc.controller.MPCCueing`
     (see the module docstring); the cost of ``mode``'s QP (:func:`_cost_qp`)."""
@@ -96,8 +118,11 @@ def mpc_functions(alg: Any, mode: str = "preview") -> list[Any]:
     dz = ca.MX.sym("dz", nz)
     r = ca.MX.sym("r", 6 * H)
     ap = ca.MX.sym("a_prev", nd)
-    qv = (ca.mtimes(ca.DM(qc.Q_s), s0) + ca.mtimes(ca.DM(qc.Q_z), dz)
-          + ca.mtimes(ca.DM(qc.Q_r), r) + ca.mtimes(ca.DM(qc.Q_a), ap))
+    T = _whitening(alg, mode)
+    # in whitened inputs the linear cost is T' q and the first move T[:nd] v
+    Tq = np.eye(nu) if T is None else T.T
+    qv = (ca.mtimes(ca.DM(Tq @ qc.Q_s), s0) + ca.mtimes(ca.DM(Tq @ qc.Q_z), dz)
+          + ca.mtimes(ca.DM(Tq @ qc.Q_r), r) + ca.mtimes(ca.DM(Tq @ qc.Q_a), ap))
     if n > nu:
         qv = ca.vertcat(qv, ca.DM.zeros(n - nu, 1))
     off = ca.mtimes(ca.DM(qp.F), s0)
@@ -110,7 +135,8 @@ def mpc_functions(alg: Any, mode: str = "preview") -> list[Any]:
                         ["s0", "dz", "r", "a_prev"], ["q", "l", "u"])
     x = ca.MX.sym("x", n)
     sa = np.asarray(qp.sa, dtype=float).reshape(-1)[:nd]
-    f_move = ca.Function("mc_mpc_first_move", [x], [x[:nd] * ca.DM(sa)], ["x"], ["a0"])
+    first = x[:nd] if T is None else ca.mtimes(ca.DM(T[:nd, :]), x[:nu])
+    f_move = ca.Function("mc_mpc_first_move", [x], [first * ca.DM(sa)], ["x"], ["a0"])
     a0 = ca.MX.sym("a0", nd)
     f_cmd = ca.Function("mc_mpc_command", [s0, a0],
                         [ca.mtimes(ca.DM(m.As), s0) + ca.mtimes(ca.DM(m.Bs), a0)],
@@ -176,6 +202,9 @@ def actuator_functions(alg: Any, mode: str = "preview"
     Gp, Gv = np.asarray(qp._Gp_pts), np.asarray(qp._Gv_pts)
     Php, Phv = np.asarray(qp._Phi_p_pts), np.asarray(qp._Phi_v_pts)
     Gx, Phx = np.asarray(qp._Gx_pts), np.asarray(qp._Phi_x_pts)
+    T = _whitening(alg, mode)
+    if T is not None:  # the solution and the rows are in the whitened inputs v: G T v
+        Gp, Gv, Gx = (np.einsum("kdn,nm->kdm", G, T) for G in (Gp, Gv, Gx))
     npt = Gp.shape[0]
     s0 = ca.SX.sym("s0", 2 * nd)
     xp = ca.SX.sym("x_prev", n)
@@ -228,7 +257,7 @@ def actuator_functions(alg: Any, mode: str = "preview"
     rows_spd = [ca.mtimes(ca.diag(ca.DM(1.0 / spd)), ca.mtimes(J(k, jac_v), ca.DM(Gv[k])))
                 for k in range(npt)]
     A_act = ca.vertcat(*rows_len, *rows_spd)  # (2 npt na, nu)
-    solver = _solver_of(alg, mode)
+    solver = _inner_solver(alg, mode)
     pattern_rows = np.asarray(solver._pattern.rows)
     pattern_cols = np.asarray(solver._pattern.cols)
     sel = np.flatnonzero((pattern_rows >= gl.start) & (pattern_rows < gv.stop)
@@ -254,7 +283,9 @@ def actuator_functions(alg: Any, mode: str = "preview"
                       [ca.vertcat(*l_len, *l_spd), ca.vertcat(*u_len, *u_spd)],
                       ["s0", "p_bar", "lengths", "jac", "jac_v", "jac_v_now", "v_bar"],
                       ["l_act", "u_act"])
-    ax0 = np.asarray(solver._pattern.values(alg._A), dtype=float)
+    outer = _solver_of(alg, mode)
+    A_now = outer.whitened_A if T is not None else alg._A
+    ax0 = np.asarray(solver._pattern.values(A_now), dtype=float)
     info = {"ax_idx": sel, "row0": gl.start, "n_rows": gv.stop - gl.start, "npt": npt,
             "na": na, "ax0": ax0,
             "relin": int(alg.parameters.get("constraints", {}).get("relinearise_every", 1))}
@@ -299,6 +330,7 @@ static const int MC_MPC_DOFS[MC_MPC_ND] = {{{dofs}}};  /* indices into x, y, z, 
 {act_defs}
 typedef struct {{
     double z_sim[MC_MPC_NZ], z_veh[MC_MPC_NZ];
+    double lp[6];  /* the low-passed reference deviation of the blend prediction */
     long k;
 #if MC_MPC_ACT_GENERATED
     double x_prev[MC_MPC_NX], x_backup[MC_MPC_NX];  /* last accepted solution, and the one
@@ -369,6 +401,9 @@ static void call_n(mc_fun_t f, const double **arg, int n_arg, double **res, int 
 #include "mc_mpc_act_data.h"
 static double mc_mpc_Ax[MC_MPC_AX_NNZ];
 #endif
+#if MC_MPC_HOLD_BLEND
+#include "mc_mpc_predictor.h"
+#endif
 
 void mc_mpc_reject(mc_mpc_t *s, int washout)
 {
@@ -392,6 +427,7 @@ void mc_mpc_reset(mc_mpc_t *s, const double ref0[6])
 #endif
     double dev[6], zero[6] = {0, 0, 0, 0, 0, 0}, u[6];
     for (int i = 0; i < 6; ++i) dev[i] = ref0[i] - MC_REST[i];
+    for (int i = 0; i < 6; ++i) s->lp[i] = dev[i];
     const double *a1[1] = {dev};
     double *r1[1] = {s->z_veh};
     call(mc_mpc_steady, a1, r1);
@@ -434,9 +470,30 @@ int mc_mpc_step(mc_mpc_t *s, const double ref[6], const double *preview,
         double *p[1] = {s->z_veh};
         call(mc_mpc_steady, b, p);
     }
+    /* a held preview (NULL, or every row equal to the first) is replaced by the blend
+       prediction when the controller has one (MPCCueing's hold.predictor = "blend") */
+    int held = 1;
+    if (preview)
+        for (int k = 1; k < MC_MPC_H_SAMPLES && held; ++k)
+            for (int i = 0; i < 6; ++i)
+                if (preview[6 * k + i] != preview[i]) { held = 0; break; }
+#if MC_MPC_HOLD_BLEND
+    for (int i = 0; i < 6; ++i) {
+        if (s->k == 0) s->lp[i] = dev[i];
+        s->lp[i] = s->lp[i] + MC_MPC_LP_GAIN[i] * (dev[i] - s->lp[i]);
+    }
+#endif
     for (int k = 0; k < MC_MPC_H_SAMPLES; ++k)
-        for (int i = 0; i < 6; ++i)
+        for (int i = 0; i < 6; ++i) {
+#if MC_MPC_HOLD_BLEND
+            if (held) {
+                r[6 * k + i] = s->lp[i] + MC_MPC_DECAY[6 * k + i] * (dev[i] - s->lp[i]);
+                continue;
+            }
+#endif
             r[6 * k + i] = (preview ? preview[6 * k + i] : ref[i]) - MC_REST[i];
+        }
+    (void)held;
     for (int j = 0; j < MC_MPC_ND; ++j) {
         s0[j] = pose[MC_MPC_DOFS[j]];
         s0[MC_MPC_ND + j] = vel[MC_MPC_DOFS[j]];
@@ -608,7 +665,7 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
     osqp_dir = out / "osqp"
     if osqp_dir.exists():
         shutil.rmtree(osqp_dir)
-    solver = _solver_of(alg, mode)._solver
+    solver = _inner_solver(alg, mode)._solver
     solver.codegen(str(osqp_dir), parameters="matrices", prefix="mc_mpc_",
                    force_rewrite=True, compile=False)
     for junk in ("emosqp.c", "setup.py", "bindings.cpp", "CMakeLists.txt", "Makefile"):
@@ -644,6 +701,19 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
             "/* actuator-row data of the generated MPC (mpc_cueing) */\n"
             f"static const double MC_MPC_AX0[MC_MPC_AX_NNZ] = {_array(info['ax0'])};\n"
             f"static const OSQPInt MC_MPC_AX_ACT_IDX[MC_MPC_AX_NACT] = {{{idx}}};\n")
+    blend = bool(getattr(alg, "_hold_blend", False)) and mode == "hold"
+    h = h.replace("#define MC_MPC_DT", f"#define MC_MPC_HOLD_BLEND {int(blend)}\n#define MC_MPC_DT")
+    pred = out / "mc_mpc_predictor.h"
+    if blend:
+        from .c_header import _array
+
+        pred.write_text(
+            "/* the blend prediction of a held preview (mpc_cueing; MPCCueing._blend) */\n"
+            f"static const double MC_MPC_LP_GAIN[6] = {_array(np.asarray(alg._lp_gain))};\n"
+            "static const double MC_MPC_DECAY[6 * MC_MPC_H_SAMPLES] = "
+            f"{_array(np.asarray(alg._decay).ravel())};\n")
+    elif pred.exists():
+        pred.unlink()
     head, _, tail = h.rpartition("#endif\n")
     h = (head + "".join(f"#define MC_MPC_SZ_{k} {v}\n" for k, v in sizes.items())
          + "\n#endif\n" + tail)

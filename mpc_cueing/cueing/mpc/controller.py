@@ -17,11 +17,12 @@ vehicle perception state.
 
 Fallbacks, each counted in :meth:`MPCCueing.diagnostics`: when the solver does not return a
 solved status (iteration cap, time limit, infeasibility, numerical failure, an injected
-failure) or its first move would be changed materially by the platform's safety projection,
-the controller applies the previous plan shifted by one step (open loop, checked the same way,
-and only while the washout could still stop the platform from where it leads);
-when that plan is exhausted or fails the check, a safe washout: the platform stops at its
-acceleration limits, then returns to neutral, critically damped. The harness's safety layer
+failure), its first move would be changed materially by the platform's safety projection, or
+the washout could not stop the platform from where that move leads, the controller applies
+the previous plan shifted by one step (open loop, checked the same way); when that plan is
+exhausted or fails the check, a safe washout: the platform stops (every DOF decelerating in
+proportion to its velocity, the slowest at its limit, so the path does not bend), then
+returns to neutral, critically damped. The harness's safety layer
 still projects whatever is applied.
 """
 
@@ -60,12 +61,12 @@ class MPCCueing(CueingAlgorithm):
         of 10, 11, 12, 13, 14, 15, 17, 18, 20, 22, 23 and 25 steps at 100 Hz over 2 s (72
         inputs on six DOFs). Measured on the hexapod with Reid & Nahon against ten uniform
         blocks of 0.2 s (hold / oracle score over the tuned classical's): lane change 0.76
-        -> 0.70 / 0.27 -> 0.25, bumpy road 0.89 -> 0.85 / 0.74 -> 0.36. A first block of one
-        step (0.01) follows road bumps better still (oracle bumpy road 0.16 x, within 1.43 x
-        of the offline design) and improves the hold lane change to 0.62 x, but OSQP at eps
-        1e-4 then leaves the first move poorly determined: up to 60-80 % of ``a_max`` off the
-        exact solution of the same QP, against
-        about 5 % with 0.1 s (benchmarks/results/mpc_speed.md).
+        -> 0.70 / 0.27 -> 0.25, bumpy road 0.89 -> 0.85 / 0.74 -> 0.36. Shorter first blocks
+        follow road bumps better (0.02 s: oracle bumpy road 0.17 x, 1.5 x the offline design's
+        score against 3.2 x; oracle geometric mean 0.28 x against 0.32 x) but cost the first
+        move's accuracy even with whitened inputs (lane change, oracle: worst 4.2 % of
+        ``a_max`` off the exact solution of the same QP against 0.3 %; 58 % without
+        whitening) and step time (lap, hold: median 2.9 ms against 2.0 ms).
     weights : table
         ``perceived`` (6 channel weights on the perceived error in perceived thresholds, per
         second), ``perceived_decay_time`` (s, a number or six, one per channel; when positive
@@ -97,8 +98,11 @@ class MPCCueing(CueingAlgorithm):
         ``backend`` (``"osqp"`` or ``"piqp"``), ``max_time_ms`` (a solve longer than this is
         treated as a failure, as a time overrun; default 0 = none: the OSQP iteration cap bounds
         the work instead, because a wall-clock limit also fires when the process is
-        preempted), ``osqp`` and ``piqp`` (backend settings, see
-        :data:`~mpc_cueing.cueing.mpc.qp.OSQP_DEFAULTS`).
+        preempted), ``whiten`` (bool, default true: the solver works in inputs whose Hessian
+        block is the identity, :mod:`~mpc_cueing.cueing.mpc.whiten`; on the hexapod this took
+        the worst first-move error of OSQP at eps 1e-4 from 5-10 % of ``a_max`` to about 1 %
+        and halved the iterations where the legs work near their limits), ``osqp`` and
+        ``piqp`` (backend settings, see :data:`~mpc_cueing.cueing.mpc.qp.OSQP_DEFAULTS`).
     predictor : table
         How the reference over the horizon is predicted: ``kind = "preview"`` uses the
         harness's preview window as given (oracle, hold or decay); ``kind = "decay"`` ignores
@@ -107,9 +111,11 @@ class MPCCueing(CueingAlgorithm):
         sample, for simulators without preview; ``kind = "blend"`` holds the low-passed
         reference (first order, ``lowpass_time`` s) and lets the rest (the current deviation
         minus its low-passed value) decay: sustained cues are held, transients decay.
-        ``decay_time`` and ``lowpass_time`` are a number or six (one per channel). Measured
-        in ``hold`` (hexapod, Reid & Nahon; score and f RMS over the tuned classical's,
-        against the default hold QP's in brackets): ``blend`` with 1 s and 1 s on every
+        ``decay_time`` and ``lowpass_time`` are a number or six (one per channel). As a
+        ``kind`` the prediction replaces every preview, a true future too; ``hold.predictor``
+        (the default) applies it to held previews only. Measured in ``hold`` (hexapod, Reid &
+        Nahon; score and f RMS over the tuned classical's, against the held rows with the
+        previous hold discount in brackets): ``blend`` with 1 s and 1 s on every
         channel, city 0.61 / 0.51 (0.77 / 0.70) but lane change 0.86 / 0.72 (0.70 / 0.64): a
         held low-passed lateral force is the wrong guess in a lane change. Per channel,
         ``lowpass_time = [0.5, 10, 10, 10, 10, 10]`` and ``decay_time = [3, 0.4, 0.15, 0.3,
@@ -118,27 +124,29 @@ class MPCCueing(CueingAlgorithm):
         (0.77 / 0.70), lap 0.61 (0.60), step steer 0.78 (0.75), but slalom 0.90 (0.81) and
         bumpy road 1.01 (0.85); the same geometric mean, 0.71 x.
     hold : table
-        The perceived-error weighting used when the preview carries no prediction: every row
-        equal to the first (the harness's ``hold`` mode, or no preview) with ``predictor.kind =
-        "preview"``. ``detect`` (bool, default true; false: always the base weights),
-        ``perceived`` (6 channel weights) and ``perceived_decay_time`` (s, a number or six; the
-        weight of horizon sample ``i`` decays as ``exp(-t_i / T_c)``): a held sample is a good
-        guess of the next few tenths of a second and a poor one of the next two seconds, so the
-        plan is not committed to sustained force (tilt) it cannot be sure of. A second QP with
-        the same constraint rows and these weights is built at configuration and solved
-        instead of the base one on such steps (warm started from the last solution when it
-        takes over); ``diagnostics()["hold_solves"]`` counts them. The default decay times
-        (f_x 1.5 s, f_y 0.4 s, f_z 0.15 s, roll rate 0.3 s, pitch rate 0.7 s, yaw rate 0.3 s)
-        were chosen on the scenario library (hexapod, Reid & Nahon, 100 Hz) against the tuned
-        classical washout: longitudinal force is usually sustained (brake, city), lateral force
-        reverses within a second (lane change, slalom; a step steer prefers it longer), a
-        vertical bump is over in a tenth of a second, and a held rotation rate is the tilt
-        plan's false cue. Without the discount the held lateral force made the plan tilt in
-        roll for two seconds (roll-rate errors of 5-9 thresholds). Measured (hold score over
-        the tuned classical's, benchmarks/results/mpc_speed.md): lane change 1.03 -> 0.76,
-        slalom 1.30 -> 0.93, bumpy road 1.92 -> 0.89, brake 0.55 -> 0.55, but city 0.64 ->
-        0.83, step steer 0.54 -> 0.82, lap 0.57 -> 0.64 (sustained cues the discount gives
-        up); ``detect = false`` restores the undiscounted hold.
+        What is done when the preview carries no prediction: every row equal to the first (the
+        harness's ``hold`` mode, or no preview) with ``predictor.kind = "preview"``.
+        ``detect`` (bool, default true; false: such a preview is used as it is, with the base
+        weights). ``predictor``: ``"blend"`` (default) replaces the held rows by the blend
+        prediction of ``predictor`` above with this table's ``lowpass_time`` and
+        ``decay_time`` (default 0.5 s on f_x and 10 s elsewhere; 3, 0.5, 0.15, 0.3, 0.7 and
+        0.3 s: a sustained longitudinal force is held, the rest decays), a true future is
+        never replaced; ``"held"`` keeps the held rows. ``perceived`` (6 channel weights) and
+        ``perceived_decay_time`` (s, a number or six; 0 = none; the weight of horizon sample
+        ``i`` decays as ``exp(-t_i / T_c)``): the far horizon of a guess counts less. When
+        these differ from the base weights a second QP with the same constraint rows and these
+        weights is built at configuration and solved instead of the base one on such steps
+        (warm started from the last solution when it takes over);
+        ``diagnostics()["hold_solves"]`` counts them, ``["hold_predictions"]`` the steps
+        predicted. The defaults (f_z 0.15 s: a bump is over in a tenth of a second; pitch rate
+        1.5 s) were chosen on the scenario library (hexapod, Reid & Nahon, 100 Hz; hold score
+        and f RMS over the tuned classical's): the blend with this discount against the held
+        rows with the previous discount (1.5, 0.4, 0.15, 0.3, 0.7, 0.3 s): brake 0.50 / 0.48
+        (0.53 / 0.51), lane change 0.68 / 0.59 (0.70 / 0.64), city 0.64 / 0.57 (0.77 / 0.70),
+        step steer 0.73 (0.75), lap 0.59 (0.60), bumpy road 0.88 (0.85), slalom 0.92 (0.81),
+        geometric mean 0.69 (0.71). Discounting the lateral force as well (0.4 s) gave slalom
+        0.72 but step steer 1.28 and city 0.91; roll-rate discounts cost the lane change (f
+        0.62-0.64).
     fallback : table
         ``washout_frequency`` (Hz, of the critically damped washout to neutral, default 0.3).
     linearisation : table
@@ -197,6 +205,7 @@ class MPCCueing(CueingAlgorithm):
             "solver": {
                 "backend": "osqp",
                 "max_time_ms": 0.0,
+                "whiten": True,
                 "osqp": {k: v for k, v in OSQP_DEFAULTS.items()},
                 "piqp": dict(PIQP_DEFAULTS),
             },
@@ -206,7 +215,10 @@ class MPCCueing(CueingAlgorithm):
             "hold": {
                 "detect": True,
                 "perceived": [1.0, 1.0, 1.0, 1.0, 1.0, 1.0],
-                "perceived_decay_time": [1.5, 0.4, 0.15, 0.3, 0.7, 0.3],
+                "perceived_decay_time": [0.0, 0.0, 0.15, 0.0, 1.5, 0.0],
+                "predictor": "blend",
+                "lowpass_time": [0.5, 10.0, 10.0, 10.0, 10.0, 10.0],
+                "decay_time": [3.0, 0.5, 0.15, 0.3, 0.7, 0.3],
             },
         }
 
@@ -265,6 +277,8 @@ class MPCCueing(CueingAlgorithm):
                               f"{s['backend']!r}")
         if float(s["max_time_ms"]) < 0:
             raise ConfigError("mpc: solver.max_time_ms must be >= 0 (0 = no limit)")
+        if not isinstance(s["whiten"], bool):
+            raise ConfigError(f"mpc: solver.whiten must be true or false, got {s['whiten']!r}")
         for key, defaults in (("osqp", OSQP_DEFAULTS), ("piqp", PIQP_DEFAULTS)):
             bad = sorted(set(s[key]) - set(defaults))
             if bad:
@@ -282,6 +296,11 @@ class MPCCueing(CueingAlgorithm):
         if hpv.shape != (6,) or np.any(hpv < 0) or not np.all(np.isfinite(hpv)):
             raise ConfigError("mpc: hold.perceived must be 6 non-negative numbers")
         htau = _per_channel(hd["perceived_decay_time"], "hold.perceived_decay_time")
+        if hd["predictor"] not in ("held", "blend"):
+            raise ConfigError(f"mpc: hold.predictor must be 'held' or 'blend', got "
+                              f"{hd['predictor']!r}")
+        for key in ("decay_time", "lowpass_time"):
+            _per_channel(hd[key], f"hold.{key}", positive=True)
         if not float(p["fallback"]["washout_frequency"]) > 0:
             raise ConfigError("mpc: fallback.washout_frequency must be positive (Hz)")
         yaw_step = p["linearisation"]["yaw_step"]
@@ -306,7 +325,8 @@ class MPCCueing(CueingAlgorithm):
         self.qp = CondensedQP(self.model, self.lifted, self.platform, cfg, thr)
         self._backend = s["backend"]
         self._max_time = float(s["max_time_ms"]) * 1e-3
-        self._solver = make_solver(self._backend, s[self._backend])
+        self._whiten = self.qp.nu if s["whiten"] else 0
+        self._solver = make_solver(self._backend, s[self._backend], self._whiten)
         self._A = self.qp.A.copy()
         l, u = self.qp.bounds(np.zeros(2 * self.model.nd))
         self._solver.setup(self.qp.P, np.zeros(self.qp.n), self._A, _finite(l), _finite(u),
@@ -322,18 +342,24 @@ class MPCCueing(CueingAlgorithm):
             wh = {**w, "perceived": hpv.tolist(), "perceived_decay_time": htau.tolist()}
             self.qp_hold = CondensedQP(self.model, self.lifted, self.platform,
                                        {**cfg, "weights": wh}, thr)
-            self._solver_hold = make_solver(self._backend, s[self._backend])
+            self._solver_hold = make_solver(self._backend, s[self._backend], self._whiten)
             self._solver_hold.setup(self.qp_hold.P, np.zeros(self.qp.n), self._A, _finite(l),
                                     _finite(u), A_mask=self.qp.A_mask,
                                     P_mask=self.qp_hold.P_mask)
         self._amax = self.platform.limits.acceleration[self.model.dofs]
         self._predictor = pr["kind"]
-        tau_d = np.broadcast_to(np.asarray(pr["decay_time"], float), (6,))
-        self._decay = (None if pr["kind"] == "preview" else
+        # a blend predictor, for every step (predictor.kind) or only for held previews
+        # (hold.predictor): its times come from the table that asks for it
+        self._hold_blend = (hd["detect"] and pr["kind"] == "preview"
+                            and hd["predictor"] == "blend")
+        bt = hd if self._hold_blend else pr
+        tau_d = np.broadcast_to(np.asarray(bt["decay_time"], float), (6,))
+        self._decay = (None if pr["kind"] == "preview" and not self._hold_blend else
                        np.exp(-np.arange(H)[:, None] * dt / tau_d[None, :]))
-        self._lp_gain = 1.0 - np.exp(-dt / np.broadcast_to(np.asarray(pr["lowpass_time"],
+        self._lp_gain = 1.0 - np.exp(-dt / np.broadcast_to(np.asarray(bt["lowpass_time"],
                                                                       float), (6,)))
         self._omega_w = 2 * math.pi * float(p["fallback"]["washout_frequency"])
+        self._hold_detect = bool(hd["detect"])
         self._vector_jac = True
         self._relin_every = int(c["relinearise_every"])
         self._yaw_step = float(yaw_step) if self.qp.yaw_dependent else 0.0
@@ -362,7 +388,8 @@ class MPCCueing(CueingAlgorithm):
         self._active = "preview"
         self._plan: np.ndarray | None = None  # (H, nd) fine accelerations of the last plan
         self._plan_pos = 0
-        self._stats: dict[str, Any] = {"steps": 0, "solves": 0, "hold_solves": 0, "status": {},
+        self._stats: dict[str, Any] = {"steps": 0, "solves": 0, "hold_solves": 0,
+                                       "hold_predictions": 0, "status": {},
                                        "fallback_shifted_plan": 0, "fallback_washout": 0,
                                        "rejected_by_check": 0, "yaw_relinearisations": 0}
         self._iters: list[int] = []
@@ -389,21 +416,29 @@ class MPCCueing(CueingAlgorithm):
         ref_dev = sample.reference - REST
         if self._k == 0:
             self._z_veh = m.steady_state(ref_dev)
-        if self._predictor == "blend":
+        if self._predictor == "blend" or self._hold_blend:
+            # the low-pass runs on every sample, whichever preview the step gets
             if self._k == 0:
                 self._lp = ref_dev.copy()
             self._lp = self._lp + self._lp_gain * (ref_dev - self._lp)
-            r = (self._lp[None, :] + self._decay * (ref_dev - self._lp)[None, :]).ravel()
-        elif self._decay is not None:
+        hold = False
+        if self._predictor == "blend":
+            r = self._blend(ref_dev)
+        elif self._predictor == "decay":
             r = (self._decay * ref_dev[None, :]).ravel()
         else:
             if preview is None:
                 preview = np.repeat(sample.reference[None, :], self.H, axis=0)
             preview = np.asarray(preview, dtype=float)[:self.H]
-            r = (preview - REST).ravel()
-        # a preview that is the current sample held (no prediction) is solved with the hold
-        # weights; any other with the base ones
-        hold = self.qp_hold is not None and bool(np.all(preview == preview[0]))
+            held = self._hold_detect and bool(np.all(preview == preview[0]))
+            if held and self._hold_blend:
+                r = self._blend(ref_dev)
+                self._stats["hold_predictions"] += 1
+            else:
+                r = (preview - REST).ravel()
+            # a preview that is the current sample held (no prediction) is solved with the
+            # hold weights; any other with the base ones
+            hold = held and self.qp_hold is not None
         active = "hold" if hold else "preview"
         solver = self._solver_hold if hold else self._solver
         qc = self.qp_hold if hold else qp
@@ -462,7 +497,10 @@ class MPCCueing(CueingAlgorithm):
             # the input box is hard: clip the solver's tolerance-sized excursions beyond it
             acc = np.clip(qp.accelerations(res.x), -self._amax, self._amax)
             cmd = self._command(state, acc[0])
-            if self._check(cmd, state):
+            # the plan is only followed where the washout could still stop the platform: an
+            # inaccurate solve near the strokes may lead where braking the DOFs cannot save
+            # the legs, and the safety layer would then stop them beyond the limits
+            if self._check(cmd, state) and self._stoppable(cmd):
                 self._x = res.x
                 self._plan = acc[self.lifted.block_of_sample]
                 self._plan_pos = 1
@@ -479,6 +517,10 @@ class MPCCueing(CueingAlgorithm):
         self._k += 1
         self._stats["steps"] += 1
         return cmd
+
+    def _blend(self, ref_dev: np.ndarray) -> np.ndarray:
+        """The blend prediction (H * 6): the low-passed reference held, the rest decaying."""
+        return (self._lp[None, :] + self._decay * (ref_dev - self._lp)[None, :]).ravel()
 
     def _actuator_linearisation(self, s0: np.ndarray, l: np.ndarray, u: np.ndarray) -> bool:
         """Set the actuator rows' bounds (every step) and, every ``relinearise_every`` steps,
@@ -565,27 +607,23 @@ class MPCCueing(CueingAlgorithm):
         return bool(np.all(np.abs(safe.pose - cmd.pose) <= 0.02 * step + 1e-6))
 
     def _stoppable(self, cmd: PlatformCommand) -> bool:
-        """Whether the safe washout's first phase (every DOF braking at its acceleration
-        limit) stops the platform from the state ``cmd`` reaches without leaving the DOF
-        position limits or the actuator strokes: the shifted plan runs open loop, so it is
-        only continued while the washout can still take over from where it leads."""
+        """Whether the safe washout's first phase (braking along the path, :meth:`_braking`)
+        stops the platform from the state ``cmd`` reaches without leaving the DOF position
+        limits or the actuator strokes. A solution's first move and the shifted plan are only
+        applied while this holds, so the washout can always take over from where they lead."""
         dofs = self.model.dofs
         amax = self.platform.limits.acceleration[dofs]
-        p = cmd.pose[dofs].copy()
-        v = (cmd.velocity[dofs] if cmd.velocity is not None else np.zeros(dofs.size)).copy()
-        poses = []
-        for _ in range(10_000):
-            if not np.any(v):
-                break
-            a = np.clip(-v / self.dt, -amax, amax)
-            p = p + v * self.dt + 0.5 * a * self.dt ** 2
-            v = v + a * self.dt
-            v[np.abs(v) < 1e-12] = 0.0
-            poses.append(p.copy())
-        if not poses:
+        p0 = cmd.pose[dofs]
+        v0 = cmd.velocity[dofs] if cmd.velocity is not None else np.zeros(dofs.size)
+        if not np.any(v0):
             return True
-        full = np.zeros((len(poses), 6))
-        full[:, dofs] = np.array(poses)
+        # braking along the path is a constant deceleration v0 / T: the poses of its steps lie
+        # on the segment from p0 to p0 + v0 T / 2
+        T = self._stop_time(v0, amax)
+        s_k = np.minimum(np.arange(1, int(np.ceil(T / self.dt - 1e-9)) + 1) * self.dt, T)
+        poses = p0[None, :] + (s_k - 0.5 * s_k ** 2 / T)[:, None] * v0[None, :]
+        full = np.zeros((poses.shape[0], 6))
+        full[:, dofs] = poses
         lim = self.platform.limits.position
         if np.any(full < lim[:, 0] - 1e-12) or np.any(full > lim[:, 1] + 1e-12):
             return False
@@ -607,9 +645,25 @@ class MPCCueing(CueingAlgorithm):
         self._stats["fallback_washout"] += 1
         return self._command(state, self._washout_acceleration(state))
 
+    def _braking(self, v: np.ndarray, amax: np.ndarray) -> np.ndarray:
+        """Braking along the current direction of motion: every DOF decelerates in proportion
+        to its velocity so that all stop together, as fast as the slowest allows.
+
+        The direction matters on a hexapod: the MPC works along the actuator strokes' boundary
+        (legs at their end while the DOFs move tangent to it); braking each DOF at its own
+        limit bends the path off that boundary and runs a leg past its end, braking along
+        the path does not leave the tangent."""
+        return -v / self._stop_time(v, amax)
+
+    def _stop_time(self, v: np.ndarray, amax: np.ndarray) -> float:
+        """Time (s, at least one step) for the slowest DOF to stop at its limit from ``v``."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_dof = np.where(np.isfinite(amax) & (amax > 0), np.abs(v) / amax, 0.0)
+        return max(self.dt, float(t_dof.max(initial=0.0)))
+
     def _washout_acceleration(self, state: PlatformState) -> np.ndarray:
-        """The safe washout: stop first (every DOF brakes at its acceleration limit, without
-        reversing), then a critically damped return to neutral within the limits.
+        """The safe washout: stop first (braking along the path, :meth:`_braking`), then a
+        critically damped return to neutral within the limits.
 
         Stopping first matters because the washout takes over when a plan has failed, often
         near a limit and moving toward it: a gentle return from there would leave the braking
@@ -621,7 +675,7 @@ class MPCCueing(CueingAlgorithm):
         vmax = self.platform.limits.velocity[dofs]
         vscale = np.where(np.isfinite(vmax) & (vmax > 0), vmax, 1.0)
         if np.any(np.abs(v) > 0.02 * vscale):
-            return np.clip(-v / self.dt, -amax, amax)
+            return self._braking(v, amax)
         w = self._omega_w
         a = -w * w * state.pose[dofs] - 2 * w * v
         return np.clip(a, -amax, amax)

@@ -283,13 +283,21 @@ def _upper_pattern(P: np.ndarray, P_mask: np.ndarray | None) -> SparsePattern:
 _BACKENDS: dict[str, type[QPSolver]] = {"osqp": OSQPSolver, "piqp": PIQPSolver}
 
 
-def make_solver(backend: str, settings: dict[str, Any] | None = None) -> QPSolver:
-    """A solver by name (``osqp`` or ``piqp``)."""
+def make_solver(backend: str, settings: dict[str, Any] | None = None,
+                whiten: int = 0) -> QPSolver:
+    """A solver by name (``osqp`` or ``piqp``); with ``whiten > 0``, one that solves the
+    problem with its first ``whiten`` variables whitened
+    (:class:`~mpc_cueing.cueing.mpc.whiten.WhitenedSolver`)."""
     try:
-        return _BACKENDS[backend](settings)
+        solver = _BACKENDS[backend](settings)
     except KeyError:
         raise ValueError(f"unknown QP backend {backend!r}; expected one of "
                          f"{', '.join(_BACKENDS)}") from None
+    if whiten:
+        from .whiten import WhitenedSolver
+
+        return WhitenedSolver(solver, whiten)
+    return solver
 
 
 # ---------------------------------------------------------------------- the condensed QP

@@ -1,0 +1,206 @@
+"""A change of variables that gives the QP's input block an identity Hessian.
+
+The condensed cueing QP is badly conditioned for a first-order solver: a one-block
+acceleration hardly moves the (strictly proper) otolith's output, so the cost is nearly flat
+along some input directions (condition number about 6e5 on the default hexapod problem) and
+OSQP, at its working tolerance of 1e-4, leaves the first move undetermined by several per cent
+of its limit. Substituting ``x_u = T v`` with a lower-triangular ``T`` such that ``T' P_uu T =
+I`` removes that: the solver sees an identity Hessian on ``v`` and the conditioning moves into
+``A T``, where OSQP's equilibration copes with it.
+
+``T`` is lower triangular (from the Cholesky factor of ``P_uu`` with its order reversed,
+``P_uu = M' M`` with ``M`` lower triangular, ``T = M^-1``), so ``A T`` keeps the causal
+structure of the condensed rows: a row that reads the blocks up to ``b`` still reads only
+those. The first move depends on the first block of ``v`` only.
+
+Measured on replayed QP sequences of the hexapod / Reid & Nahon problem (OSQP 1.1, eps 1e-4,
+against PIQP at 1e-9; first move as a fraction of ``a_max``; see ``benchmarks/mpc_speed.py``
+for the closed-loop numbers): lane change, oracle, worst first-move error 5.6 % -> 0.09 %,
+iterations median 20 -> 25, worst 300 (cap) -> 185; lap, oracle, 4.9 % -> 0.9 %, median
+iterations 50 -> 25; lap, hold, 3.1 % -> 1.6 %, median iterations 95 -> 55. The constraint
+matrix has about 2.4 times the nonzeros, so an iteration costs about 1.4 times as much. A
+full (upper-triangular ``T``) whitening made ``A T`` dense and an iteration 3 times dearer;
+OSQP's scaling must stay on (without it 1/3 of the lap solves hit the iteration cap).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import scipy.linalg as sla
+
+from .qp import QPResult, QPSolver
+
+__all__ = ["WhitenedSolver", "lower_whitening"]
+
+
+def lower_whitening(P_uu: np.ndarray) -> np.ndarray:
+    """The lower-triangular ``T`` with ``T' P_uu T = I``.
+
+    Parameters
+    ----------
+    P_uu : ndarray, shape (n, n)
+        A symmetric positive definite matrix.
+
+    Returns
+    -------
+    ndarray, shape (n, n)
+        Lower triangular.
+
+    Raises
+    ------
+    ValueError
+        If ``P_uu`` is not positive definite.
+    """
+    P_uu = np.asarray(P_uu, dtype=float)
+    try:
+        Lr = np.linalg.cholesky(P_uu[::-1, ::-1])
+    except np.linalg.LinAlgError:
+        raise ValueError("whitening: the input block of P is not positive definite (the MPC "
+                         "needs a positive acceleration or jerk weight)") from None
+    M = Lr[::-1, ::-1].T  # lower triangular, P_uu = M' M
+    return sla.solve_triangular(M, np.eye(P_uu.shape[0]), lower=True)
+
+
+def _causal_mask(A_mask: np.ndarray, n_u: int) -> np.ndarray:
+    """The structure of ``A T`` for a lower-triangular ``T`` on the first ``n_u`` columns: each
+    row is full from column 0 to its last structural nonzero among them."""
+    mask = np.asarray(A_mask, dtype=bool).copy()
+    head = mask[:, :n_u]
+    has = head.any(axis=1)
+    last = np.where(has, n_u - 1 - np.argmax(head[:, ::-1], axis=1), -1)
+    mask[:, :n_u] = np.arange(n_u)[None, :] <= last[:, None]
+    return mask
+
+
+class WhitenedSolver(QPSolver):
+    """A :class:`~mpc_cueing.cueing.mpc.qp.QPSolver` that solves the problem in whitened
+    inputs ``v`` (``x[:n_u] = T v``) with another solver, and speaks the original variables
+    to its caller: ``update``, ``warm_start`` and the result's ``x`` are all in ``x``.
+
+    Parameters
+    ----------
+    inner : QPSolver
+        The solver of the whitened problem (not yet set up).
+    n_u : int
+        The number of leading variables to whiten (the condensed inputs); the rest (the
+        slacks) keep their coordinates and must not be coupled to them in ``P``.
+    """
+
+    def __init__(self, inner: QPSolver, n_u: int) -> None:
+        super().__init__(inner.settings)
+        self.inner, self.n_u = inner, int(n_u)
+        self.name = inner.name
+
+    # -------------------------------------------------------------- transformation
+    def _set_P(self, P: np.ndarray) -> None:
+        n_u = self.n_u
+        P = np.asarray(P, dtype=float)
+        if np.any(P[:n_u, n_u:] != 0):
+            raise ValueError("whitening: P couples the whitened inputs to the other variables")
+        self.T = lower_whitening(P[:n_u, :n_u])
+        Pw = P.copy()
+        Pw[:n_u, :n_u] = np.eye(n_u)
+        self._Pw = Pw
+
+    def _A_white(self, A: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """``A`` with its input columns times ``T`` (all rows, or only ``rows`` refreshed)."""
+        n_u = self.n_u
+        if rows is None:
+            Aw = np.array(A, dtype=float)
+            Aw[:, :n_u] = A[:, :n_u] @ self.T
+        else:
+            Aw = self._Aw
+            Aw[rows, n_u:] = A[rows, n_u:]
+            Aw[rows, :n_u] = A[rows, :n_u] @ self.T
+        return Aw
+
+    def _q_white(self, q: np.ndarray) -> np.ndarray:
+        qw = np.array(q, dtype=float)
+        qw[:self.n_u] = self.T.T @ qw[:self.n_u]
+        return qw
+
+    def to_white(self, x: np.ndarray) -> np.ndarray:
+        """``v`` of a point ``x`` of the original problem."""
+        v = np.array(x, dtype=float)
+        v[:self.n_u] = sla.solve_triangular(self.T, v[:self.n_u], lower=True)
+        return v
+
+    def from_white(self, v: np.ndarray) -> np.ndarray:
+        """``x`` of a point ``v`` of the whitened problem."""
+        x = np.array(v, dtype=float)
+        x[:self.n_u] = self.T @ x[:self.n_u]
+        return x
+
+    # -------------------------------------------------------------- QPSolver
+    def setup(self, P: np.ndarray, q: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray,
+              A_mask: np.ndarray | None = None, P_mask: np.ndarray | None = None) -> None:
+        n_u = self.n_u
+        A = np.asarray(A, dtype=float)
+        self._set_P(P)
+        self._A = A.copy()
+        self._Aw = self._A_white(A)
+        mask = _causal_mask(A != 0 if A_mask is None else A_mask, n_u)
+        P_mask_w = (np.asarray(P) != 0) if P_mask is None else np.asarray(P_mask, bool).copy()
+        P_mask_w[:n_u, :] = False
+        P_mask_w[:, :n_u] = False
+        P_mask_w[np.arange(n_u), np.arange(n_u)] = True
+        self.A_mask, self.P_mask = mask, P_mask_w
+        self._q = np.array(q, dtype=float)
+        self._last_v: np.ndarray | None = None
+        self._Pw_sent = self._Pw
+        self.inner.setup(self._Pw, self._q_white(self._q), self._Aw, l, u, A_mask=mask,
+                         P_mask=P_mask_w)
+
+    def update(self, q: np.ndarray | None = None, l: np.ndarray | None = None,
+               u: np.ndarray | None = None, A: np.ndarray | None = None,
+               P: np.ndarray | None = None) -> None:
+        Aw = None
+        if P is not None:
+            T_old = self.T
+            self._set_P(P)
+            if A is not None:
+                self._A = np.array(A, dtype=float)
+            Aw = self._Aw = self._A_white(self._A)
+            if q is None:
+                q = self._q
+        elif A is not None:
+            A = np.asarray(A, dtype=float)
+            changed = np.flatnonzero(np.any(A != self._A, axis=1))
+            self._A[changed] = A[changed]
+            if changed.size:
+                Aw = self._Aw = self._A_white(self._A, changed)
+        if q is not None:
+            self._q = np.array(q, dtype=float)
+        P_inner = None
+        if P is not None and not np.array_equal(self._Pw_sent, self._Pw):
+            P_inner = self._Pw_sent = self._Pw  # (the slack block changed)
+        self.inner.update(q=None if q is None else self._q_white(self._q), l=l, u=u, A=Aw,
+                          P=P_inner)
+        if P is not None and self._last_v is not None:
+            # the inner solver warm starts from its last v, which was in the old coordinates
+            x = self._last_v.copy()
+            x[:self.n_u] = T_old @ x[:self.n_u]
+            self.inner.warm_start(self.to_white(x))
+
+    def warm_start(self, x: np.ndarray, y: np.ndarray | None = None) -> None:
+        self.inner.warm_start(self.to_white(x), y)
+
+    def solve(self) -> QPResult:
+        r = self.inner.solve()
+        if r.x is None:
+            return r
+        self._last_v = r.x.copy()
+        return QPResult(self.from_white(r.x), r.status, r.iterations, r.solve_time)
+
+    # -------------------------------------------------------------- for the C export
+    @property
+    def pattern(self) -> Any:
+        """The inner solver's ``A`` pattern (of the whitened problem)."""
+        return self.inner._pattern
+
+    @property
+    def whitened_A(self) -> np.ndarray:
+        """The whitened ``A`` the inner solver holds."""
+        return self._Aw

@@ -1,0 +1,182 @@
+"""The whitened-input solver: the transformation, the solver against the plain problem, and
+the controller's first moves against the exact solution of the same QP."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mpc_cueing.cueing.base import ConfigError
+from mpc_cueing.cueing.mpc import MPCCueing
+from mpc_cueing.cueing.mpc.qp import PIQPSolver, make_solver
+from mpc_cueing.cueing.mpc.whiten import WhitenedSolver, _causal_mask, lower_whitening
+
+TIGHT = {"eps_abs": 1e-9, "eps_rel": 1e-10, "max_iter": 400}
+
+
+def _spd(rng: np.random.Generator, n: int, cond: float) -> np.ndarray:
+    Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    return (Q * np.geomspace(1.0, 1.0 / cond, n)) @ Q.T
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 30), st.floats(1.0, 1e8), st.integers(0, 2 ** 31 - 1))
+def test_whitening_is_lower_triangular_and_whitens(n, cond, seed):
+    P = _spd(np.random.default_rng(seed), n, cond)
+    T = lower_whitening(P)
+    assert np.array_equal(T, np.tril(T))
+    assert np.allclose(T.T @ P @ T, np.eye(n), atol=1e-6 * max(1.0, np.sqrt(cond)))
+
+
+def test_whitening_rejects_a_singular_input_block():
+    with pytest.raises(ValueError, match="positive definite"):
+        lower_whitening(np.diag([1.0, 0.0, 1.0]))
+    P = np.eye(4)
+    P[0, 3] = P[3, 0] = 0.1
+    s = WhitenedSolver(make_solver("osqp"), 2)
+    with pytest.raises(ValueError, match="couples"):
+        s.setup(P, np.zeros(4), np.eye(4), -np.ones(4), np.ones(4))
+
+
+def test_causal_mask_covers_the_whitened_rows():
+    rng = np.random.default_rng(3)
+    n_u, n = 8, 11
+    A = np.zeros((6, n))
+    for i, last in enumerate([0, 3, 7, 2, -1, 5]):
+        if last >= 0:
+            A[i, :last + 1] = rng.standard_normal(last + 1) * (rng.random(last + 1) > 0.3)
+            A[i, last] = 1.0
+    A[:, n_u:] = rng.standard_normal((6, n - n_u))
+    T = lower_whitening(_spd(rng, n_u, 1e3))
+    AT = A.copy()
+    AT[:, :n_u] = A[:, :n_u] @ T
+    mask = _causal_mask(A != 0, n_u)
+    assert not np.any((AT != 0) & ~mask)
+    assert mask[4, :n_u].sum() == 0  # a row without inputs keeps none
+
+
+def _random_qp(seed: int, n_u: int = 12, n_s: int = 4):
+    rng = np.random.default_rng(seed)
+    n = n_u + n_s
+    P = np.zeros((n, n))
+    P[:n_u, :n_u] = _spd(rng, n_u, 1e5)
+    P[n_u:, n_u:] = np.diag(rng.uniform(1, 10, n_s))
+    A = np.vstack([np.eye(n), np.tril(rng.standard_normal((6, n)))])
+    lo = np.concatenate([-np.ones(n), -rng.uniform(0.1, 1, 6)])
+    hi = np.concatenate([np.ones(n), rng.uniform(0.1, 1, 6)])
+    q = rng.standard_normal(n) * 3
+    return P, q, A, lo, hi
+
+
+@pytest.mark.parametrize("backend", ["osqp", "piqp"])
+def test_whitened_solver_solves_the_original_problem(backend):
+    P, q, A, lo, hi = _random_qp(7)
+    ref = PIQPSolver(TIGHT)
+    ref.setup(P, q, A, lo, hi)
+    x_ref = ref.solve().x
+    settings_ = {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 20000} if backend == "osqp" \
+        else TIGHT
+    s = make_solver(backend, settings_, whiten=12)
+    assert isinstance(s, WhitenedSolver)
+    s.setup(P, q, A, lo, hi)
+    r = s.solve()
+    assert r.ok
+    assert np.allclose(r.x, x_ref, atol=1e-5)
+    # new vectors, A values and P: the same as a fresh setup of the changed problem
+    P2, q2, A2, lo2, hi2 = _random_qp(8)
+    A2[A == 0] = 0.0
+    s.update(q=q2, l=lo2, u=hi2, A=A2, P=P2)
+    r2 = s.solve()
+    ref2 = PIQPSolver(TIGHT)
+    ref2.setup(P2, q2, A2, lo2, hi2)
+    assert np.allclose(r2.x, ref2.solve().x, atol=1e-5)
+
+
+def test_warm_start_maps_between_the_coordinates():
+    P, q, A, lo, hi = _random_qp(11)
+    st_ = {"max_iter": 4000}
+    s = make_solver("osqp", st_, whiten=12)
+    s.setup(P, q, A, lo, hi)
+    x = np.random.default_rng(1).standard_normal(16)
+    assert np.allclose(s.from_white(s.to_white(x)), x)
+    cold = s.solve()
+    assert cold.status == "solved"
+    s.warm_start(x)  # far away
+    far = s.solve().iterations
+    s.warm_start(cold.x)  # the solution, in the original coordinates
+    assert s.solve().iterations < far / 2
+
+
+def test_whitening_helps_osqp_on_an_ill_conditioned_qp():
+    P, q, A, lo, hi = _random_qp(11)
+    its = {}
+    for w in (0, 12):
+        s = make_solver("osqp", {"max_iter": 4000}, whiten=w)
+        s.setup(P, q, A, lo, hi)
+        r = s.solve()
+        its[w] = r.iterations if r.status == "solved" else 4000  # (plain: not in 4000)
+    assert its[12] < 500
+    assert its[12] < its[0] / 2
+
+
+def test_the_controller_setting_is_checked():
+    from mpc_cueing.platforms import load_platform
+
+    with pytest.raises(ConfigError, match="solver.whiten"):
+        MPCCueing(load_platform("rpz-3dof"), 0.01, None, {"solver": {"whiten": 1}})
+
+
+def _first_move_errors(plat, perc, traj, params) -> list[float]:
+    """Closed loop in ``oracle``: the first-move error (in a_max) of the controller's solver
+    against PIQP at 1e-9 on every QP the controller solves."""
+    from mpc_cueing.harness import simulate
+
+    alg = MPCCueing(plat, 0.01, perc, params)
+    qp, solver = alg.qp, alg._solver
+    ref = PIQPSolver(TIGHT)
+    l0, u0 = qp.bounds(np.zeros(2 * qp.nd))
+    ref.setup(qp.P, np.zeros(qp.n), alg._A, np.clip(l0, -1e30, 1e30), np.clip(u0, -1e30, 1e30),
+              A_mask=qp.A_mask, P_mask=qp.P_mask)
+    errors: list[float] = []
+    inner_update, inner_solve = solver.update, solver.solve
+    last: dict = {}
+
+    def update(q=None, l=None, u=None, A=None, P=None):
+        last.update(q=q, l=l, u=u)
+        if A is not None or P is not None:
+            ref.update(A=A, P=P)
+        inner_update(q=q, l=l, u=u, A=A, P=P)
+
+    def solve():
+        r = inner_solve()
+        if r.ok:
+            ref.update(**last)
+            rr = ref.solve()
+            if rr.ok:
+                errors.append(float(np.abs(r.x[:qp.nd] - rr.x[:qp.nd]).max()))
+        return r
+
+    solver.update, solver.solve = update, solve
+    simulate(alg, plat, traj, perc, preview="oracle")
+    return errors
+
+
+def test_first_moves_match_the_exact_solution_of_the_same_qp():
+    """Hexapod, Reid & Nahon, the default QP in closed loop on a lane change: the applied
+    first move of OSQP (eps 1e-4) on the whitened inputs is within 1 % of a_max of PIQP's
+    at 1e-9 on the same QP; the plain formulation's is several times further off."""
+    from mpc_cueing.bench.runner import load_trajectory
+    from mpc_cueing.perception import get_perception
+    from mpc_cueing.platforms import load_platform
+
+    plat, perc = load_platform("hexapod"), get_perception("reid-nahon")
+    traj = load_trajectory("lane-change", 0.01).slice(300, 700)
+    worst = {}
+    for whiten in (True, False):
+        errors = _first_move_errors(plat, perc, traj, {"solver": {"whiten": whiten}})
+        assert len(errors) > 350
+        worst[whiten] = max(errors)
+    assert worst[True] < 0.01
+    assert worst[False] > 2 * worst[True]
