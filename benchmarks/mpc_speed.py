@@ -14,8 +14,9 @@ For each scenario, on a platform and perception model (default: the full-size ``
 * per-step time (the harness's wall time of ``step``, and the CPU time of the step measured
   with ``time.thread_time``): median, p99, max, and the ratio to the classical's step time;
 * first-move accuracy: every ``--check-every`` steps the same QP is solved by PIQP at a tight
-  tolerance, and the error of the first applied acceleration is reported as a fraction of
-  each DOF's acceleration limit (median, p99, max);
+  tolerance, and the error of the first acceleration is reported as a fraction of each
+  DOF's acceleration limit (median, p99, max), over the solves the controller may apply
+  (solved, or solved to the inaccurate tolerance: a capped solve falls back instead);
 * the offline design (:func:`mpc_cueing.cueing.mpc.solve_offline`) replayed in the harness:
   the receding-horizon ``oracle`` score relative to it.
 
@@ -126,7 +127,8 @@ class _FirstMoveCheck:
             res = inner_solve()
             self._k += 1
             t0, c0 = time.perf_counter(), time.thread_time()
-            if self._k % self.every == 0 and res.x is not None:
+            # the moves the controller may apply: a capped or failed solve falls back instead
+            if self._k % self.every == 0 and res.ok:
                 ref.update(**last)
                 r = ref.solve()
                 if r.status == "solved" and r.x is not None:
