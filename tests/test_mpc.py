@@ -263,6 +263,7 @@ def test_offline_design_is_feasible_and_beats_the_neutral_platform():
     ({"hold": {"decay_time": 0.0}}, "hold.decay_time"),
     ({"hold": {"lowpass_time": [1.0, 2.0]}}, "hold.lowpass_time"),
     ({"solver": {"whiten": "yes"}}, "solver.whiten"),
+    ({"solver": {"accept_inaccurate": 0}}, "solver.accept_inaccurate"),
     ({"weights": {"perceived_decay_time": [1.0, 2.0]}}, "weights.perceived_decay_time"),
 ])
 def test_bad_parameters_name_the_key(params, key):
@@ -351,3 +352,34 @@ def test_the_hold_predictor_replaces_only_held_previews():
     p = simulate(MPCCueing(plat, DT, perc, plain), plat, traj, perc, preview="oracle")
     assert o.diagnostics["hold_predictions"] == 1
     assert np.array_equal(o.pose[:-1], p.pose[:-1])
+
+
+def test_an_inaccurate_solve_falls_back_unless_accepted():
+    from mpc_cueing.cueing.mpc.qp import QPResult
+
+    plat = load_platform("hexapod")
+    perc = get_perception("reid-nahon")
+    traj = _smooth_reference(60, np.array([2.0, 1.5, 0.3, 0.05, 0.05, 0.1]),
+                             np.array([0.3, 0.4, 0.5, 0.3, 0.4, 0.2]), np.zeros(6))
+    out = {}
+    for accept in (False, True):
+        alg = MPCCueing(plat, DT, perc, {"horizon": 1.0, "n_blocks": 5,
+                                         "solver": {"accept_inaccurate": accept}})
+        for attr in ("_solver", "_solver_hold"):
+            solver = getattr(alg, attr)
+            if solver is None:
+                continue
+            inner = solver.solve
+
+            def solve(_inner=inner, _alg=alg):
+                r = _inner()
+                if _alg._k % 7 == 3:  # an every-seventh-step solve stopped short
+                    return QPResult(r.x, "solved_inaccurate", r.iterations, r.solve_time)
+                return r
+            solver.solve = solve
+        res = simulate(alg, plat, traj, perc, preview="oracle")
+        assert res.violations == []
+        out[accept] = res.diagnostics
+    assert out[False]["status"]["solved_inaccurate"] == out[True]["status"]["solved_inaccurate"]
+    assert out[False]["fallbacks"] >= out[False]["status"]["solved_inaccurate"] - 1
+    assert out[True]["fallbacks"] == 0

@@ -31,6 +31,7 @@ A route whose package is not installed is skipped with the reason (``pip install
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 import os
 import time
@@ -208,6 +209,10 @@ def horizon_parameters(horizon: float) -> dict[str, Any]:
     if isinstance(h0, (int, float)) and isinstance(nb0, int) and h0 > 0:
         out["n_blocks"] = max(1, int(round(nb0 * horizon / h0)))
     return out
+
+
+#: MPC parameters of the run whose QPs the other routes solve (see :func:`run_speed`).
+YARDSTICK_PARAMETERS: dict[str, Any] = {"linearisation": {"yaw_step": 0.0}}
 
 
 def _record_start(traj: Any, cfg: SpeedConfig) -> int:
@@ -677,17 +682,17 @@ def run_speed(cfg: SpeedConfig, progress: bool | None = None) -> dict[str, Any]:
         return doc
     known = set(platform_names())
     jobs: list[tuple[str, str, dict[str, Any] | None, bool]] = []
-    default_h = float(_mpc_defaults().get("horizon", 2.0))
     for h in cfg.horizons:
-        params = horizon_parameters(h)
-        jobs.append(("horizon", cfg.platform, params, abs(h - default_h) < 1e-9))
+        jobs.append(("horizon", cfg.platform, horizon_parameters(h), False))
     for p in cfg.dof_platforms:
         if p not in known:
             doc["skipped"].append(f"platform {p} not registered")
             continue
         jobs.append(("dofs", p, None, False))
-    if not any(j[3] for j in jobs):
-        jobs.append(("yardstick", cfg.platform, None, True))
+    # the QP window for the other routes comes from a run of its own that keeps the neutral-yaw
+    # linearisation: a relinearised P ends the window (every route is given one P), and on
+    # the lane change's peak that happens every ten steps
+    jobs.append(("yardstick", cfg.platform, dict(YARDSTICK_PARAMETERS), True))
     bar = None
     if progress:
         from tqdm import tqdm
@@ -809,7 +814,8 @@ def speed_markdown(doc: dict[str, Any]) -> str:
         else:
             lines += [f"## The same QPs by other routes ({y.get('platform')}, {y['n_qps']} "
                       f"consecutive QPs of {y['n_variables']} variables x {y['n_constraints']} "
-                      f"rows)\n",
+                      f"rows, from a run with `{json.dumps(YARDSTICK_PARAMETERS)}`: one P over "
+                      "the window)\n",
                       "Time per QP as a ratio to the in-run OSQP solve of the same QP "
                       f"(baseline median {fmt(y['baseline_ms']['median'])} ms, max "
                       f"{fmt(y['baseline_ms']['max'])} ms, measured in this run); first-move "

@@ -101,7 +101,12 @@ class MPCCueing(CueingAlgorithm):
         preempted), ``whiten`` (bool, default true: the solver works in inputs whose Hessian
         block is the identity, :mod:`~mpc_cueing.cueing.mpc.whiten`; on the hexapod this took
         the worst first-move error of OSQP at eps 1e-4 from 5-10 % of ``a_max`` to about 1 %
-        and halved the iterations where the legs work near their limits), ``osqp`` and
+        and halved the iterations where the legs work near their limits), ``accept_inaccurate``
+        (bool, default false: a solve that stops at the iteration cap short of the tolerance,
+        OSQP's "solved inaccurate", falls back to the shifted plan; its first move was up to 10
+        % of ``a_max`` off the exact one on the lap, and the scores did not change: lap oracle
+        3.736 either way, slalom oracle 3.043 against 3.047, with 182 fallbacks against 6),
+        ``osqp`` and
         ``piqp`` (backend settings, see :data:`~mpc_cueing.cueing.mpc.qp.OSQP_DEFAULTS`).
     predictor : table
         How the reference over the horizon is predicted: ``kind = "preview"`` uses the
@@ -206,6 +211,7 @@ class MPCCueing(CueingAlgorithm):
                 "backend": "osqp",
                 "max_time_ms": 0.0,
                 "whiten": True,
+                "accept_inaccurate": False,
                 "osqp": {k: v for k, v in OSQP_DEFAULTS.items()},
                 "piqp": dict(PIQP_DEFAULTS),
             },
@@ -277,8 +283,9 @@ class MPCCueing(CueingAlgorithm):
                               f"{s['backend']!r}")
         if float(s["max_time_ms"]) < 0:
             raise ConfigError("mpc: solver.max_time_ms must be >= 0 (0 = no limit)")
-        if not isinstance(s["whiten"], bool):
-            raise ConfigError(f"mpc: solver.whiten must be true or false, got {s['whiten']!r}")
+        for key in ("whiten", "accept_inaccurate"):
+            if not isinstance(s[key], bool):
+                raise ConfigError(f"mpc: solver.{key} must be true or false, got {s[key]!r}")
         for key, defaults in (("osqp", OSQP_DEFAULTS), ("piqp", PIQP_DEFAULTS)):
             bad = sorted(set(s[key]) - set(defaults))
             if bad:
@@ -326,6 +333,7 @@ class MPCCueing(CueingAlgorithm):
         self._backend = s["backend"]
         self._max_time = float(s["max_time_ms"]) * 1e-3
         self._whiten = self.qp.nu if s["whiten"] else 0
+        self._accept_inaccurate = bool(s["accept_inaccurate"])
         self._solver = make_solver(self._backend, s[self._backend], self._whiten)
         self._A = self.qp.A.copy()
         l, u = self.qp.bounds(np.zeros(2 * self.model.nd))
@@ -487,12 +495,15 @@ class MPCCueing(CueingAlgorithm):
         self._iters.append(res.iterations)
         self._solve_ms.append(elapsed * 1e3)
         cmd = None
+        # a solve stopped at the iteration cap short of the tolerance may be far off in its
+        # first move (OSQP's "solved inaccurate"): by default the shifted plan is used instead
+        usable = res.ok and (res.status == "solved" or self._accept_inaccurate)
         if self._k == 0:
             # the harness starts the simulator's perception in the steady state of the first
             # sample: the first step stays at the achieved state's rest (a = 0), so that this
             # start is the one the model assumed, and the QP above only warms the solver up
             cmd = self._command(state, np.zeros(m.nd))
-        elif res.ok:
+        elif usable:
             assert res.x is not None
             # the input box is hard: clip the solver's tolerance-sized excursions beyond it
             acc = np.clip(qp.accelerations(res.x), -self._amax, self._amax)
