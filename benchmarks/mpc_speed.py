@@ -128,7 +128,9 @@ class _FirstMoveCheck:
             self._k += 1
             t0, c0 = time.perf_counter(), time.thread_time()
             # the moves the controller may apply: a capped or failed solve falls back instead
-            if self._k % self.every == 0 and res.ok:
+            usable = res.ok and (res.status == "solved"
+                                 or getattr(self.alg, "_accept_inaccurate", True))
+            if self._k % self.every == 0 and usable:
                 ref.update(**last)
                 r = ref.solve()
                 if r.status == "solved" and r.x is not None:

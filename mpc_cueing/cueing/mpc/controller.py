@@ -102,10 +102,11 @@ class MPCCueing(CueingAlgorithm):
         block is the identity, :mod:`~mpc_cueing.cueing.mpc.whiten`; on the hexapod this took
         the worst first-move error of OSQP at eps 1e-4 from 5-10 % of ``a_max`` to about 1 %
         and halved the iterations where the legs work near their limits), ``accept_inaccurate``
-        (bool, default false: a solve that stops at the iteration cap short of the tolerance,
-        OSQP's "solved inaccurate", falls back to the shifted plan; its first move was up to 10
-        % of ``a_max`` off the exact one on the lap, and the scores did not change: lap oracle
-        3.736 either way, slalom oracle 3.043 against 3.047, with 182 fallbacks against 6),
+        (bool, default true: a solve that stops at the iteration cap within OSQP's inaccurate
+        tolerance, "solved inaccurate", is applied; false: it falls back to the shifted plan.
+        Such a first move was up to 10 % of ``a_max`` off the exact one on the lap (oracle),
+        but falling back cost as much: slalom oracle 182 fallbacks against 6 and 5 commands
+        clamped by the safety layer against none, for a score of 3.043 against 3.047),
         ``osqp`` and
         ``piqp`` (backend settings, see :data:`~mpc_cueing.cueing.mpc.qp.OSQP_DEFAULTS`).
     predictor : table
@@ -211,7 +212,7 @@ class MPCCueing(CueingAlgorithm):
                 "backend": "osqp",
                 "max_time_ms": 0.0,
                 "whiten": True,
-                "accept_inaccurate": False,
+                "accept_inaccurate": True,
                 "osqp": {k: v for k, v in OSQP_DEFAULTS.items()},
                 "piqp": dict(PIQP_DEFAULTS),
             },
@@ -496,7 +497,7 @@ class MPCCueing(CueingAlgorithm):
         self._solve_ms.append(elapsed * 1e3)
         cmd = None
         # a solve stopped at the iteration cap short of the tolerance may be far off in its
-        # first move (OSQP's "solved inaccurate"): by default the shifted plan is used instead
+        # first move (OSQP's "solved inaccurate"): solver.accept_inaccurate decides
         usable = res.ok and (res.status == "solved" or self._accept_inaccurate)
         if self._k == 0:
             # the harness starts the simulator's perception in the steady state of the first
