@@ -21,6 +21,13 @@ iterations 50 -> 25; lap, hold, 3.1 % -> 1.6 %, median iterations 95 -> 55. The 
 matrix has about 2.4 times the nonzeros, so an iteration costs about 1.4 times as much. A
 full (upper-triangular ``T``) whitening made ``A T`` dense and an iteration 3 times dearer;
 OSQP's scaling must stay on (without it 1/3 of the lap solves hit the iteration cap).
+
+In closed loop (``benchmarks/results/mpc_speed.md``, oracle, against the same controller on
+the plain inputs): median iterations lap 60 -> 35, step steer 30 -> 25, slalom 75 -> 75,
+brake 15 -> 20; median step lap 1.84 -> 1.71 ms, slalom 1.70 -> 2.56 ms, brake 0.82 -> 1.13
+ms; worst first move (the previous version's run) lane change 5.0 -> 0.05 %, slalom 5.5 ->
+1.5 %, lap 10.1 -> 10.0 % (a solve at the iteration cap; 0.4 % at the 99th percentile). The
+iteration cap now costs more: the slalom's worst step went 6.5 -> 11.1 ms.
 """
 
 from __future__ import annotations
