@@ -42,8 +42,8 @@ from typing import Any
 
 import numpy as np
 
+from mpc_cueing.bench.first_move import FirstMoveCheck
 from mpc_cueing.cueing.mpc import MPCCueing, solve_offline
-from mpc_cueing.cueing.mpc.qp import PIQPSolver
 from mpc_cueing.cueing.registry import make_algorithm
 from mpc_cueing.harness import simulate
 from mpc_cueing.perception import get_perception
@@ -86,68 +86,6 @@ class _Timed:
         alg.step = step
 
 
-class _FirstMoveCheck:
-    """Every ``every`` solves, solve the MPC's current QP with a tight PIQP and record the
-    first-move error in units of the acceleration limit. Both of the controller's solvers
-    are watched (the base QP and, in ``hold`` mode, the held-preview QP), each against a
-    reference of its own that follows the same ``q``, ``l``, ``u``, ``A`` and ``P`` updates.
-    The time the references take is kept per solve (``wall_ms``, ``cpu_ms``) so that the step
-    times can be reported without it."""
-
-    def __init__(self, alg: MPCCueing, every: int) -> None:
-        self.alg, self.every = alg, every
-        self.errors: list[float] = []
-        self.ref_fail = 0
-        self.wall_ms: list[float] = []
-        self.cpu_ms: list[float] = []
-        self._k = 0
-        l0, u0 = alg.qp.bounds(np.zeros(2 * alg.model.nd))
-        for qp, solver in ((alg.qp, alg._solver), (alg.qp_hold, alg._solver_hold)):
-            if qp is not None and solver is not None:
-                self._wrap(qp, solver, np.clip(l0, -1e30, 1e30), np.clip(u0, -1e30, 1e30))
-
-    def _wrap(self, qp: Any, solver: Any, l0: np.ndarray, u0: np.ndarray) -> None:
-        ref = PIQPSolver({"eps_abs": 1e-9, "eps_rel": 1e-10, "max_iter": 400})
-        ref.setup(qp.P, np.zeros(qp.n), self.alg._A, l0, u0, A_mask=qp.A_mask,
-                  P_mask=qp.P_mask)
-        inner_update, inner_solve = solver.update, solver.solve
-        last: dict[str, Any] = {}
-
-        def update(q: Any = None, l: Any = None, u: Any = None, A: Any = None,
-                   P: Any = None) -> None:
-            last.update(q=q, l=l, u=u)
-            t0, c0 = time.perf_counter(), time.thread_time()
-            # matrices are passed on at once (the reference must not miss a change)
-            if A is not None or P is not None:
-                ref.update(A=A, P=P)
-            self._spent = [(time.perf_counter() - t0) * 1e3, (time.thread_time() - c0) * 1e3]
-            inner_update(q=q, l=l, u=u, A=A, P=P)
-
-        def solve() -> Any:
-            res = inner_solve()
-            self._k += 1
-            t0, c0 = time.perf_counter(), time.thread_time()
-            # the moves the controller may apply: a capped or failed solve falls back instead
-            usable = res.ok and (res.status == "solved"
-                                 or getattr(self.alg, "_accept_inaccurate", True))
-            if self._k % self.every == 0 and usable:
-                ref.update(**last)
-                r = ref.solve()
-                if r.status == "solved" and r.x is not None:
-                    nd = self.alg.model.nd
-                    self.errors.append(float(np.max(np.abs(res.x[:nd] - r.x[:nd]))))
-                else:
-                    self.ref_fail += 1
-            spent = getattr(self, "_spent", [0.0, 0.0])
-            self.wall_ms.append(spent[0] + (time.perf_counter() - t0) * 1e3)
-            self.cpu_ms.append(spent[1] + (time.thread_time() - c0) * 1e3)
-            self._spent = [0.0, 0.0]
-            return res
-
-        solver.update = update
-        solver.solve = solve
-
-
 def _stats(x: Any) -> dict[str, float]:
     a = np.asarray(x, dtype=float)
     if a.size == 0:
@@ -183,7 +121,7 @@ def run(scenarios: list[str], platform_name: str, perception_name: str, check_ev
         for label in labels or list(RUNS):
             mode, params = RUNS[label]
             alg = MPCCueing(plat, dt, perc, params)
-            check = (_FirstMoveCheck(alg, check_every) if label in ("oracle", "hold")
+            check = (FirstMoveCheck(alg, check_every) if label in ("oracle", "hold")
                      else None)
             tm = _Timed(alg)
             res = simulate(alg, plat, traj, perc, preview=mode)

@@ -28,6 +28,13 @@ def _smooth_reference(n: int, amp: np.ndarray, freq: np.ndarray, phase: np.ndarr
     return Trajectory(t, f, sig[:, 3:], name="smooth")
 
 
+def _busy_reference(n: int) -> Trajectory:
+    """Every channel moving (forces of 0.3-2 m/s^2, rates of 0.05-0.1 rad/s, 0.2-0.5 Hz):
+    the reference of the controller-level tests on the hexapod."""
+    return _smooth_reference(n, np.array([2.0, 1.5, 0.3, 0.05, 0.05, 0.1]),
+                             np.array([0.3, 0.4, 0.5, 0.3, 0.4, 0.2]), np.zeros(6))
+
+
 def _direct_cost(alg: MPCCueing, x: np.ndarray, s0: np.ndarray, z_sim: np.ndarray,
                  z_veh: np.ndarray, preview: np.ndarray, a_prev: np.ndarray) -> float:
     """The cost of ``x`` built directly: the CasADi step function sample by sample, the
@@ -210,8 +217,7 @@ def test_injected_solver_failure_falls_back_and_stays_feasible(count):
 def test_piqp_and_osqp_agree_on_the_first_move():
     plat = load_platform("hexapod")
     perc = get_perception("reid-nahon")
-    traj = _smooth_reference(120, np.array([2.0, 1.5, 0.3, 0.05, 0.05, 0.1]),
-                             np.array([0.3, 0.4, 0.5, 0.3, 0.4, 0.2]), np.zeros(6))
+    traj = _busy_reference(120)
     out = {}
     for backend in ("osqp", "piqp"):
         alg = MPCCueing(plat, DT, perc, {"solver": {"backend": backend}})
@@ -238,8 +244,7 @@ def test_every_platform_and_identity_perception(name):
 def test_offline_design_is_feasible_and_beats_the_neutral_platform():
     plat = load_platform("hexapod")
     perc = get_perception("reid-nahon")
-    traj = _smooth_reference(300, np.array([2.0, 1.5, 0.3, 0.05, 0.05, 0.1]),
-                             np.array([0.3, 0.4, 0.5, 0.3, 0.4, 0.2]), np.zeros(6))
+    traj = _busy_reference(300)
     plan = solve_offline(plat, perc, traj, interval=0.1)
     res = simulate(plan, plat, traj, perc)
     neutral = simulate(make_algorithm("neutral", plat, DT, perc), plat, traj, perc)
@@ -298,8 +303,7 @@ def test_perceived_discount_is_per_channel():
 def test_a_held_preview_is_solved_with_the_hold_weights():
     plat = load_platform("hexapod")
     perc = get_perception("reid-nahon")
-    traj = _smooth_reference(150, np.array([2.0, 1.5, 0.3, 0.05, 0.05, 0.1]),
-                             np.array([0.3, 0.4, 0.5, 0.3, 0.4, 0.2]), np.zeros(6))
+    traj = _busy_reference(150)
     params = {"horizon": 1.0, "n_blocks": 5}
     runs = {}
     for mode in ("hold", "oracle"):
@@ -331,8 +335,7 @@ def test_the_hold_predictor_replaces_only_held_previews():
     same as ``predictor.kind = "blend"`` with those times), a true future is used as given."""
     plat = load_platform("hexapod")
     perc = get_perception("reid-nahon")
-    traj = _smooth_reference(150, np.array([2.0, 1.5, 0.3, 0.05, 0.05, 0.1]),
-                             np.array([0.3, 0.4, 0.5, 0.3, 0.4, 0.2]), np.zeros(6))
+    traj = _busy_reference(150)
     times = {"lowpass_time": [0.5, 10, 10, 10, 10, 10], "decay_time": [3, 0.4, 0.15, 0.3, 0.7,
                                                                       0.3]}
     base = {"horizon": 1.0, "n_blocks": 5}
@@ -359,8 +362,7 @@ def test_an_inaccurate_solve_falls_back_unless_accepted():
 
     plat = load_platform("hexapod")
     perc = get_perception("reid-nahon")
-    traj = _smooth_reference(60, np.array([2.0, 1.5, 0.3, 0.05, 0.05, 0.1]),
-                             np.array([0.3, 0.4, 0.5, 0.3, 0.4, 0.2]), np.zeros(6))
+    traj = _busy_reference(60)
     out = {}
     for accept in (False, True):
         alg = MPCCueing(plat, DT, perc, {"horizon": 1.0, "n_blocks": 5,

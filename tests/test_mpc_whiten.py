@@ -130,37 +130,14 @@ def test_the_controller_setting_is_checked():
 
 def _first_move_errors(plat, perc, traj, params) -> list[float]:
     """Closed loop in ``oracle``: the first-move error (in a_max) of the controller's solver
-    against PIQP at 1e-9 on every QP the controller solves."""
+    against PIQP at 1e-9 on every QP whose move the controller may apply."""
+    from mpc_cueing.bench.first_move import FirstMoveCheck
     from mpc_cueing.harness import simulate
 
     alg = MPCCueing(plat, 0.01, perc, params)
-    qp, solver = alg.qp, alg._solver
-    ref = PIQPSolver(TIGHT)
-    l0, u0 = qp.bounds(np.zeros(2 * qp.nd))
-    ref.setup(qp.P, np.zeros(qp.n), alg._A, np.clip(l0, -1e30, 1e30), np.clip(u0, -1e30, 1e30),
-              A_mask=qp.A_mask, P_mask=qp.P_mask)
-    errors: list[float] = []
-    inner_update, inner_solve = solver.update, solver.solve
-    last: dict = {}
-
-    def update(q=None, l=None, u=None, A=None, P=None):
-        last.update(q=q, l=l, u=u)
-        if A is not None or P is not None:
-            ref.update(A=A, P=P)
-        inner_update(q=q, l=l, u=u, A=A, P=P)
-
-    def solve():
-        r = inner_solve()
-        if r.ok:
-            ref.update(**last)
-            rr = ref.solve()
-            if rr.ok:
-                errors.append(float(np.abs(r.x[:qp.nd] - rr.x[:qp.nd]).max()))
-        return r
-
-    solver.update, solver.solve = update, solve
+    check = FirstMoveCheck(alg, 1)
     simulate(alg, plat, traj, perc, preview="oracle")
-    return errors
+    return check.errors
 
 
 def test_first_moves_match_the_exact_solution_of_the_same_qp():
