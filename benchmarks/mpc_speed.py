@@ -6,7 +6,8 @@ For each scenario, on a platform and perception model (default: the full-size ``
 * the classical washout (``make_algorithm``: the tuned parameters of mpc_cueing/tuned/ when
   there are some for the platform) as the baseline: score and step time;
 * the MPC in ``hold`` and ``oracle`` preview modes with the default parameters, the same
-  with the previous defaults (``PREVIOUS_DEFAULTS``: the before rows) and in ``hold`` with the
+  with the previous defaults (``PREVIOUS_DEFAULTS``: the before rows), with the PIQP rescue
+  of the solves OSQP stops short on (``RESCUE``) and in ``hold`` with the
   controller's own decay predictor (``HOLD_PREDICTOR``; ``--runs`` selects the rows): score and
   the ratios to the classical,
   perceived specific-force RMS ratios, violations and clamps, fallbacks, solver statuses and
@@ -53,20 +54,23 @@ from mpc_cueing.vehicle import make_scenario
 #: Hold mode with the controller's own predictor: the current deviation decaying over 0.5 s
 #: (it needs only the current sample, like ``hold``).
 HOLD_PREDICTOR = {"predictor": {"kind": "decay", "decay_time": 0.5}}
-#: The defaults before this version (the solver on the plain inputs, not whitened; a held
-#: preview kept held, with the previous hold discount): the "before" rows. (The previous
-#: washout's braking, every DOF at its own limit, is not a parameter and is not reproduced.)
-PREVIOUS_DEFAULTS = {"solver": {"whiten": False},
-                     "hold": {"predictor": "held",
-                              "perceived_decay_time": [1.5, 0.4, 0.15, 0.3, 0.7, 0.3]}}
-#: label -> (preview mode, parameters)
-RUNS: dict[str, tuple[str, dict[str, Any]]] = {
-    "hold": ("hold", {}),
-    "oracle": ("oracle", {}),
-    "hold-previous": ("hold", PREVIOUS_DEFAULTS),
-    "oracle-previous": ("oracle", PREVIOUS_DEFAULTS),
-    "hold-predictor": ("hold", HOLD_PREDICTOR),
+#: The defaults before this version (OSQP's iteration cap at 300, and the harness with
+#: Python's cyclic collector running during the loop: ``hold_gc = False``): the "before" rows.
+PREVIOUS_DEFAULTS = {"solver": {"osqp": {"max_iter": 300}}}
+#: The PIQP rescue of the solves OSQP stops short on (``solver.rescue``): the rescue rows.
+RESCUE = {"solver": {"rescue": "piqp"}}
+#: label -> (preview mode, parameters, harness options)
+RUNS: dict[str, tuple[str, dict[str, Any], dict[str, Any]]] = {
+    "hold": ("hold", {}, {}),
+    "oracle": ("oracle", {}, {}),
+    "hold-previous": ("hold", PREVIOUS_DEFAULTS, {"hold_gc": False}),
+    "oracle-previous": ("oracle", PREVIOUS_DEFAULTS, {"hold_gc": False}),
+    "hold-rescue": ("hold", RESCUE, {}),
+    "oracle-rescue": ("oracle", RESCUE, {}),
+    "hold-predictor": ("hold", HOLD_PREDICTOR, {}),
 }
+#: The rows whose first moves are checked against the exact solution.
+CHECKED = ("hold", "oracle", "hold-rescue", "oracle-rescue")
 
 
 class _Timed:
@@ -119,12 +123,11 @@ def run(scenarios: list[str], platform_name: str, perception_name: str, check_ev
                                       for c in ("f_x", "f_y", "f_z")]}
         cl_med = max(mc["solve_ms"]["median"], 1e-6)
         for label in labels or list(RUNS):
-            mode, params = RUNS[label]
+            mode, params, options = RUNS[label]
             alg = MPCCueing(plat, dt, perc, params)
-            check = (FirstMoveCheck(alg, check_every) if label in ("oracle", "hold")
-                     else None)
+            check = FirstMoveCheck(alg, check_every) if label in CHECKED else None
             tm = _Timed(alg)
-            res = simulate(alg, plat, traj, perc, preview=mode)
+            res = simulate(alg, plat, traj, perc, preview=mode, **options)
             m = res.metrics()
             d = m["diagnostics"]
             if check is not None:
@@ -141,6 +144,7 @@ def run(scenarios: list[str], platform_name: str, perception_name: str, check_ev
                      "step_cpu_ms": _stats(tm.cpu_ms),
                      "step_ms_over_classical": {k: v / cl_med for k, v in m["solve_ms"].items()},
                      "fallbacks": d["fallbacks"], "status": d["status"],
+                     "rescues": d.get("rescues", 0),
                      "hold_solves": d.get("hold_solves", 0),
                      "iterations": d["iterations"], "qp_cpu_ms": d["qp_cpu_ms"],
                      "n_variables": d["n_variables"], "n_constraints": d["n_constraints"],
@@ -189,7 +193,8 @@ def write(out: dict[str, Any], directory: Path) -> None:
              "Rows: `hold` and `oracle` with the default parameters (a preview that is the "
              "current sample held is solved with the `hold` weights: the perceived error "
              "discounted over the horizon per channel); `*-previous` with the previous defaults "
-             f"`{json.dumps(PREVIOUS_DEFAULTS)}`; `hold-predictor` with "
+             f"`{json.dumps(PREVIOUS_DEFAULTS)}` and the cyclic garbage collector running in the "
+             f"loop; `*-rescue` with `{json.dumps(RESCUE)}`; `hold-predictor` with "
              f"`{json.dumps(HOLD_PREDICTOR)}`. The classical washout is the tuned one "
              "(`make_algorithm('classical', ...)` loads mpc_cueing/tuned/), measured in the "
              "same run.", "",
@@ -228,8 +233,10 @@ def write(out: dict[str, Any], directory: Path) -> None:
               "CPU time median <= 2 ms, max <= 10 ms.", "",
               "| scenario | hold | hold f RMS | oracle | oracle/offline | hold-previous | "
               "oracle-previous | hold CPU ms med/max | oracle CPU ms med/max | "
-              "first move err / a_max max (hold, oracle) |",
-              "|" + "---|" * 10]
+              "previous CPU ms max (hold, oracle) | "
+              "first move err / a_max max (hold, oracle) | with the rescue | "
+              "rescue CPU ms max (hold, oracle) |",
+              "|" + "---|" * 13]
 
     def g(row: dict[str, Any], label: str, key: str) -> str:
         return f"{row[label][key]:.3f}" if label in row else ""
@@ -240,9 +247,13 @@ def write(out: dict[str, Any], directory: Path) -> None:
         c = row[label]["step_cpu_ms"]
         return f"{c['median']:.2f}/{c['max']:.2f}"
 
-    def fm_max(row: dict[str, Any]) -> str:
+    def cpu_max(row: dict[str, Any], labels: tuple[str, str]) -> str:
+        return ", ".join(f"{row[x]['step_cpu_ms']['max']:.2f}" if x in row else "-"
+                         for x in labels)
+
+    def fm_max(row: dict[str, Any], labels: tuple[str, str] = ("hold", "oracle")) -> str:
         vals = []
-        for label in ("hold", "oracle"):
+        for label in labels:
             fm = row.get(label, {}).get("first_move_error_over_amax")
             vals.append(f"{fm['max']:.4f}" if fm else "-")
         return ", ".join(vals)
@@ -254,7 +265,10 @@ def write(out: dict[str, Any], directory: Path) -> None:
                      f"{row['oracle_over_offline']:.3f} | "
                      f"{g(row, 'hold-previous', 'ratio_to_classical')} | "
                      f"{g(row, 'oracle-previous', 'ratio_to_classical')} | "
-                     f"{cpu(row, 'hold')} | {cpu(row, 'oracle')} | {fm_max(row)} |")
+                     f"{cpu(row, 'hold')} | {cpu(row, 'oracle')} | "
+                     f"{cpu_max(row, ('hold-previous', 'oracle-previous'))} | {fm_max(row)} | "
+                     f"{fm_max(row, ('hold-rescue', 'oracle-rescue'))} | "
+                     f"{cpu_max(row, ('hold-rescue', 'oracle-rescue'))} |")
     (directory / "mpc_speed.md").write_text("\n".join(lines) + "\n")
 
 

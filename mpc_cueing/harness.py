@@ -10,6 +10,7 @@ assumed) and the same perception model for vehicle and simulator.
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import time
@@ -184,7 +185,7 @@ class SimulationResult:
 def simulate(algorithm: CueingAlgorithm, platform: Platform, trajectory: Trajectory,
              perception: PerceptionModel | None = None, *, preview: str = "oracle",
              actuator: str = "ideal", decay_time: float = 1.0,
-             progress: bool | None = None) -> SimulationResult:
+             progress: bool | None = None, hold_gc: bool = True) -> SimulationResult:
     """Run ``algorithm`` on ``platform`` against ``trajectory`` in closed loop.
 
     Parameters
@@ -204,6 +205,12 @@ def simulate(algorithm: CueingAlgorithm, platform: Platform, trajectory: Traject
     progress : bool, optional
         Show a progress bar; default: when the run is longer than 1000 steps and stderr is a
         terminal.
+    hold_gc : bool
+        Hold Python's cyclic garbage collector off during the loop, as a real-time loop
+        would (default true; restored afterwards). Reference counting still frees every
+        array a step makes; what the collector adds is a pause: one full collection of the
+        objects NumPy, SciPy and CasADi leave behind took 28 ms of CPU on this machine, three
+        control steps, and it lands on whichever step crosses the allocation threshold.
 
     Returns
     -------
@@ -241,20 +248,27 @@ def simulate(algorithm: CueingAlgorithm, platform: Platform, trajectory: Traject
     wall0 = time.perf_counter()
     algorithm.reset(trajectory.sample(0), state)
     bar = _progress(n, f"{algorithm.name} on {trajectory.name or 'input'}", progress)
-    for k in range(n):
-        sample = trajectory.sample(k)
-        window = make_preview(ref, k, n_prev, preview, dt, decay_time) if n_prev else None
-        t0 = time.perf_counter()
-        cmd = algorithm.step(sample, window, state)
-        solve_ms[k] = (time.perf_counter() - t0) * 1e3
-        safe, changed = platform.project(cmd, state, dt)
-        clamps.extend((k, c) for c in changed)
-        state = model.step(safe, dt)
-        command[k] = cmd.pose
-        pose[k], vel[k], acc[k], lengths[k] = (state.pose, state.velocity, state.acceleration,
-                                                state.lengths)
-        if bar is not None and k % 100 == 0:
-            bar.update(min(100, n - k))
+    gc_was_on = gc.isenabled()
+    if hold_gc:
+        gc.disable()
+    try:
+        for k in range(n):
+            sample = trajectory.sample(k)
+            window = make_preview(ref, k, n_prev, preview, dt, decay_time) if n_prev else None
+            t0 = time.perf_counter()
+            cmd = algorithm.step(sample, window, state)
+            solve_ms[k] = (time.perf_counter() - t0) * 1e3
+            safe, changed = platform.project(cmd, state, dt)
+            clamps.extend((k, c) for c in changed)
+            state = model.step(safe, dt)
+            command[k] = cmd.pose
+            pose[k], vel[k], acc[k], lengths[k] = (state.pose, state.velocity,
+                                                    state.acceleration, state.lengths)
+            if bar is not None and k % 100 == 0:
+                bar.update(min(100, n - k))
+    finally:
+        if gc_was_on:
+            gc.enable()
     if bar is not None:
         bar.close()
     # the platform knows what its pose coordinates mean (the rail of rail-yaw turns with yaw)

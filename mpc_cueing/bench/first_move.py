@@ -32,6 +32,8 @@ class FirstMoveCheck:
     def __init__(self, alg: Any, every: int) -> None:
         self.alg, self.every = alg, every
         self.errors: list[float] = []
+        #: (solve index, status, iterations) of each checked solve, as ``errors``
+        self.solves: list[tuple[int, str, int]] = []
         self.ref_fail = 0
         self.wall_ms: list[float] = []
         self.cpu_ms: list[float] = []
@@ -63,7 +65,7 @@ class FirstMoveCheck:
             self._k += 1
             t0, c0 = time.perf_counter(), time.thread_time()
             # the moves the controller may apply: a capped or failed solve falls back instead
-            usable = res.ok and (res.status == "solved"
+            usable = res.ok and (res.status in ("solved", "rescued")
                                  or getattr(self.alg, "_accept_inaccurate", True))
             if self._k % self.every == 0 and usable:
                 ref.update(**last)
@@ -71,6 +73,7 @@ class FirstMoveCheck:
                 if r.status == "solved" and r.x is not None:
                     nd = self.alg.model.nd
                     self.errors.append(float(np.max(np.abs(res.x[:nd] - r.x[:nd]))))
+                    self.solves.append((self._k, res.status, res.iterations))
                 else:
                     self.ref_fail += 1
             spent = getattr(self, "_spent", [0.0, 0.0])

@@ -86,9 +86,11 @@ def _cost_qp(alg: Any, mode: str) -> Any:
 
 
 def _solver_of(alg: Any, mode: str) -> Any:
-    if mode == "hold" and getattr(alg, "qp_hold", None) is not None:
-        return alg._solver_hold
-    return alg._solver
+    """``mode``'s solver as the generated code has it: OSQP (whitened or not), without the
+    Python controller's PIQP rescue (:mod:`~mpc_cueing.cueing.mpc.rescue`)."""
+    solver = (alg._solver_hold if mode == "hold" and getattr(alg, "qp_hold", None) is not None
+              else alg._solver)
+    return getattr(solver, "first", solver)
 
 
 def _whitening(alg: Any, mode: str) -> np.ndarray | None:
@@ -640,7 +642,9 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
     on a platform that yaws it matches a Python controller with ``yaw_step = 0`` (a
     ``UserWarning`` says so when the exported one has it on). Yaw limits of a few tens of
     degrees keep the difference small (cos 20 deg = 0.94); an unlimited yaw needs the Python
-    controller.
+    controller. Nor does it carry the Python controller's PIQP rescue (``solver.rescue``): a
+    solve that stops short returns OSQP's status (solved inaccurate or the iteration cap) and
+    the caller's own policy decides, as with any other status.
     """
     import warnings
 

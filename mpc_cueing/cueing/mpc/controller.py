@@ -41,6 +41,7 @@ from ...signals import Sample, Trajectory
 from ..base import ConfigError, CueingAlgorithm
 from .model import LiftedModel, PredictionModel, make_blocks
 from .qp import OSQP_DEFAULTS, PIQP_DEFAULTS, CondensedQP, QPResult, make_solver
+from .rescue import RESCUE_DEFAULTS
 
 __all__ = ["MPCCueing", "solve_offline", "OfflinePlan"]
 
@@ -107,8 +108,16 @@ class MPCCueing(CueingAlgorithm):
         Such a first move was up to 10 % of ``a_max`` off the exact one on the lap (oracle),
         but falling back cost as much: slalom oracle 182 fallbacks against 6 and 5 commands
         clamped by the safety layer against none, for a score of 3.043 against 3.047),
-        ``osqp`` and
-        ``piqp`` (backend settings, see :data:`~mpc_cueing.cueing.mpc.qp.OSQP_DEFAULTS`).
+        ``rescue`` (``"none"``, the default, or ``"piqp"``: a solve OSQP stops short on is
+        solved again by PIQP, :mod:`~mpc_cueing.cueing.mpc.rescue`, with
+        ``rescue_settings``; measured on the hexapod: the worst first move 10.0 -> 2.0 % of
+        ``a_max`` on the lap in oracle and 2.0 -> 0.4 % on the slalom, fallbacks 6 -> 2 on
+        the slalom, but a rescued step costs OSQP's capped iterations plus 2.5-5 ms of PIQP,
+        and the worst step rose to 13-17 ms: exact answers for design and benchmark runs,
+        not for a 10 ms real-time budget), ``osqp``, ``piqp`` and
+        ``rescue_settings`` (backend settings, see
+        :data:`~mpc_cueing.cueing.mpc.qp.OSQP_DEFAULTS` and
+        :data:`~mpc_cueing.cueing.mpc.rescue.RESCUE_DEFAULTS`).
     predictor : table
         How the reference over the horizon is predicted: ``kind = "preview"`` uses the
         harness's preview window as given (oracle, hold or decay); ``kind = "decay"`` ignores
@@ -213,6 +222,8 @@ class MPCCueing(CueingAlgorithm):
                 "max_time_ms": 0.0,
                 "whiten": True,
                 "accept_inaccurate": True,
+                "rescue": "none",
+                "rescue_settings": dict(RESCUE_DEFAULTS),
                 "osqp": {k: v for k, v in OSQP_DEFAULTS.items()},
                 "piqp": dict(PIQP_DEFAULTS),
             },
@@ -287,7 +298,11 @@ class MPCCueing(CueingAlgorithm):
         for key in ("whiten", "accept_inaccurate"):
             if not isinstance(s[key], bool):
                 raise ConfigError(f"mpc: solver.{key} must be true or false, got {s[key]!r}")
-        for key, defaults in (("osqp", OSQP_DEFAULTS), ("piqp", PIQP_DEFAULTS)):
+        if s["rescue"] not in ("piqp", "none"):
+            raise ConfigError(f"mpc: solver.rescue must be 'piqp' or 'none', got "
+                              f"{s['rescue']!r}")
+        for key, defaults in (("osqp", OSQP_DEFAULTS), ("piqp", PIQP_DEFAULTS),
+                              ("rescue_settings", RESCUE_DEFAULTS)):
             bad = sorted(set(s[key]) - set(defaults))
             if bad:
                 raise ConfigError(f"mpc: unknown solver.{key} setting(s) {', '.join(bad)}")
@@ -335,7 +350,10 @@ class MPCCueing(CueingAlgorithm):
         self._max_time = float(s["max_time_ms"]) * 1e-3
         self._whiten = self.qp.nu if s["whiten"] else 0
         self._accept_inaccurate = bool(s["accept_inaccurate"])
-        self._solver = make_solver(self._backend, s[self._backend], self._whiten)
+        # the rescue re-solves OSQP's capped solves with PIQP (no use behind PIQP itself)
+        self._rescue = (dict(s["rescue_settings"])
+                        if s["rescue"] == "piqp" and self._backend == "osqp" else None)
+        self._solver = make_solver(self._backend, s[self._backend], self._whiten, self._rescue)
         self._A = self.qp.A.copy()
         l, u = self.qp.bounds(np.zeros(2 * self.model.nd))
         self._solver.setup(self.qp.P, np.zeros(self.qp.n), self._A, _finite(l), _finite(u),
@@ -351,11 +369,20 @@ class MPCCueing(CueingAlgorithm):
             wh = {**w, "perceived": hpv.tolist(), "perceived_decay_time": htau.tolist()}
             self.qp_hold = CondensedQP(self.model, self.lifted, self.platform,
                                        {**cfg, "weights": wh}, thr)
-            self._solver_hold = make_solver(self._backend, s[self._backend], self._whiten)
+            self._solver_hold = make_solver(self._backend, s[self._backend], self._whiten,
+                                            self._rescue)
             self._solver_hold.setup(self.qp_hold.P, np.zeros(self.qp.n), self._A, _finite(l),
                                     _finite(u), A_mask=self.qp.A_mask,
                                     P_mask=self.qp_hold.P_mask)
         self._amax = self.platform.limits.acceleration[self.model.dofs]
+        lim = self.platform.limits
+        self._pos_lo = lim.position[self.model.dofs, 0]
+        self._pos_hi = lim.position[self.model.dofs, 1]
+        self._vmax = lim.velocity[self.model.dofs]
+        with np.errstate(divide="ignore"):
+            # the braking distance v^2 / (2 a_max); none without an acceleration limit
+            self._half_inv_amax = np.where(np.isfinite(self._amax) & (self._amax > 0),
+                                           0.5 / self._amax, 0.0)
         self._predictor = pr["kind"]
         # a blend predictor, for every step (predictor.kind) or only for held previews
         # (hold.predictor): its times come from the table that asks for it
@@ -498,7 +525,7 @@ class MPCCueing(CueingAlgorithm):
         cmd = None
         # a solve stopped at the iteration cap short of the tolerance may be far off in its
         # first move (OSQP's "solved inaccurate"): solver.accept_inaccurate decides
-        usable = res.ok and (res.status == "solved" or self._accept_inaccurate)
+        usable = res.ok and (res.status in ("solved", "rescued") or self._accept_inaccurate)
         if self._k == 0:
             # the harness starts the simulator's perception in the steady state of the first
             # sample: the first step stays at the achieved state's rest (a = 0), so that this
@@ -512,7 +539,7 @@ class MPCCueing(CueingAlgorithm):
             # the plan is only followed where the washout could still stop the platform: an
             # inaccurate solve near the strokes may lead where braking the DOFs cannot save
             # the legs, and the safety layer would then stop them beyond the limits
-            if self._check(cmd, state) and self._stoppable(cmd):
+            if self._admissible(cmd, state):
                 self._x = res.x
                 self._plan = acc[self.lifted.block_of_sample]
                 self._plan_pos = 1
@@ -541,9 +568,7 @@ class MPCCueing(CueingAlgorithm):
         dofs = self.model.dofs
         nd = self.model.nd
         if self._x is not None:
-            pd = qp.predicted_poses(s0, self._x)
-            px = qp.predicted_positions(s0, self._x)
-            vd = qp.predicted_velocities(s0, self._x)
+            pd, px, vd = qp.predicted(s0, self._x)
         else:
             pd = px = np.repeat(s0[None, :nd], qp.points.size, axis=0)
             vd = np.repeat(s0[None, nd:], qp.points.size, axis=0)
@@ -590,26 +615,40 @@ class MPCCueing(CueingAlgorithm):
         pose[dofs], vel[dofs], acc[dofs] = s1[:m.nd], s1[m.nd:], a
         return PlatformCommand(pose, vel, acc)
 
-    def _check(self, cmd: PlatformCommand, state: PlatformState) -> bool:
+    def _admissible(self, cmd: PlatformCommand, state: PlatformState) -> bool:
+        """Whether ``cmd`` may be applied: the safety projection leaves it essentially
+        unchanged (:meth:`_check`) and the washout can stop the platform from where it leads
+        (:meth:`_stoppable`). One leg-kinematics call serves both (the start, the command and
+        the braking poses): it is most of their cost, and they run every step."""
+        brake = self._braking_poses(cmd)
+        lengths = None
+        if self.platform.actuator_limits is not None:
+            lengths = np.atleast_2d(self.platform.inverse_kinematics(
+                np.vstack([state.pose, cmd.pose, brake])))
+        return (self._check(cmd, state, None if lengths is None else lengths[:2])
+                and self._stoppable(cmd, brake, None if lengths is None else lengths[2:]))
+
+    def _check(self, cmd: PlatformCommand, state: PlatformState,
+               lengths: np.ndarray | None = None) -> bool:
         """Whether the platform's safety projection would leave ``cmd`` essentially unchanged.
 
         A fast test first (DOF position and velocity limits, the braking bound, actuator
         strokes and chord speeds); only a command that fails it is projected, and it passes
-        when the projection moves it by at most 2 % of the step's motion plus 1e-6."""
-        lim = self.platform.limits
+        when the projection moves it by at most 2 % of the step's motion plus 1e-6.
+        ``lengths`` (2, na): the leg lengths at ``state.pose`` and ``cmd.pose``, when known."""
         dofs = self.model.dofs
+        lo, hi = self._pos_lo, self._pos_hi
         p, v = cmd.pose[dofs], cmd.velocity[dofs] if cmd.velocity is not None else None
-        lo, hi = lim.position[dofs, 0], lim.position[dofs, 1]
-        ok = bool(np.all(p >= lo) and np.all(p <= hi))
+        ok = bool(np.all((p >= lo) & (p <= hi)))
         if ok and v is not None:
-            vmax, amax = lim.velocity[dofs], lim.acceleration[dofs]
-            brake = np.abs(v) * self.dt + np.where(np.isfinite(amax), v * v / (2 * amax), 0.0)
-            room = np.where(v > 0, hi - state.pose[dofs], state.pose[dofs] - lo)
-            ok = bool(np.all(np.abs(v) <= vmax) and np.all(brake <= room + 1e-12))
+            brake = np.abs(v) * self.dt + v * v * self._half_inv_amax
+            p0 = state.pose[dofs]
+            room = np.where(v > 0, hi - p0, p0 - lo)
+            ok = bool(np.all((np.abs(v) <= self._vmax) & (brake <= room + 1e-12)))
         if ok and self.platform.actuator_limits is not None:
-            lengths = self.platform.inverse_kinematics(cmd.pose)
-            prev = self.platform.inverse_kinematics(state.pose)
-            ok = self.platform.actuators_ok(lengths, prev, self.dt, braking=True)
+            if lengths is None:
+                lengths = self.platform.inverse_kinematics(np.vstack([state.pose, cmd.pose]))
+            ok = self.platform.actuators_ok(lengths[1], lengths[0], self.dt, braking=True)
         if ok:
             return True
         safe, clamps = self.platform.project(cmd, state, self.dt)
@@ -618,38 +657,49 @@ class MPCCueing(CueingAlgorithm):
         step = np.abs(cmd.pose - state.pose)
         return bool(np.all(np.abs(safe.pose - cmd.pose) <= 0.02 * step + 1e-6))
 
-    def _stoppable(self, cmd: PlatformCommand) -> bool:
+    def _braking_poses(self, cmd: PlatformCommand) -> np.ndarray:
+        """The poses (n, 6) of the safe washout's first phase from the state ``cmd`` reaches:
+        braking along the path (:meth:`_braking`) is a constant deceleration ``v0 / T``, so
+        its steps lie on the segment from ``p0`` to ``p0 + v0 T / 2``. None (0, 6) at rest."""
+        dofs = self.model.dofs
+        v0 = np.zeros(6)
+        if cmd.velocity is not None:
+            v0[dofs] = cmd.velocity[dofs]
+        if not np.any(v0):
+            return np.zeros((0, 6))
+        T = self._stop_time(v0[dofs], self._amax)
+        s_k = np.minimum(np.arange(1, int(np.ceil(T / self.dt - 1e-9)) + 1) * self.dt, T)
+        full = np.zeros(6)
+        full[dofs] = cmd.pose[dofs]
+        return full[None, :] + (s_k - 0.5 * s_k ** 2 / T)[:, None] * v0[None, :]
+
+    def _stoppable(self, cmd: PlatformCommand, poses: np.ndarray | None = None,
+                   lengths: np.ndarray | None = None) -> bool:
         """Whether the safe washout's first phase (braking along the path, :meth:`_braking`)
         stops the platform from the state ``cmd`` reaches without leaving the DOF position
         limits or the actuator strokes. A solution's first move and the shifted plan are only
-        applied while this holds, so the washout can always take over from where they lead."""
-        dofs = self.model.dofs
-        amax = self.platform.limits.acceleration[dofs]
-        p0 = cmd.pose[dofs]
-        v0 = cmd.velocity[dofs] if cmd.velocity is not None else np.zeros(dofs.size)
-        if not np.any(v0):
+        applied while this holds, so the washout can always take over from where they lead.
+        ``poses``, ``lengths``: the braking poses (:meth:`_braking_poses`) and their leg
+        lengths, when known."""
+        if poses is None:
+            poses = self._braking_poses(cmd)
+        if not poses.shape[0]:
             return True
-        # braking along the path is a constant deceleration v0 / T: the poses of its steps lie
-        # on the segment from p0 to p0 + v0 T / 2
-        T = self._stop_time(v0, amax)
-        s_k = np.minimum(np.arange(1, int(np.ceil(T / self.dt - 1e-9)) + 1) * self.dt, T)
-        poses = p0[None, :] + (s_k - 0.5 * s_k ** 2 / T)[:, None] * v0[None, :]
-        full = np.zeros((poses.shape[0], 6))
-        full[:, dofs] = poses
         lim = self.platform.limits.position
-        if np.any(full < lim[:, 0] - 1e-12) or np.any(full > lim[:, 1] + 1e-12):
+        if np.any(poses < lim[:, 0] - 1e-12) or np.any(poses > lim[:, 1] + 1e-12):
             return False
         act = self.platform.actuator_limits
         if act is None:
             return True
-        lengths = np.atleast_2d(self.platform.inverse_kinematics(full))
-        return bool(np.all(lengths >= act.min_length) and np.all(lengths <= act.max_length))
+        if lengths is None:
+            lengths = np.atleast_2d(self.platform.inverse_kinematics(poses))
+        return bool(np.all((lengths >= act.min_length) & (lengths <= act.max_length)))
 
     def _fallback(self, state: PlatformState) -> PlatformCommand:
         if self._plan is not None and self._plan_pos < self.H:
             cmd = self._command(state, self._plan[self._plan_pos])
             self._plan_pos += 1
-            if self._check(cmd, state) and self._stoppable(cmd):
+            if self._admissible(cmd, state):
                 self._stats["fallback_shifted_plan"] += 1
                 return cmd
         self._plan = None
@@ -699,6 +749,9 @@ class MPCCueing(CueingAlgorithm):
         ms = np.asarray(self._solve_ms, dtype=float)
         d["backend"] = self._backend
         d["fallbacks"] = d["fallback_shifted_plan"] + d["fallback_washout"]
+        solvers = [x for x in (self._solver, self._solver_hold) if x is not None]
+        d["rescues"] = sum(getattr(x, "rescues", 0) for x in solvers)
+        d["rescue_failures"] = sum(getattr(x, "rescue_failures", 0) for x in solvers)
         d["n_variables"] = int(self.qp.n)
         d["n_constraints"] = int(self.qp.m)
         if it.size:

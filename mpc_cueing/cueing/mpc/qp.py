@@ -39,13 +39,19 @@ __all__ = ["QPResult", "QPSolver", "OSQPSolver", "PIQPSolver", "make_solver", "S
 #: OSQP settings chosen by measurement on the hexapod / Reid & Nahon problem (replayed QP
 #: sequences of the lane-change and a synthetic brake, against a PIQP reference at 1e-9):
 #: eps 1e-4 keeps the first move within about 1 % of a_max at the median and p99 (1e-5
-#: doubled the iterations for little gain); polishing off (no gain at the iteration cap,
-#: +15 % time); adaptive rho re-estimated every 10 iterations (fewer tail iterations than
-#: 25 or OSQP's time-based default); the iteration cap of 300 bounds the worst step (about
-#: 20 us per iteration on the default 258-variable problem); a capped solve reports
-#: ``max_iter`` and the controller falls back.
+#: doubled the iterations for little gain; with whitened inputs 5e-4 halved them on the
+#: lap, but a full closed-loop lap then had first moves 11 % off); polishing off (it took the
+#: lap's worst first move from 2.0 to 1.7 % of a_max for +0.4 ms on the median step);
+#: adaptive rho re-estimated every 10 iterations (fewer tail iterations than 25 or OSQP's
+#: time-based default); OSQP's scaling 10 (4 saved 10-25 % of the iterations but doubled the
+#: lap's worst first-move error). The iteration cap bounds the worst step (about 27 us per
+#: iteration on the default 270-variable whitened problem): 200, against 300 before, took
+#: the worst CPU step over the lap and slalom runs from 12.7 to 10.8 ms for the same scores
+#: (more capped solves fall back to the shifted plan: 11 against 4 on the lap in hold). A
+#: capped solve reports ``max_iter`` or ``solved_inaccurate``; the controller falls back
+#: or applies it (``solver.accept_inaccurate``), or has PIQP solve it (``solver.rescue``).
 OSQP_DEFAULTS: dict[str, Any] = {
-    "eps_abs": 1e-4, "eps_rel": 1e-4, "max_iter": 300, "polishing": False,
+    "eps_abs": 1e-4, "eps_rel": 1e-4, "max_iter": 200, "polishing": False,
     "adaptive_rho": True, "adaptive_rho_interval": 10, "check_termination": 5,
     "scaling": 10, "rho": 0.1, "sigma": 1e-6, "alpha": 1.6, "time_limit": 0.0,
     "warm_starting": True,
@@ -64,8 +70,9 @@ class QPResult:
     x : ndarray or None
         Primal solution (None when the solver returned nothing usable).
     status : str
-        ``solved``, ``solved_inaccurate``, ``max_iter``, ``time_limit``, ``infeasible`` or
-        ``failed``.
+        ``solved``, ``solved_inaccurate``, ``max_iter``, ``time_limit``, ``infeasible``,
+        ``failed``, or ``rescued`` (stopped short and solved again by a second solver,
+        :mod:`~mpc_cueing.cueing.mpc.rescue`).
     iterations : int
     solve_time : float
         Solver-reported time, s.
@@ -80,7 +87,8 @@ class QPResult:
     def ok(self) -> bool:
         """Whether the solution may be applied (solved, or solved to the inaccurate
         tolerance)."""
-        return self.x is not None and self.status in ("solved", "solved_inaccurate")
+        return self.x is not None and self.status in ("solved", "solved_inaccurate",
+                                                      "rescued")
 
 
 class SparsePattern:
@@ -266,10 +274,14 @@ class PIQPSolver(QPSolver):
         status = {piqp.PIQP_SOLVED: "solved", piqp.PIQP_MAX_ITER_REACHED: "max_iter",
                   piqp.PIQP_PRIMAL_INFEASIBLE: "infeasible",
                   piqp.PIQP_DUAL_INFEASIBLE: "infeasible"}.get(st, "failed")
-        x = np.array(self._solver.result.x)
+        res = self._solver.result
+        x = np.array(res.x)
         if not np.all(np.isfinite(x)):
             x = None
-        return QPResult(x, status, int(self._solver.result.info.iter), dt)
+        # the row duals in OSQP's sign convention (positive on an active upper bound), for
+        # warm starting a first-order solver from this solution
+        self.y = np.array(res.z_u) - np.array(res.z_l)
+        return QPResult(x, status, int(res.info.iter), dt)
 
 
 def _upper_pattern(P: np.ndarray, P_mask: np.ndarray | None) -> SparsePattern:
@@ -284,10 +296,12 @@ _BACKENDS: dict[str, type[QPSolver]] = {"osqp": OSQPSolver, "piqp": PIQPSolver}
 
 
 def make_solver(backend: str, settings: dict[str, Any] | None = None,
-                whiten: int = 0) -> QPSolver:
+                whiten: int = 0, rescue: dict[str, Any] | None = None) -> QPSolver:
     """A solver by name (``osqp`` or ``piqp``); with ``whiten > 0``, one that solves the
     problem with its first ``whiten`` variables whitened
-    (:class:`~mpc_cueing.cueing.mpc.whiten.WhitenedSolver`)."""
+    (:class:`~mpc_cueing.cueing.mpc.whiten.WhitenedSolver`); with ``rescue`` (PIQP settings
+    over :data:`~mpc_cueing.cueing.mpc.rescue.RESCUE_DEFAULTS`), one whose solves that stop
+    short are solved again by PIQP (:class:`~mpc_cueing.cueing.mpc.rescue.RescuedSolver`)."""
     try:
         solver = _BACKENDS[backend](settings)
     except KeyError:
@@ -296,7 +310,11 @@ def make_solver(backend: str, settings: dict[str, Any] | None = None,
     if whiten:
         from .whiten import WhitenedSolver
 
-        return WhitenedSolver(solver, whiten)
+        solver = WhitenedSolver(solver, whiten)
+    if rescue is not None:
+        from .rescue import RESCUE_DEFAULTS, RescuedSolver
+
+        solver = RescuedSolver(solver, PIQPSolver({**RESCUE_DEFAULTS, **rescue}))
     return solver
 
 
@@ -564,6 +582,12 @@ class CondensedQP:
         self._Phi_p_pts = (lifted.Phi_s[pts][:, :nd, :]
                            + self.act_brake_time * lifted.Phi_s[pts][:, nd:, :])
         self._Phi_v_pts = lifted.Phi_s[pts][:, nd:, :]
+        # the three predictions stacked, (3 npt nd, nu) and (3 npt nd, 2 nd): the controller
+        # needs all three every step, and one product costs less than six small ones
+        self._G_pred = np.concatenate([self._Gp_pts, self._Gx_pts, self._Gv_pts]
+                                      ).reshape(-1, nu)
+        self._Phi_pred = np.concatenate([self._Phi_p_pts, self._Phi_x_pts, self._Phi_v_pts]
+                                        ).reshape(-1, 2 * nd)
 
     # ------------------------------------------------------------------ yaw linearisation
     def _linear_terms(self, Ge_raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -658,18 +682,27 @@ class CondensedQP:
             A[gv.start:gv.stop, :self.nu] = np.einsum("kad,kdn->kan", Jv,
                                                       self._Gv_pts).reshape(-1, self.nu)
         J = self._jac
-        pp = np.einsum("kdn,n->kd", self._Phi_p_pts, s0)
+        pp = self._Phi_p_pts @ s0
         base = lengths + np.einsum("kad,kd->ka", J, pp - p_bar)
         l[gl.start:gl.stop] = ((self.len_lo - base) / self.len_half).ravel()
         u[gl.start:gl.stop] = ((self.len_hi - base) / self.len_half).ravel()
         Jv = self._jac_v
-        vv = np.einsum("kdn,n->kd", self._Phi_v_pts, s0)
+        vv = self._Phi_v_pts @ s0
         speed = np.einsum("kad,kd->ka", Jv, vv)
         if jac_speed is not None and v_bar is not None:  # (a zero correction on a new slope)
             speed = speed + np.einsum("kad,kd->ka", jac_speed - Jv, v_bar)
         sv = (speed / self.spd).ravel()
         l[gv.start:gv.stop] = -1.0 - sv
         u[gv.start:gv.stop] = 1.0 - sv
+
+    def predicted(self, s0: np.ndarray, x: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`predicted_poses`, :meth:`predicted_positions` and
+        :meth:`predicted_velocities` (each (npt, nd)) of the solution ``x`` in one
+        product."""
+        y = self._Phi_pred @ s0 + self._G_pred @ x[:self.nu]
+        pd, px, vd = y.reshape(3, self.points.size, self.nd)
+        return pd, px, vd
 
     def predicted_positions(self, s0: np.ndarray, x: np.ndarray) -> np.ndarray:
         """DOF poses (npt, nd) at the constraint points for the solution ``x`` (without the
