@@ -68,11 +68,11 @@ def test_no_yaw_dependence_without_yaw_or_with_a_rail_that_turns_with_it():
     assert not PredictionModel.build(rail, perc, DT).yaw_dependent
 
 
-def test_relinearised_qp_equals_one_built_about_that_yaw():
+@pytest.mark.parametrize("yaw", [0.6, -2.3, 3.0])
+def test_relinearised_qp_equals_one_built_about_that_yaw(yaw):
     plat = load_platform("hexapod")
     alg = MPCCueing(plat, DT, get_perception("reid-nahon"), {"horizon": 0.5, "n_blocks": 5})
     qp, m = alg.qp, alg.model
-    yaw = 0.6
     qp.set_yaw(yaw)
     C, D = m.linearisation(yaw)
     m_direct = dataclasses.replace(m, Cs=C, Ds=D, yaw_parts=None)

@@ -23,6 +23,7 @@ Both return a :class:`QPResult` with a normalised status string (``solved``,
 
 from __future__ import annotations
 
+import math
 import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
@@ -208,6 +209,8 @@ class OSQPSolver(QPSolver):
 
     def solve(self) -> QPResult:
         r = self._solver.solve(raise_error=False)
+        #: OSQP's info of the last solve (iterations, rho updates, times)
+        self.info = r.info
         status = self._status.get(r.info.status_val, "failed")
         x = None
         if r.x is not None and np.all(np.isfinite(r.x)):
@@ -404,6 +407,14 @@ class CondensedQP:
         if lifted.yaw_parts is not None:
             parts = lifted.yaw_parts
             self._Q_zr_parts = [self._linear_terms(parts[2 * k + 1]) for k in range(3)]
+            # P_e and Q_s_e are bilinear in the lifted outputs, whose yaw dependence is
+            # X0 + cos X_c + sin X_s: their nine products, so that a relinearisation costs a
+            # few additions (the (nu, 6H) x (6H, nu) product took 3 ms inside a control step)
+            Ges = [parts[2 * k + 1].reshape(H * 6, nu) * sa for k in range(3)]
+            Phis = [parts[2 * k].reshape(H * 6, ns) for k in range(3)]
+            GWs = [(g * self._Wev[:, None]).T for g in Ges]
+            self._P_e_parts = [[gw @ g for g in Ges] for gw in GWs]
+            self._Qs_e_parts = [[gw @ ph for ph in Phis] for gw in GWs]
         P_e, Qs_e, Q_z, Q_r = self._perception_terms(lifted.Phi_e, lifted.Gam_e)
         P = np.zeros((nu, nu))
         self.Q_s = np.zeros((nu, ns))
@@ -623,8 +634,10 @@ class CondensedQP:
         if not self.yaw_dependent:
             return
         self.yaw = float(yaw)
-        Phi_e, Gam_e = self.lifted.outputs_at(self.yaw)
-        P_e, Qs_e, Q_z, Q_r = self._perception_terms(Phi_e, Gam_e)
+        w = (1.0, math.cos(self.yaw), math.sin(self.yaw))
+        P_e = sum(w[i] * w[j] * self._P_e_parts[i][j] for i in range(3) for j in range(3))
+        Qs_e = sum(w[i] * w[j] * self._Qs_e_parts[i][j] for i in range(3) for j in range(3))
+        Q_z, Q_r = at_yaw(tuple(self._Q_zr_parts), self.yaw)
         nu = self.nu
         P = self._P_rest + 0.5 * (P_e + P_e.T)
         self.P[:nu, :nu] = 2.0 * P
