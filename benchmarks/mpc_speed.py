@@ -56,6 +56,8 @@ from mpc_cueing.vehicle import make_scenario
 HOLD_PREDICTOR = {"predictor": {"kind": "decay", "decay_time": 0.5}}
 #: The defaults before this version (OSQP's iteration cap at 300, and the harness with
 #: Python's cyclic collector running during the loop: ``hold_gc = False``): the "before" rows.
+#: (The cheaper yaw relinearisation and applied-move checks of this version are not
+#: parameters: these rows have them too.)
 PREVIOUS_DEFAULTS = {"solver": {"osqp": {"max_iter": 300}}}
 #: The PIQP rescue of the solves OSQP stops short on (``solver.rescue``): the rescue rows.
 RESCUE = {"solver": {"rescue": "piqp"}}
