@@ -100,9 +100,26 @@ def _stats(x: Any) -> dict[str, float]:
             "max": float(a.max())}
 
 
+def _repeat_min(plat: Any, perc: Any, dt: float, traj: Any, mode: str, params: dict[str, Any],
+                options: dict[str, Any], first: list[float], score: float,
+                repeats: int) -> list[float]:
+    """Per-step minimum of the CPU times of ``repeats`` runs (``first`` is the first's): the
+    runs are identical, so a step's minimum is its own cost without the machine's random
+    spikes (up to +5 ms on single steps of this shared machine)."""
+    best = np.asarray(first, dtype=float)
+    for _ in range(repeats - 1):
+        alg = MPCCueing(plat, dt, perc, params)
+        tm = _Timed(alg)
+        res = simulate(alg, plat, traj, perc, preview=mode, **options)
+        if res.score != score:
+            raise RuntimeError(f"a repeated run differs (score {res.score} against {score})")
+        best = np.minimum(best, np.asarray(tm.cpu_ms, dtype=float))
+    return list(best)
+
+
 def run(scenarios: list[str], platform_name: str, perception_name: str, check_every: int,
         offline_interval: float, quick: bool,
-        labels: list[str] | None = None) -> dict[str, Any]:
+        labels: list[str] | None = None, repeats: int = 2) -> dict[str, Any]:
     plat = load_platform(platform_name)
     perc = get_perception(perception_name)
     dt = 0.01
@@ -137,6 +154,10 @@ def run(scenarios: list[str], platform_name: str, perception_name: str, check_ev
                 wall = np.asarray(res.solve_ms, float) - np.asarray(check.wall_ms, float)
                 m["solve_ms"] = _stats(wall)
                 tm.cpu_ms = list(np.asarray(tm.cpu_ms, float) - np.asarray(check.cpu_ms, float))
+            cpu_min = None
+            if label in ("hold", "oracle") and repeats > 1:
+                cpu_min = _repeat_min(plat, perc, dt, traj, mode, params, options, tm.cpu_ms,
+                                      m["score"], repeats)
             f_rms = [m["channels"][c]["rms_error"] for c in ("f_x", "f_y", "f_z")]
             f_ratio = float(np.sqrt(np.sum(np.square(f_rms)))
                             / max(np.sqrt(np.sum(np.square(row["classical"]["f_rms"]))), 1e-12))
@@ -144,6 +165,8 @@ def run(scenarios: list[str], platform_name: str, perception_name: str, check_ev
                      "specific_force_rms_ratio": f_ratio, "violations": m["violations"],
                      "clamps": m["clamps"], "step_ms": m["solve_ms"],
                      "step_cpu_ms": _stats(tm.cpu_ms),
+                     "step_cpu_ms_min_of_runs": None if cpu_min is None else _stats(cpu_min),
+                     "runs_timed": 1 if cpu_min is None else repeats,
                      "step_ms_over_classical": {k: v / cl_med for k, v in m["solve_ms"].items()},
                      "fallbacks": d["fallbacks"], "status": d["status"],
                      "rescues": d.get("rescues", 0),
@@ -232,13 +255,16 @@ def write(out: dict[str, Any], directory: Path) -> None:
     lines += ["", "## Against the targets", "",
               "Ratios to the tuned classical; targets: hold score <= 0.8, hold f RMS <= 0.6 on "
               "brake, lane-change, city, oracle score <= 0.55, oracle / offline <= 1.15; step "
-              "CPU time median <= 2 ms, max <= 10 ms.", "",
+              "CPU time median <= 2 ms, max <= 10 ms. The runs are deterministic: the per-step "
+              "minimum over the timed runs of `hold` and `oracle` is each step's own cost, "
+              "without the machine's random spikes.", "",
               "| scenario | hold | hold f RMS | oracle | oracle/offline | hold-previous | "
               "oracle-previous | hold CPU ms med/max | oracle CPU ms med/max | "
+              "CPU ms max, per-step min of the timed runs (hold, oracle) | "
               "previous CPU ms max (hold, oracle) | "
               "first move err / a_max max (hold, oracle) | with the rescue | "
               "rescue CPU ms max (hold, oracle) |",
-              "|" + "---|" * 13]
+              "|" + "---|" * 14]
 
     def g(row: dict[str, Any], label: str, key: str) -> str:
         return f"{row[label][key]:.3f}" if label in row else ""
@@ -248,6 +274,13 @@ def write(out: dict[str, Any], directory: Path) -> None:
             return ""
         c = row[label]["step_cpu_ms"]
         return f"{c['median']:.2f}/{c['max']:.2f}"
+
+    def min_max(row: dict[str, Any]) -> str:
+        vals = []
+        for label in ("hold", "oracle"):
+            c = row.get(label, {}).get("step_cpu_ms_min_of_runs")
+            vals.append(f"{c['max']:.2f}" if c else "-")
+        return ", ".join(vals)
 
     def cpu_max(row: dict[str, Any], labels: tuple[str, str]) -> str:
         return ", ".join(f"{row[x]['step_cpu_ms']['max']:.2f}" if x in row else "-"
@@ -267,7 +300,7 @@ def write(out: dict[str, Any], directory: Path) -> None:
                      f"{row['oracle_over_offline']:.3f} | "
                      f"{g(row, 'hold-previous', 'ratio_to_classical')} | "
                      f"{g(row, 'oracle-previous', 'ratio_to_classical')} | "
-                     f"{cpu(row, 'hold')} | {cpu(row, 'oracle')} | "
+                     f"{cpu(row, 'hold')} | {cpu(row, 'oracle')} | {min_max(row)} | "
                      f"{cpu_max(row, ('hold-previous', 'oracle-previous'))} | {fm_max(row)} | "
                      f"{fm_max(row, ('hold-rescue', 'oracle-rescue'))} | "
                      f"{cpu_max(row, ('hold-rescue', 'oracle-rescue'))} |")
@@ -297,6 +330,8 @@ def main() -> None:
     ap.add_argument("--check-every", type=int, default=10)
     ap.add_argument("--offline-interval", type=float, default=0.05)
     ap.add_argument("--quick", action="store_true", help="first 15 s of each scenario")
+    ap.add_argument("--repeats", type=int, default=2,
+                    help="timed runs of the hold and oracle rows (per-step minimum reported)")
     ap.add_argument("--runs", default=",".join(RUNS),
                     help=f"MPC rows to run, of {', '.join(RUNS)}")
     ap.add_argument("--output-dir", default=str(Path(__file__).parent / "results"))
@@ -312,7 +347,7 @@ def main() -> None:
         write(out, Path(a.output_dir))
         return
     out = run(a.scenarios.split(","), a.platform, a.perception, a.check_every,
-              a.offline_interval, a.quick, a.runs.split(","))
+              a.offline_interval, a.quick, a.runs.split(","), a.repeats)
     write(out, Path(a.output_dir))
 
 
