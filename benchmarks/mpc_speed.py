@@ -260,7 +260,7 @@ def write(out: dict[str, Any], directory: Path) -> None:
               "without the machine's random spikes.", "",
               "| scenario | hold | hold f RMS | oracle | oracle/offline | hold-previous | "
               "oracle-previous | hold CPU ms med/max | oracle CPU ms med/max | "
-              "CPU ms max, per-step min of the timed runs (hold, oracle) | "
+              "CPU ms med/max, per-step min of the timed runs (hold, oracle) | "
               "previous CPU ms max (hold, oracle) | "
               "first move err / a_max max (hold, oracle) | with the rescue | "
               "rescue CPU ms max (hold, oracle) |",
@@ -279,7 +279,7 @@ def write(out: dict[str, Any], directory: Path) -> None:
         vals = []
         for label in ("hold", "oracle"):
             c = row.get(label, {}).get("step_cpu_ms_min_of_runs")
-            vals.append(f"{c['max']:.2f}" if c else "-")
+            vals.append(f"{c['median']:.2f}/{c['max']:.2f}" if c else "-")
         return ", ".join(vals)
 
     def cpu_max(row: dict[str, Any], labels: tuple[str, str]) -> str:
