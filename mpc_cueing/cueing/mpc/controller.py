@@ -110,11 +110,11 @@ class MPCCueing(CueingAlgorithm):
         clamped by the safety layer against none, for a score of 3.043 against 3.047),
         ``rescue`` (``"none"``, the default, or ``"piqp"``: a solve OSQP stops short on is
         solved again by PIQP, :mod:`~mpc_cueing.cueing.mpc.rescue`, with
-        ``rescue_settings``; measured on the hexapod: the worst first move 10.0 -> 2.0 % of
-        ``a_max`` on the lap in oracle and 2.0 -> 0.4 % on the slalom, fallbacks 6 -> 2 on
-        the slalom, but a rescued step costs OSQP's capped iterations plus 2.5-5 ms of PIQP,
-        and the worst step rose to 13-17 ms: exact answers for design and benchmark runs,
-        not for a 10 ms real-time budget), ``osqp``, ``piqp`` and
+        ``rescue_settings``; measured on the hexapod, ``benchmarks/mpc_speed.py``: the worst
+        first move 11.0 -> 1.2 % of ``a_max`` on the lap in oracle, fallbacks 13 -> 2 on the
+        slalom in oracle, but a rescued step costs OSQP's capped iterations plus 2.5-5 ms of
+        PIQP, and the worst steps rose to 10-15 ms: exact answers for design and benchmark
+        runs, not for a 10 ms real-time budget), ``osqp``, ``piqp`` and
         ``rescue_settings`` (backend settings, see
         :data:`~mpc_cueing.cueing.mpc.qp.OSQP_DEFAULTS` and
         :data:`~mpc_cueing.cueing.mpc.rescue.RESCUE_DEFAULTS`).
@@ -660,7 +660,7 @@ class MPCCueing(CueingAlgorithm):
     def _braking_poses(self, cmd: PlatformCommand) -> np.ndarray:
         """The poses (n, 6) of the safe washout's first phase from the state ``cmd`` reaches:
         braking along the path (:meth:`_braking`) is a constant deceleration ``v0 / T``, so
-        its steps lie on the segment from ``p0`` to ``p0 + v0 T / 2``. None (0, 6) at rest."""
+        its steps lie on the segment from ``p0`` to ``p0 + v0 T / 2``. Empty (0, 6) at rest."""
         dofs = self.model.dofs
         v0 = np.zeros(6)
         if cmd.velocity is not None:
