@@ -82,7 +82,11 @@ class MPCCueing(CueingAlgorithm):
         offline design's 0.68).
     constraints : table
         ``points`` (constraint instants in the horizon, default 8: the block ends thinned
-        geometrically), ``margin`` (fraction of each limit kept free, default 0.01),
+        geometrically; measured on the hexapod, 6 gave the same scores to 1 % with no
+        violation and steps about 13 % faster, slalom oracle median 2.30 -> 1.98 ms and lap
+        hold 1.77 -> 1.56 ms, but the slalom oracle's worst first move 0.7 -> 2.3 % of
+        ``a_max`` and the lap hold's 2.0 -> 2.6 %), ``margin`` (fraction of each limit kept
+        free, default 0.01),
         ``actuators`` (bool: actuator length and speed rows through the Jacobian, default
         true), ``tilt_rate_limit`` (rad/s, bound on roll and pitch rates; 0 = none),
         ``relinearise_every`` (steps between new actuator Jacobians, default 10: the bounds
