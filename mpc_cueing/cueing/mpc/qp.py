@@ -720,18 +720,16 @@ class CondensedQP:
     def predicted_positions(self, s0: np.ndarray, x: np.ndarray) -> np.ndarray:
         """DOF poses (npt, nd) at the constraint points for the solution ``x`` (without the
         braking look-ahead of :meth:`predicted_poses`)."""
-        return (np.einsum("kdn,n->kd", self._Gx_pts, x[:self.nu])
-                + np.einsum("kdn,n->kd", self._Phi_x_pts, s0))
+        return self.predicted(s0, x)[1]
 
     def predicted_velocities(self, s0: np.ndarray, x: np.ndarray) -> np.ndarray:
         """DOF velocities (npt, nd) at the constraint points for the solution ``x``."""
-        return (np.einsum("kdn,n->kd", self._Gv_pts, x[:self.nu])
-                + np.einsum("kdn,n->kd", self._Phi_v_pts, s0))
+        return self.predicted(s0, x)[2]
 
     def predicted_poses(self, s0: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """DOF poses (npt, nd) at the constraint points for the solution ``x``."""
-        return (np.einsum("kdn,n->kd", self._Gp_pts, x[:self.nu])
-                + np.einsum("kdn,n->kd", self._Phi_p_pts, s0))
+        """DOF poses (npt, nd) at the constraint points for the solution ``x``, at the braking
+        look-ahead (the leg-length rows' poses)."""
+        return self.predicted(s0, x)[0]
 
     def accelerations(self, x: np.ndarray) -> np.ndarray:
         """Block accelerations (nb, nd), SI, of the solution ``x``."""

@@ -92,7 +92,3 @@ class RescuedSolver(QPSolver):
         self.rescues += 1
         self.first.warm_start(rr.x, getattr(self.rescue, "y", None))
         return QPResult(rr.x, "rescued", r.iterations, r.solve_time + rr.solve_time)
-
-    @property
-    def pattern(self) -> Any:
-        return getattr(self.first, "pattern", None)

@@ -32,8 +32,6 @@ iteration cap now costs more: the slalom's worst step went 6.5 -> 11.1 ms.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import scipy.linalg as sla
 
@@ -202,11 +200,6 @@ class WhitenedSolver(QPSolver):
         return QPResult(self.from_white(r.x), r.status, r.iterations, r.solve_time)
 
     # -------------------------------------------------------------- for the C export
-    @property
-    def pattern(self) -> Any:
-        """The inner solver's ``A`` pattern (of the whitened problem)."""
-        return self.inner._pattern
-
     @property
     def whitened_A(self) -> np.ndarray:
         """The whitened ``A`` the inner solver holds."""
