@@ -60,10 +60,13 @@ def test_generated_mpc_reproduces_the_first_moves(tmp_path, name, actuators, mod
                          str(out / "libmc_mpc.a"), "-lm"], capture_output=True, text=True)
     assert cc.returncode == 0, cc.stderr[-2000:]
 
-    # the Python controller in the harness, recording each solve's first move
+    # the Python controller in the harness, recording each solve's first move; the export
+    # came from a two-stage controller (the default) and solves in one stage, to the tight
+    # tolerance, as this one does
     n = 120
     ref = _reference(n)
-    alg = mpc_controller.MPCCueing(plat, 0.01, per, params)
+    alg = mpc_controller.MPCCueing(plat, 0.01, per,
+                                   {**params, "solver": {"osqp": {"coarse_eps": 0.0}}})
     moves, iters, xs, codes, used = [], [], [], [], []
     step = alg.step
 

@@ -97,8 +97,10 @@ def _busy(n: int = 400) -> Trajectory:
 def test_the_controller_applies_rescued_moves_within_the_limits():
     plat = load_platform("hexapod")
     per = get_perception("reid-nahon")
-    # a cap this low leaves most solves to the rescue
-    alg = MPCCueing(plat, 0.01, per, {"solver": {"rescue": "piqp", "osqp": {"max_iter": 10}}})
+    # a cap this low leaves most solves to the rescue (in one stage: the two-stage solve's
+    # certified polish would save most of them)
+    alg = MPCCueing(plat, 0.01, per, {"solver": {"rescue": "piqp",
+                                                 "osqp": {"max_iter": 10, "coarse_eps": 0.0}}})
     res = simulate(alg, plat, _busy(), per, preview="oracle")
     d = res.diagnostics
     assert d["rescues"] > 50 and d["status"].get("rescued") == d["rescues"]

@@ -644,7 +644,9 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
     degrees keep the difference small (cos 20 deg = 0.94); an unlimited yaw needs the Python
     controller. Nor does it carry the Python controller's PIQP rescue (``solver.rescue``): a
     solve that stops short returns OSQP's status (solved inaccurate or the iteration cap) and
-    the caller's own policy decides, as with any other status.
+    the caller's own policy decides, as with any other status. Nor the two-stage solve with
+    its certified polish (``coarse_eps``): the generated OSQP solves in one stage to
+    ``eps_abs`` / ``eps_rel``, as a Python controller with ``coarse_eps = 0`` does.
     """
     import warnings
 
@@ -669,9 +671,14 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
     osqp_dir = out / "osqp"
     if osqp_dir.exists():
         shutil.rmtree(osqp_dir)
-    solver = _inner_solver(alg, mode)._solver
-    solver.codegen(str(osqp_dir), parameters="matrices", prefix="mc_mpc_",
-                   force_rewrite=True, compile=False)
+    inner = _inner_solver(alg, mode)
+    # the target has no certified polish: it solves in one stage, to the tight tolerance
+    saved = inner.tight_settings()
+    try:
+        inner._solver.codegen(str(osqp_dir), parameters="matrices", prefix="mc_mpc_",
+                              force_rewrite=True, compile=False)
+    finally:
+        inner.restore_settings(saved)
     for junk in ("emosqp.c", "setup.py", "bindings.cpp", "CMakeLists.txt", "Makefile"):
         p = osqp_dir / junk
         if p.exists():

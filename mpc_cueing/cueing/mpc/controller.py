@@ -40,7 +40,7 @@ from ...platforms.base import Platform, PlatformCommand, PlatformState
 from ...signals import Sample, Trajectory
 from ..base import ConfigError, CueingAlgorithm
 from .model import LiftedModel, PredictionModel, make_blocks
-from .qp import OSQP_DEFAULTS, PIQP_DEFAULTS, CondensedQP, QPResult, make_solver
+from .qp import OSQP_DEFAULTS, PIQP_DEFAULTS, CondensedQP, OSQPSolver, QPResult, make_solver
 from .rescue import RESCUE_DEFAULTS
 
 __all__ = ["MPCCueing", "solve_offline", "OfflinePlan"]
@@ -121,7 +121,13 @@ class MPCCueing(CueingAlgorithm):
         runs, not for a 10 ms real-time budget), ``osqp``, ``piqp`` and
         ``rescue_settings`` (backend settings, see
         :data:`~mpc_cueing.cueing.mpc.qp.OSQP_DEFAULTS` and
-        :data:`~mpc_cueing.cueing.mpc.rescue.RESCUE_DEFAULTS`).
+        :data:`~mpc_cueing.cueing.mpc.rescue.RESCUE_DEFAULTS`). With OSQP on whitened
+        inputs a solve has two stages (``osqp.coarse_eps``, default 1e-3; 0 = one stage):
+        OSQP runs to the coarse tolerance, and the active set it found gives the exact
+        solution, certified by the optimality conditions
+        (:meth:`~mpc_cueing.cueing.mpc.whiten.WhitenedSolver.polish`); only an uncertified
+        solve goes on to ``eps_abs`` / ``eps_rel``. ``diagnostics()["certified"]`` counts
+        the certified solves, ``["second_stages"]`` the ones that went on.
     predictor : table
         How the reference over the horizon is predicted: ``kind = "preview"`` uses the
         harness's preview window as given (oracle, hold or decay); ``kind = "decay"`` ignores
@@ -305,6 +311,10 @@ class MPCCueing(CueingAlgorithm):
         if s["rescue"] not in ("piqp", "none"):
             raise ConfigError(f"mpc: solver.rescue must be 'piqp' or 'none', got "
                               f"{s['rescue']!r}")
+        ce = s["osqp"].get("coarse_eps", 0.0)
+        if isinstance(ce, bool) or not isinstance(ce, (int, float)) or not ce >= 0:
+            raise ConfigError(f"mpc: solver.osqp.coarse_eps must be a number >= 0 (0 = one "
+                              f"stage), got {ce!r}")
         for key, defaults in (("osqp", OSQP_DEFAULTS), ("piqp", PIQP_DEFAULTS),
                               ("rescue_settings", RESCUE_DEFAULTS)):
             bad = sorted(set(s[key]) - set(defaults))
@@ -431,7 +441,8 @@ class MPCCueing(CueingAlgorithm):
         self._stats: dict[str, Any] = {"steps": 0, "solves": 0, "hold_solves": 0,
                                        "hold_predictions": 0, "status": {},
                                        "fallback_shifted_plan": 0, "fallback_washout": 0,
-                                       "rejected_by_check": 0, "yaw_relinearisations": 0}
+                                       "rejected_by_check": 0, "yaw_relinearisations": 0,
+                                       "certified": 0, "second_stages": 0}
         self._iters: list[int] = []
         self._solve_ms: list[float] = []
         self._cpu_ms: list[float] = []
@@ -513,6 +524,10 @@ class MPCCueing(CueingAlgorithm):
         res = solver.solve()
         if hold:
             self._stats["hold_solves"] += 1
+        core = _osqp_of(solver)
+        if core is not None and core.two_stage:
+            self._stats["certified"] += core.polished
+            self._stats["second_stages"] += core.stages == 2
         elapsed = time.perf_counter() - t0
         self._cpu_ms.append((time.thread_time() - c0) * 1e3)
         self._stats["solves"] += 1
@@ -770,6 +785,15 @@ class MPCCueing(CueingAlgorithm):
 
 
 # ---------------------------------------------------------------------- helpers
+def _osqp_of(solver: Any) -> OSQPSolver | None:
+    """The OSQP solver inside a chain of wrappers (rescue, whitening), or None."""
+    while not isinstance(solver, OSQPSolver):
+        solver = getattr(solver, "first", None) or getattr(solver, "inner", None)
+        if solver is None:
+            return None
+    return solver
+
+
 def _positive(p: Mapping[str, Any], key: str) -> float:
     try:
         v = float(p[key])

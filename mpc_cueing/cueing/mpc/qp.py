@@ -38,21 +38,33 @@ __all__ = ["QPResult", "QPSolver", "OSQPSolver", "PIQPSolver", "make_solver", "S
            "OSQP_DEFAULTS", "PIQP_DEFAULTS"]
 
 #: OSQP settings chosen by measurement on the hexapod / Reid & Nahon problem (replayed QP
-#: sequences of the lane-change and a synthetic brake, against a PIQP reference at 1e-9):
-#: eps 1e-4 keeps the first move within about 1 % of a_max at the median and p99 (1e-5
-#: doubled the iterations for little gain; with whitened inputs 5e-4 halved them on the
-#: lap, but a full closed-loop lap then had first moves 11 % off); polishing off (it took the
-#: lap's worst first move from 2.0 to 1.7 % of a_max for +0.4 ms on the median step);
-#: adaptive rho re-estimated every 10 iterations (fewer tail iterations than 25 or OSQP's
-#: time-based default); OSQP's scaling 10 (4 saved 10-25 % of the iterations but doubled the
-#: lap's worst first-move error). The iteration cap bounds the worst step (about 27 us per
-#: iteration on the default 270-variable whitened problem): 200, against 300 before, took
-#: the worst CPU step over the lap and slalom runs from 12.7 to 10.8 ms for the same scores
-#: (more capped solves fall back to the shifted plan: 11 against 4 on the lap in hold). A
-#: capped solve reports ``max_iter`` or ``solved_inaccurate``; the controller falls back
-#: or applies it (``solver.accept_inaccurate``), or has PIQP solve it (``solver.rescue``).
+#: sequences of the lane-change, the slalom and the lap, against a PIQP reference at 1e-9).
+#:
+#: ``coarse_eps`` (not an OSQP setting; 0 turns it off): the two-stage solve of
+#: :class:`OSQPSolver` behind a solver that can certify a solution (the whitened one,
+#: :meth:`~mpc_cueing.cueing.mpc.whiten.WhitenedSolver.polish`). Each solve first runs to
+#: this looser tolerance; the active set OSQP has found then gives the exact solution by one
+#: small linear solve, checked against every constraint and the signs of the multipliers.
+#: Only when that check fails does OSQP go on, warm, to ``eps_abs`` / ``eps_rel``, within
+#: the same ``max_iter`` in all. Replayed lap (``hold``) and slalom (``oracle``) QPs, at 1e-3:
+#: the check passed on 99 % of the solves, with first moves within 0.01 % of a_max of PIQP
+#: at 1e-9, and 1e-3 (against 1e-4) roughly halves OSQP's iterations. OSQP's own polishing
+#: (``polishing``) succeeded on only 3 solves in 4 at 1e-3 (its criterion is smaller
+#: residuals, not the optimality conditions), and the ones it failed were up to 5 % of a_max
+#: off in a closed-loop lap.
+#:
+#: eps 1e-4 keeps an unpolished first move within about 1 % of a_max at the median and p99
+#: (1e-5 doubled the iterations for little gain; 5e-4 without polishing halved them on the
+#: lap, but a closed-loop lap then had first moves 11 % off); adaptive rho re-estimated every
+#: 10 iterations (fewer tail iterations than 25 or OSQP's time-based default); OSQP's scaling
+#: 10 (4 saved 10-25 % of the iterations but doubled the lap's worst first-move error). The
+#: iteration cap bounds the worst step (about 27 us per iteration on the default
+#: 270-variable whitened problem): 200, against 300 before, took the worst CPU step over the
+#: lap and slalom runs from 12.7 to 10.8 ms for the same scores. A capped solve reports
+#: ``max_iter`` or ``solved_inaccurate``; the controller falls back or applies it
+#: (``solver.accept_inaccurate``), or has PIQP solve it (``solver.rescue``).
 OSQP_DEFAULTS: dict[str, Any] = {
-    "eps_abs": 1e-4, "eps_rel": 1e-4, "max_iter": 200, "polishing": False,
+    "eps_abs": 1e-4, "eps_rel": 1e-4, "max_iter": 200, "polishing": False, "coarse_eps": 1e-3,
     "adaptive_rho": True, "adaptive_rho_interval": 10, "check_termination": 5,
     "scaling": 10, "rho": 0.1, "sigma": 1e-6, "alpha": 1.6, "time_limit": 0.0,
     "warm_starting": True,
@@ -158,9 +170,30 @@ class QPSolver(ABC):
 
 
 class OSQPSolver(QPSolver):
-    """OSQP 1.x behind :class:`QPSolver` (see the module docstring)."""
+    """OSQP 1.x behind :class:`QPSolver` (see the module docstring).
+
+    Two-stage solves: when ``coarse_eps`` (:data:`OSQP_DEFAULTS`) is looser than ``eps_abs``
+    / ``eps_rel`` and a ``polisher`` is set (a callable ``(x, y) -> x or None`` that returns
+    the exact solution of the current problem from an approximate primal-dual pair, or None
+    when it cannot certify one), OSQP first runs to ``coarse_eps`` and the polisher is tried.
+    When it fails, OSQP goes on from where it stopped to the tight tolerance with the
+    iterations left of ``max_iter``, and the polisher is tried once more. A certified solution
+    is ``solved``, whatever OSQP's status; otherwise the status is the tight tolerance's: a
+    first stage with no iterations left to go on with is ``solved_inaccurate`` when OSQP
+    solved it to ``coarse_eps`` (ten times the tight tolerance, OSQP's own meaning of the word)
+    and ``max_iter`` otherwise. Without a polisher the solve is OSQP's, at the tight tolerance.
+    """
 
     name = "osqp"
+    #: fewest iterations worth starting the second stage with
+    MIN_SECOND_STAGE = 10
+
+    def __init__(self, settings: dict[str, Any] | None = None) -> None:
+        super().__init__(settings)
+        #: see the class docstring; set before ``setup``
+        self.polisher: Any = None
+        #: the stages of the last solve (1 or 2) and whether its answer was certified
+        self.stages, self.polished = 0, False
 
     def setup(self, P: np.ndarray, q: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray,
               A_mask: np.ndarray | None = None, P_mask: np.ndarray | None = None) -> None:
@@ -168,6 +201,17 @@ class OSQPSolver(QPSolver):
 
         self._osqp = osqp
         st = {**OSQP_DEFAULTS, **self.settings}
+        coarse = st.pop("coarse_eps")
+        if not isinstance(coarse, (int, float)) or not (math.isfinite(coarse) and coarse >= 0):
+            raise ValueError(f"osqp: coarse_eps must be a number >= 0 (0 = one stage), got "
+                             f"{coarse!r}")
+        self._max_iter = int(st["max_iter"])
+        self._tight = {"eps_abs": st["eps_abs"], "eps_rel": st["eps_rel"]}
+        self._two_stage = (self.polisher is not None
+                           and coarse > max(st["eps_abs"], st["eps_rel"]))
+        self._coarse = {"eps_abs": float(coarse), "eps_rel": float(coarse)}
+        if self._two_stage:
+            st.update(self._coarse)
         self._pattern = SparsePattern(A != 0 if A_mask is None else A_mask)
         self._P_pattern = _upper_pattern(P, P_mask)
         self._solver = osqp.OSQP()
@@ -183,6 +227,11 @@ class OSQPSolver(QPSolver):
             S.OSQP_PRIMAL_INFEASIBLE_INACCURATE: "infeasible",
             S.OSQP_DUAL_INFEASIBLE: "infeasible", S.OSQP_DUAL_INFEASIBLE_INACCURATE: "infeasible",
         }
+
+    @property
+    def two_stage(self) -> bool:
+        """Whether solves run in two stages (see the class docstring)."""
+        return self._two_stage
 
     def update(self, q: np.ndarray | None = None, l: np.ndarray | None = None,
                u: np.ndarray | None = None, A: np.ndarray | None = None,
@@ -207,15 +256,60 @@ class OSQPSolver(QPSolver):
         else:
             self._solver.warm_start(x=x, y=y)
 
-    def solve(self) -> QPResult:
+    def tight_settings(self) -> dict[str, Any]:
+        """Put the solver at its tight tolerance, one stage (for the C export, which has no
+        polisher), and return what :meth:`restore_settings` needs to undo it."""
+        if not self._two_stage:
+            return {}
+        self._solver.update_settings(**self._tight)
+        return dict(self._coarse)
+
+    def restore_settings(self, saved: dict[str, Any]) -> None:
+        """Undo :meth:`tight_settings`."""
+        if saved:
+            self._solver.update_settings(**saved)
+
+    def _one(self) -> tuple[Any, str]:
         r = self._solver.solve(raise_error=False)
-        #: OSQP's info of the last solve (iterations, rho updates, times)
+        return r, self._status.get(r.info.status_val, "failed")
+
+    def _polish(self, r: Any) -> np.ndarray | None:
+        if r.x is None or r.y is None or not (np.all(np.isfinite(r.x))
+                                              and np.all(np.isfinite(r.y))):
+            return None
+        return self.polisher(np.asarray(r.x), np.asarray(r.y))
+
+    def solve(self) -> QPResult:
+        r, status = self._one()
+        iters, t = int(r.info.iter), float(r.info.solve_time)
+        self.stages, self.polished = 1, False
+        x_pol = None
+        if self._two_stage and status != "infeasible":
+            x_pol = self._polish(r)
+            left = self._max_iter - iters
+            if x_pol is None and left >= self.MIN_SECOND_STAGE:
+                self._solver.update_settings(**self._tight, max_iter=left)
+                try:
+                    r, status = self._one()
+                finally:
+                    self._solver.update_settings(**self._coarse, max_iter=self._max_iter)
+                iters += int(r.info.iter)
+                t += float(r.info.solve_time)
+                self.stages = 2
+                if status != "infeasible":
+                    x_pol = self._polish(r)
+            elif x_pol is None:
+                # short of the tight tolerance: coarse-solved is "inaccurate" at the tight one
+                status = "solved_inaccurate" if status == "solved" else "max_iter"
+        #: OSQP's info of the last solve (of its last stage: iterations, rho updates, times)
         self.info = r.info
-        status = self._status.get(r.info.status_val, "failed")
+        if x_pol is not None:
+            self.polished = True
+            return QPResult(np.array(x_pol), "solved", iters, t)
         x = None
         if r.x is not None and np.all(np.isfinite(r.x)):
             x = np.array(r.x)
-        return QPResult(x, status, int(r.info.iter), float(r.info.solve_time))
+        return QPResult(x, status, iters, t)
 
 
 class PIQPSolver(QPSolver):

@@ -28,6 +28,11 @@ brake 15 -> 20; median step lap 1.84 -> 1.71 ms, slalom 1.70 -> 2.56 ms, brake 0
 ms; worst first move (the previous version's run) lane change 5.0 -> 0.05 %, slalom 5.5 ->
 1.5 %, lap 10.1 -> 10.0 % (a solve at the iteration cap; 0.4 % at the 99th percentile). The
 iteration cap now costs more: the slalom's worst step went 6.5 -> 11.1 ms.
+
+The whitened Hessian is diagonal (identity on ``v``, the slacks' penalties), so the exact
+solution on a guessed active set is a small Cholesky solve: :meth:`WhitenedSolver.polish`,
+the certificate behind OSQP's two-stage solves (``coarse_eps``,
+:data:`~mpc_cueing.cueing.mpc.qp.OSQP_DEFAULTS`).
 """
 
 from __future__ import annotations
@@ -93,10 +98,18 @@ class WhitenedSolver(QPSolver):
         slacks) keep their coordinates and must not be coupled to them in ``P``.
     """
 
+    #: active-set corrections :meth:`polish` tries after OSQP's guess
+    POLISH_CORRECTIONS = 8
+    #: feasibility tolerance of a certified solution (row units: the rows are scaled to their
+    #: limits) and the multiplier-sign tolerance
+    POLISH_FEAS_TOL, POLISH_SIGN_TOL = 1e-7, 1e-9
+
     def __init__(self, inner: QPSolver, n_u: int) -> None:
         super().__init__(inner.settings)
         self.inner, self.n_u = inner, int(n_u)
         self.name = inner.name
+        if hasattr(inner, "polisher"):
+            inner.polisher = self.polish
 
     # -------------------------------------------------------------- transformation
     def _set_P(self, P: np.ndarray) -> None:
@@ -108,6 +121,10 @@ class WhitenedSolver(QPSolver):
         Pw = P.copy()
         Pw[:n_u, :n_u] = np.eye(n_u)
         self._Pw = Pw
+        # the polish needs a diagonal Hessian (the slacks' penalties are)
+        dg = np.diag(Pw)
+        self._Pw_diag = dg.copy() if (np.count_nonzero(Pw - np.diag(dg)) == 0
+                                      and np.all(dg > 0)) else None
 
     def _A_white(self, A: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
         """``A`` with its input columns times ``T`` (all rows, or only ``rows`` refreshed)."""
@@ -153,6 +170,8 @@ class WhitenedSolver(QPSolver):
         P_mask_w[np.arange(n_u), np.arange(n_u)] = True
         self.A_mask, self.P_mask = mask, P_mask_w
         self._q = np.array(q, dtype=float)
+        self._qw = self._q_white(self._q)
+        self._l, self._u = np.array(l, dtype=float), np.array(u, dtype=float)
         self._last_v: np.ndarray | None = None
         self._Pw_sent = self._Pw
         self.inner.setup(self._Pw, self._q_white(self._q), self._Aw, l, u, A_mask=mask,
@@ -178,11 +197,15 @@ class WhitenedSolver(QPSolver):
                 Aw = self._Aw = self._A_white(self._A, changed)
         if q is not None:
             self._q = np.array(q, dtype=float)
+            self._qw = self._q_white(self._q)
+        if l is not None:
+            self._l = np.array(l, dtype=float)
+        if u is not None:
+            self._u = np.array(u, dtype=float)
         P_inner = None
         if P is not None and not np.array_equal(self._Pw_sent, self._Pw):
             P_inner = self._Pw_sent = self._Pw  # (the slack block changed)
-        self.inner.update(q=None if q is None else self._q_white(self._q), l=l, u=u, A=Aw,
-                          P=P_inner)
+        self.inner.update(q=None if q is None else self._qw, l=l, u=u, A=Aw, P=P_inner)
         if P is not None and self._last_v is not None:
             # the inner solver warm starts from its last v, which was in the old coordinates
             x = self._last_v.copy()
@@ -191,6 +214,64 @@ class WhitenedSolver(QPSolver):
 
     def warm_start(self, x: np.ndarray, y: np.ndarray | None = None) -> None:
         self.inner.warm_start(self.to_white(x), y)
+
+    def polish(self, v: np.ndarray, y: np.ndarray) -> np.ndarray | None:
+        """The exact solution of the current whitened problem from an approximate
+        primal-dual pair, or None.
+
+        The active set is OSQP's rule (row ``i`` at its lower bound when ``A_i v - l_i <
+        -y_i``, at its upper when ``u_i - A_i v < y_i``, equality rows always). With the
+        diagonal whitened Hessian ``D`` the optimality conditions on that set are ``D v + A_a'
+        y_a = -q`` and ``A_a v = b_a``: ``(A_a D^-1 A_a') y_a = -A_a D^-1 q - b_a``. The
+        answer is certified when every row holds within :attr:`POLISH_FEAS_TOL` and every
+        multiplier has its bound's sign (:attr:`POLISH_SIGN_TOL`): the KKT conditions of the
+        convex QP, so it is its solution. Otherwise rows that break their bound join the set
+        and multipliers of the wrong sign leave it, up to :attr:`POLISH_CORRECTIONS` times.
+
+        Parameters
+        ----------
+        v, y : ndarray
+            Primal point (whitened coordinates) and constraint multipliers (OSQP's sign:
+            negative at a lower bound).
+
+        Returns
+        -------
+        ndarray or None
+            The certified solution ``v``.
+        """
+        d = self._Pw_diag
+        if d is None:
+            return None
+        A, q, l, u = self._Aw, self._qw, self._l, self._u
+        z = A @ v
+        eq = (u - l) <= 1e-12
+        low = (z - l < -y) & ~eq
+        upp = (u - z < y) & ~eq
+        for _ in range(self.POLISH_CORRECTIONS + 1):
+            act = np.flatnonzero(low | upp | eq)
+            Aa = A[act]
+            b = np.where(low[act], l[act], u[act])
+            AD = Aa / d
+            ya = np.zeros(0)
+            if act.size:
+                try:
+                    c = sla.cho_factor(AD @ Aa.T + 1e-13 * np.eye(act.size),
+                                       check_finite=False)
+                except (np.linalg.LinAlgError, ValueError):
+                    return None
+                ya = sla.cho_solve(c, -AD @ q - b, check_finite=False)
+            vp = -(q + Aa.T @ ya) / d
+            zp = A @ vp
+            tol = self.POLISH_FEAS_TOL
+            below, above = zp < l - tol, zp > u + tol
+            wrong = np.zeros(z.size, bool)
+            wrong[act] = np.where(low[act], ya > self.POLISH_SIGN_TOL,
+                                  ya < -self.POLISH_SIGN_TOL) & ~eq[act]
+            if not (below.any() or above.any() or wrong.any()):
+                return vp
+            low = (low & ~wrong) | below
+            upp = (upp & ~wrong) | above
+        return None
 
     def solve(self) -> QPResult:
         r = self.inner.solve()
