@@ -54,19 +54,17 @@ from mpc_cueing.vehicle import make_scenario
 #: Hold mode with the controller's own predictor: the current deviation decaying over 0.5 s
 #: (it needs only the current sample, like ``hold``).
 HOLD_PREDICTOR = {"predictor": {"kind": "decay", "decay_time": 0.5}}
-#: The defaults before this version (OSQP's iteration cap at 300, and the harness with
-#: Python's cyclic collector running during the loop: ``hold_gc = False``): the "before" rows.
-#: (The cheaper yaw relinearisation and applied-move checks of this version are not
-#: parameters: these rows have them too.)
-PREVIOUS_DEFAULTS = {"solver": {"osqp": {"max_iter": 300}}}
+#: The defaults before this version: OSQP in one stage at 1e-4 (``coarse_eps = 0``, no
+#: certified polish; :data:`~mpc_cueing.cueing.mpc.qp.OSQP_DEFAULTS`): the "before" rows.
+PREVIOUS_DEFAULTS = {"solver": {"osqp": {"coarse_eps": 0.0}}}
 #: The PIQP rescue of the solves OSQP stops short on (``solver.rescue``): the rescue rows.
 RESCUE = {"solver": {"rescue": "piqp"}}
 #: label -> (preview mode, parameters, harness options)
 RUNS: dict[str, tuple[str, dict[str, Any], dict[str, Any]]] = {
     "hold": ("hold", {}, {}),
     "oracle": ("oracle", {}, {}),
-    "hold-previous": ("hold", PREVIOUS_DEFAULTS, {"hold_gc": False}),
-    "oracle-previous": ("oracle", PREVIOUS_DEFAULTS, {"hold_gc": False}),
+    "hold-previous": ("hold", PREVIOUS_DEFAULTS, {}),
+    "oracle-previous": ("oracle", PREVIOUS_DEFAULTS, {}),
     "hold-rescue": ("hold", RESCUE, {}),
     "oracle-rescue": ("oracle", RESCUE, {}),
     "hold-predictor": ("hold", HOLD_PREDICTOR, {}),
@@ -170,6 +168,9 @@ def run(scenarios: list[str], platform_name: str, perception_name: str, check_ev
                      "step_ms_over_classical": {k: v / cl_med for k, v in m["solve_ms"].items()},
                      "fallbacks": d["fallbacks"], "status": d["status"],
                      "rescues": d.get("rescues", 0),
+                     "certified": d.get("certified", 0),
+                     "second_stages": d.get("second_stages", 0),
+                     "solves": d.get("solves", 0),
                      "hold_solves": d.get("hold_solves", 0),
                      "iterations": d["iterations"], "qp_cpu_ms": d["qp_cpu_ms"],
                      "n_variables": d["n_variables"], "n_constraints": d["n_constraints"],
@@ -218,21 +219,21 @@ def write(out: dict[str, Any], directory: Path) -> None:
              "Rows: `hold` and `oracle` with the default parameters (a preview that is the "
              "current sample held is solved with the `hold` weights: the perceived error "
              "discounted over the horizon per channel); `*-previous` with the previous defaults "
-             f"`{json.dumps(PREVIOUS_DEFAULTS)}` and the cyclic garbage collector running in the "
-             f"loop; `*-rescue` with `{json.dumps(RESCUE)}`; `hold-predictor` with "
+             f"`{json.dumps(PREVIOUS_DEFAULTS)}` (OSQP in one stage at 1e-4, no certified "
+             f"polish); `*-rescue` with `{json.dumps(RESCUE)}`; `hold-predictor` with "
              f"`{json.dumps(HOLD_PREDICTOR)}`. The classical washout is the tuned one "
              "(`make_algorithm('classical', ...)` loads mpc_cueing/tuned/), measured in the "
              "same run.", "",
              "| scenario | mode | score | x classical | f RMS x classical | viol | clamps | "
              "fallbacks | step wall ms med/p99/max | step CPU ms med/p99/max | "
              "wall med x classical | iterations med/p99/max | first move err / a_max "
-             "med/p99/max |", "|" + "---|" * 13]
+             "med/p99/max | certified / second stage / solves |", "|" + "---|" * 14]
     for sc, row in out["scenarios"].items():
         c = row["classical"]
         lines.append(f"| {sc} | classical | {c['score']:.3f} | 1 | 1 | {c['violations']} | | | "
                      f"{c['step_ms']['median']:.3f}/{c['step_ms']['p99']:.3f}/"
                      f"{c['step_ms']['max']:.3f} | {c['step_cpu_ms']['median']:.3f}/"
-                     f"{c['step_cpu_ms']['p99']:.3f}/{c['step_cpu_ms']['max']:.3f} | 1 | | |")
+                     f"{c['step_cpu_ms']['p99']:.3f}/{c['step_cpu_ms']['max']:.3f} | 1 | | | |")
         for label in RUNS:
             if label not in row:
                 continue
@@ -247,11 +248,12 @@ def write(out: dict[str, Any], directory: Path) -> None:
                 f"{e['step_cpu_ms']['p99']:.2f}/{e['step_cpu_ms']['max']:.2f} | "
                 f"{e['step_ms_over_classical']['median']:.0f} | "
                 f"{e['iterations']['median']:.0f}/{e['iterations']['p99']:.0f}/"
-                f"{e['iterations']['max']:.0f} | {fm_s} |")
+                f"{e['iterations']['max']:.0f} | {fm_s} | {e.get('certified', 0)} / "
+                f"{e.get('second_stages', 0)} / {e.get('solves', 0)} |")
         o = row["offline"]
         lines.append(f"| {sc} | offline | {o['score']:.3f} | {o['ratio_to_classical']:.3f} | | "
                      f"{o['violations']} | {o['clamps']} | | (solve {o['solve_s']:.1f} s) | | | | "
-                     f"oracle/offline {row['oracle_over_offline']:.3f} |")
+                     f"oracle/offline {row['oracle_over_offline']:.3f} | |")
     lines += ["", "## Against the targets", "",
               "Ratios to the tuned classical; targets: hold score <= 0.8, hold f RMS <= 0.6 on "
               "brake, lane-change, city, oracle score <= 0.55, oracle / offline <= 1.15; step "
@@ -261,7 +263,7 @@ def write(out: dict[str, Any], directory: Path) -> None:
               "| scenario | hold | hold f RMS | oracle | oracle/offline | hold-previous | "
               "oracle-previous | hold CPU ms med/max | oracle CPU ms med/max | "
               "CPU ms med/max, per-step min of the timed runs (hold, oracle) | "
-              "previous CPU ms max (hold, oracle) | "
+              "previous CPU ms med/max (hold, oracle) | "
               "first move err / a_max max (hold, oracle) | with the rescue | "
               "rescue CPU ms max (hold, oracle) |",
               "|" + "---|" * 14]
@@ -286,6 +288,9 @@ def write(out: dict[str, Any], directory: Path) -> None:
         return ", ".join(f"{row[x]['step_cpu_ms']['max']:.2f}" if x in row else "-"
                          for x in labels)
 
+    def cpu_med_max(row: dict[str, Any], labels: tuple[str, str]) -> str:
+        return ", ".join(cpu(row, x) or "-" for x in labels)
+
     def fm_max(row: dict[str, Any], labels: tuple[str, str] = ("hold", "oracle")) -> str:
         vals = []
         for label in labels:
@@ -301,7 +306,7 @@ def write(out: dict[str, Any], directory: Path) -> None:
                      f"{g(row, 'hold-previous', 'ratio_to_classical')} | "
                      f"{g(row, 'oracle-previous', 'ratio_to_classical')} | "
                      f"{cpu(row, 'hold')} | {cpu(row, 'oracle')} | {min_max(row)} | "
-                     f"{cpu_max(row, ('hold-previous', 'oracle-previous'))} | {fm_max(row)} | "
+                     f"{cpu_med_max(row, ('hold-previous', 'oracle-previous'))} | {fm_max(row)} | "
                      f"{fm_max(row, ('hold-rescue', 'oracle-rescue'))} | "
                      f"{cpu_max(row, ('hold-rescue', 'oracle-rescue'))} |")
     (directory / "mpc_speed.md").write_text("\n".join(lines) + "\n")

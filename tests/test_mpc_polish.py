@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from mpc_cueing.cueing.base import ConfigError
 from mpc_cueing.cueing.mpc import MPCCueing
-from mpc_cueing.cueing.mpc.qp import OSQPSolver, PIQPSolver, make_solver
+from mpc_cueing.cueing.mpc.qp import OSQP_DEFAULTS, OSQPSolver, PIQPSolver, make_solver
 from mpc_cueing.perception import get_perception
 from mpc_cueing.platforms import load_platform
 
@@ -140,7 +140,7 @@ def test_export_settings_are_the_tight_ones_and_come_back():
     saved = inner.tight_settings()
     assert inner._solver.settings.eps_abs == pytest.approx(1e-4)
     inner.restore_settings(saved)
-    assert inner._solver.settings.eps_abs == pytest.approx(1e-3)
+    assert inner._solver.settings.eps_abs == pytest.approx(OSQP_DEFAULTS["coarse_eps"])
 
 
 @pytest.mark.parametrize("bad", [-1e-3, float("nan"), "loose"])

@@ -122,7 +122,7 @@ class MPCCueing(CueingAlgorithm):
         ``rescue_settings`` (backend settings, see
         :data:`~mpc_cueing.cueing.mpc.qp.OSQP_DEFAULTS` and
         :data:`~mpc_cueing.cueing.mpc.rescue.RESCUE_DEFAULTS`). With OSQP on whitened
-        inputs a solve has two stages (``osqp.coarse_eps``, default 1e-3; 0 = one stage):
+        inputs a solve has two stages (``osqp.coarse_eps``, default 5e-3; 0 = one stage):
         OSQP runs to the coarse tolerance, and the active set it found gives the exact
         solution, certified by the optimality conditions
         (:meth:`~mpc_cueing.cueing.mpc.whiten.WhitenedSolver.polish`); only an uncertified

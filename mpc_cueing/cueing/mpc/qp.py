@@ -46,9 +46,14 @@ __all__ = ["QPResult", "QPSolver", "OSQPSolver", "PIQPSolver", "make_solver", "S
 #: this looser tolerance; the active set OSQP has found then gives the exact solution by one
 #: small linear solve, checked against every constraint and the signs of the multipliers.
 #: Only when that check fails does OSQP go on, warm, to ``eps_abs`` / ``eps_rel``, within
-#: the same ``max_iter`` in all. Replayed lap (``hold``) and slalom (``oracle``) QPs, at 1e-3:
-#: the check passed on 99 % of the solves, with first moves within 0.01 % of a_max of PIQP
-#: at 1e-9, and 1e-3 (against 1e-4) roughly halves OSQP's iterations. OSQP's own polishing
+#: the same ``max_iter`` in all. Closed loop on the hexapod (lap ``hold``, slalom
+#: ``oracle``, city ``hold``, bumpy road ``oracle``): the check passed on 99.6-100 % of the
+#: solves at 3e-3, 5e-3 and 1e-2 alike, with the same scores to four digits; 5e-3 took the
+#: median iterations from 60 / 80 (one stage at 1e-4) to 15 / 20 and the first moves to
+#: within 0.3 % of a_max of PIQP at 1e-9 (the worst had been 2.0 / 0.7 %). Per-step CPU,
+#: minimum of three interleaved runs: slalom ``oracle`` median 1.75 ms (one stage at 1e-4)
+#: -> 1.41 (3e-3) -> 1.23 (5e-3) -> 1.09 (1e-2); 1e-2 sent twice as many solves to the
+#: second stage and raised the 99th percentile (4.4 -> 5.8 ms). OSQP's own polishing
 #: (``polishing``) succeeded on only 3 solves in 4 at 1e-3 (its criterion is smaller
 #: residuals, not the optimality conditions), and the ones it failed were up to 5 % of a_max
 #: off in a closed-loop lap.
@@ -64,7 +69,7 @@ __all__ = ["QPResult", "QPSolver", "OSQPSolver", "PIQPSolver", "make_solver", "S
 #: ``max_iter`` or ``solved_inaccurate``; the controller falls back or applies it
 #: (``solver.accept_inaccurate``), or has PIQP solve it (``solver.rescue``).
 OSQP_DEFAULTS: dict[str, Any] = {
-    "eps_abs": 1e-4, "eps_rel": 1e-4, "max_iter": 200, "polishing": False, "coarse_eps": 1e-3,
+    "eps_abs": 1e-4, "eps_rel": 1e-4, "max_iter": 200, "polishing": False, "coarse_eps": 5e-3,
     "adaptive_rho": True, "adaptive_rho_interval": 10, "check_termination": 5,
     "scaling": 10, "rho": 0.1, "sigma": 1e-6, "alpha": 1.6, "time_limit": 0.0,
     "warm_starting": True,
@@ -173,14 +178,15 @@ class OSQPSolver(QPSolver):
     """OSQP 1.x behind :class:`QPSolver` (see the module docstring).
 
     Two-stage solves: when ``coarse_eps`` (:data:`OSQP_DEFAULTS`) is looser than ``eps_abs``
-    / ``eps_rel`` and a ``polisher`` is set (a callable ``(x, y) -> x or None`` that returns
-    the exact solution of the current problem from an approximate primal-dual pair, or None
-    when it cannot certify one), OSQP first runs to ``coarse_eps`` and the polisher is tried.
-    When it fails, OSQP goes on from where it stopped to the tight tolerance with the
-    iterations left of ``max_iter``, and the polisher is tried once more. A certified solution
-    is ``solved``, whatever OSQP's status; otherwise the status is the tight tolerance's: a
-    first stage with no iterations left to go on with is ``solved_inaccurate`` when OSQP
-    solved it to ``coarse_eps`` (ten times the tight tolerance, OSQP's own meaning of the word)
+    / ``eps_rel`` and a ``polisher`` is set (a callable ``(x, y, last) -> x or None`` that
+    returns the exact solution of the current problem from an approximate primal-dual pair,
+    or None when it cannot certify one; ``last``: no second stage follows), OSQP first runs
+    to ``coarse_eps`` and the polisher is tried. When it fails, OSQP goes on from where it
+    stopped to the tight tolerance with the iterations left of ``max_iter``, and the polisher
+    is tried once more. A certified solution is ``solved``, whatever OSQP's status;
+    otherwise the status is the tight tolerance's: a first stage with no iterations left to
+    go on with is ``solved_inaccurate`` when OSQP solved it to ``coarse_eps`` (ten times the
+    tight tolerance, OSQP's own meaning of the word)
     and ``max_iter`` otherwise. Without a polisher the solve is OSQP's, at the tight tolerance.
     """
 
@@ -273,11 +279,11 @@ class OSQPSolver(QPSolver):
         r = self._solver.solve(raise_error=False)
         return r, self._status.get(r.info.status_val, "failed")
 
-    def _polish(self, r: Any) -> np.ndarray | None:
+    def _polish(self, r: Any, last: bool) -> np.ndarray | None:
         if r.x is None or r.y is None or not (np.all(np.isfinite(r.x))
                                               and np.all(np.isfinite(r.y))):
             return None
-        return self.polisher(np.asarray(r.x), np.asarray(r.y))
+        return self.polisher(np.asarray(r.x), np.asarray(r.y), last)
 
     def solve(self) -> QPResult:
         r, status = self._one()
@@ -285,8 +291,8 @@ class OSQPSolver(QPSolver):
         self.stages, self.polished = 1, False
         x_pol = None
         if self._two_stage and status != "infeasible":
-            x_pol = self._polish(r)
             left = self._max_iter - iters
+            x_pol = self._polish(r, last=left < self.MIN_SECOND_STAGE)
             if x_pol is None and left >= self.MIN_SECOND_STAGE:
                 self._solver.update_settings(**self._tight, max_iter=left)
                 try:
@@ -297,7 +303,7 @@ class OSQPSolver(QPSolver):
                 t += float(r.info.solve_time)
                 self.stages = 2
                 if status != "infeasible":
-                    x_pol = self._polish(r)
+                    x_pol = self._polish(r, last=True)
             elif x_pol is None:
                 # short of the tight tolerance: coarse-solved is "inaccurate" at the tight one
                 status = "solved_inaccurate" if status == "solved" else "max_iter"

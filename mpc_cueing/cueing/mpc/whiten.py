@@ -98,8 +98,11 @@ class WhitenedSolver(QPSolver):
         slacks) keep their coordinates and must not be coupled to them in ``P``.
     """
 
-    #: active-set corrections :meth:`polish` tries after OSQP's guess
-    POLISH_CORRECTIONS = 8
+    #: active-set corrections :meth:`polish` tries after OSQP's guess: when OSQP could still
+    #: go on (the first stage of a two-stage solve), and when it is the last chance. A failed
+    #: correction costs about 0.2 ms on the default hexapod problem; closed-loop lap
+    #: (oracle): 8 corrections certified a solve whose first move was 12 % of a_max off with 2
+    POLISH_CORRECTIONS_FIRST, POLISH_CORRECTIONS = 3, 8
     #: feasibility tolerance of a certified solution (row units: the rows are scaled to their
     #: limits) and the multiplier-sign tolerance
     POLISH_FEAS_TOL, POLISH_SIGN_TOL = 1e-7, 1e-9
@@ -215,7 +218,7 @@ class WhitenedSolver(QPSolver):
     def warm_start(self, x: np.ndarray, y: np.ndarray | None = None) -> None:
         self.inner.warm_start(self.to_white(x), y)
 
-    def polish(self, v: np.ndarray, y: np.ndarray) -> np.ndarray | None:
+    def polish(self, v: np.ndarray, y: np.ndarray, last: bool = True) -> np.ndarray | None:
         """The exact solution of the current whitened problem from an approximate
         primal-dual pair, or None.
 
@@ -223,16 +226,21 @@ class WhitenedSolver(QPSolver):
         -y_i``, at its upper when ``u_i - A_i v < y_i``, equality rows always). With the
         diagonal whitened Hessian ``D`` the optimality conditions on that set are ``D v + A_a'
         y_a = -q`` and ``A_a v = b_a``: ``(A_a D^-1 A_a') y_a = -A_a D^-1 q - b_a``. The
-        answer is certified when every row holds within :attr:`POLISH_FEAS_TOL` and every
-        multiplier has its bound's sign (:attr:`POLISH_SIGN_TOL`): the KKT conditions of the
-        convex QP, so it is its solution. Otherwise rows that break their bound join the set
-        and multipliers of the wrong sign leave it, up to :attr:`POLISH_CORRECTIONS` times.
+        answer is certified when every row holds within :attr:`POLISH_FEAS_TOL` (the rows of
+        the set at their bounds) and every multiplier has its bound's sign
+        (:attr:`POLISH_SIGN_TOL`): the KKT conditions of the convex QP, so it is its
+        solution. Otherwise rows that break their bound join the set and multipliers of the
+        wrong sign leave it, up to :attr:`POLISH_CORRECTIONS` times (``last``) or
+        :attr:`POLISH_CORRECTIONS_FIRST` times (when OSQP can still go on).
 
         Parameters
         ----------
         v, y : ndarray
             Primal point (whitened coordinates) and constraint multipliers (OSQP's sign:
             negative at a lower bound).
+
+        last : bool
+            Whether this is the last attempt (more corrections).
 
         Returns
         -------
@@ -247,22 +255,24 @@ class WhitenedSolver(QPSolver):
         eq = (u - l) <= 1e-12
         low = (z - l < -y) & ~eq
         upp = (u - z < y) & ~eq
-        for _ in range(self.POLISH_CORRECTIONS + 1):
+        for _ in range((self.POLISH_CORRECTIONS if last else self.POLISH_CORRECTIONS_FIRST) + 1):
             act = np.flatnonzero(low | upp | eq)
             Aa = A[act]
             b = np.where(low[act], l[act], u[act])
             AD = Aa / d
             ya = np.zeros(0)
             if act.size:
+                S = AD @ Aa.T
+                S.flat[::act.size + 1] += 1e-13
                 try:
-                    c = sla.cho_factor(AD @ Aa.T + 1e-13 * np.eye(act.size),
-                                       check_finite=False)
-                except (np.linalg.LinAlgError, ValueError):
+                    ya = np.linalg.solve(S, -(AD @ q) - b)
+                except np.linalg.LinAlgError:
                     return None
-                ya = sla.cho_solve(c, -AD @ q - b, check_finite=False)
             vp = -(q + Aa.T @ ya) / d
             zp = A @ vp
             tol = self.POLISH_FEAS_TOL
+            if np.any(np.abs(zp[act] - b) > tol):
+                return None  # the linear solve is too inexact to certify anything
             below, above = zp < l - tol, zp > u + tol
             wrong = np.zeros(z.size, bool)
             wrong[act] = np.where(low[act], ya > self.POLISH_SIGN_TOL,
