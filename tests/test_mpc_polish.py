@@ -59,7 +59,7 @@ def test_a_certified_solve_is_the_exact_solution(seed, max_iter):
     else:
         # not certified: OSQP's own answer, labelled by the tight tolerance
         assert r.status in ("solved", "solved_inaccurate", "max_iter")
-        assert inner.stages == 2 or r.status != "solved"
+        assert inner.stages >= 2 or r.status != "solved"
 
 
 def test_the_polish_certifies_nearly_every_solve_of_a_sequence():

@@ -128,22 +128,24 @@ def test_the_controller_setting_is_checked():
         MPCCueing(load_platform("rpz-3dof"), 0.01, None, {"solver": {"whiten": 1}})
 
 
-def _first_move_errors(plat, perc, traj, params) -> list[float]:
+def _first_move_errors(plat, perc, traj, params) -> tuple[list[float], dict]:
     """Closed loop in ``oracle``: the first-move error (in a_max) of the controller's solver
-    against PIQP at 1e-9 on every QP whose move the controller may apply."""
+    against PIQP at 1e-9 on every QP whose move the controller may apply, and the
+    controller's diagnostics."""
     from mpc_cueing.bench.first_move import FirstMoveCheck
     from mpc_cueing.harness import simulate
 
     alg = MPCCueing(plat, 0.01, perc, params)
     check = FirstMoveCheck(alg, 1)
-    simulate(alg, plat, traj, perc, preview="oracle")
-    return check.errors
+    res = simulate(alg, plat, traj, perc, preview="oracle")
+    return check.errors, res.diagnostics
 
 
 def test_first_moves_match_the_exact_solution_of_the_same_qp():
     """Hexapod, Reid & Nahon, the default QP in closed loop on a lane change: the applied
-    first move of OSQP (eps 1e-4) on the whitened inputs is within 1 % of a_max of PIQP's
-    at 1e-9 on the same QP; the plain formulation's is several times further off."""
+    first move of the default two-stage solve is within 0.1 % of a_max of PIQP's at 1e-9
+    (certified); OSQP alone at eps 1e-4 on the whitened inputs is within 1 % of it, and the
+    plain formulation several times further off."""
     from mpc_cueing.bench.runner import load_trajectory
     from mpc_cueing.perception import get_perception
     from mpc_cueing.platforms import load_platform
@@ -151,9 +153,15 @@ def test_first_moves_match_the_exact_solution_of_the_same_qp():
     plat, perc = load_platform("hexapod"), get_perception("reid-nahon")
     traj = load_trajectory("lane-change", 0.01).slice(300, 700)
     worst = {}
-    for whiten in (True, False):
-        errors = _first_move_errors(plat, perc, traj, {"solver": {"whiten": whiten}})
+    for name, solver in (("two-stage", {}), ("whitened", {"osqp": {"coarse_eps": 0.0}}),
+                         ("plain", {"whiten": False})):
+        errors, d = _first_move_errors(plat, perc, traj, {"solver": solver})
         assert len(errors) > 350
-        worst[whiten] = max(errors)
-    assert worst[True] < 0.01
-    assert worst[False] > 2 * worst[True]
+        worst[name] = max(errors)
+        if name == "two-stage":
+            assert d["certified"] >= 0.97 * d["solves"]
+        else:
+            assert d["certified"] == 0 and d["second_stages"] == 0
+    assert worst["two-stage"] < 1e-3  # (the certificate holds to 1e-7 in whitened units)
+    assert worst["whitened"] < 0.01
+    assert worst["plain"] > 2 * worst["whitened"]

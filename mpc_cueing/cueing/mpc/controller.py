@@ -527,7 +527,7 @@ class MPCCueing(CueingAlgorithm):
         core = _osqp_of(solver)
         if core is not None and core.two_stage:
             self._stats["certified"] += core.polished
-            self._stats["second_stages"] += core.stages == 2
+            self._stats["second_stages"] += core.stages >= 2
         elapsed = time.perf_counter() - t0
         self._cpu_ms.append((time.thread_time() - c0) * 1e3)
         self._stats["solves"] += 1

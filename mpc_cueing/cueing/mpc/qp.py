@@ -180,14 +180,14 @@ class OSQPSolver(QPSolver):
     Two-stage solves: when ``coarse_eps`` (:data:`OSQP_DEFAULTS`) is looser than ``eps_abs``
     / ``eps_rel`` and a ``polisher`` is set (a callable ``(x, y, last) -> x or None`` that
     returns the exact solution of the current problem from an approximate primal-dual pair,
-    or None when it cannot certify one; ``last``: no second stage follows), OSQP first runs
-    to ``coarse_eps`` and the polisher is tried. When it fails, OSQP goes on from where it
-    stopped to the tight tolerance with the iterations left of ``max_iter``, and the polisher
-    is tried once more. A certified solution is ``solved``, whatever OSQP's status;
-    otherwise the status is the tight tolerance's: a first stage with no iterations left to
-    go on with is ``solved_inaccurate`` when OSQP solved it to ``coarse_eps`` (ten times the
-    tight tolerance, OSQP's own meaning of the word)
-    and ``max_iter`` otherwise. Without a polisher the solve is OSQP's, at the tight tolerance.
+    or None when it cannot certify one; ``last``: OSQP will not go on), OSQP first runs to
+    ``coarse_eps`` and the polisher is tried. When it fails, OSQP goes on from where it
+    stopped to the tight tolerance, with the iterations left of ``max_iter``, and the
+    polisher is tried again. A certified solution is ``solved``, whatever OSQP's
+    status; otherwise the status is the tight tolerance's: OSQP's own at the tight
+    tolerance, or, when the iterations ran out at a looser one, ``solved_inaccurate`` if that
+    was within ten times the tight tolerance (OSQP's own meaning of the word) and
+    ``max_iter`` if not. Without a polisher the solve is OSQP's, at the tight tolerance.
     """
 
     name = "osqp"
@@ -216,6 +216,11 @@ class OSQPSolver(QPSolver):
         self._two_stage = (self.polisher is not None
                            and coarse > max(st["eps_abs"], st["eps_rel"]))
         self._coarse = {"eps_abs": float(coarse), "eps_rel": float(coarse)}
+        # the tolerances OSQP goes on to (a rung between the coarse and the tight one changed
+        # nothing measurable: the solves whose polish fails at 5e-3 are the ones OSQP takes
+        # 130-190 iterations to bring to 7e-4)
+        self._rungs = [self._tight]
+        self._tight_max = max(st["eps_abs"], st["eps_rel"])
         if self._two_stage:
             st.update(self._coarse)
         self._pattern = SparsePattern(A != 0 if A_mask is None else A_mask)
@@ -285,28 +290,46 @@ class OSQPSolver(QPSolver):
             return None
         return self.polisher(np.asarray(r.x), np.asarray(r.y), last)
 
+    def _short(self, status: str, eps: float) -> str:
+        """The status, at the tight tolerance, of an uncertified solve OSQP ran to ``eps``."""
+        if eps <= self._tight_max:
+            return status
+        if status == "solved" and eps <= 10 * self._tight_max:
+            return "solved_inaccurate"  # OSQP's meaning: within ten times the tolerance
+        return "max_iter" if status in ("solved", "solved_inaccurate") else status
+
     def solve(self) -> QPResult:
         r, status = self._one()
         iters, t = int(r.info.iter), float(r.info.solve_time)
         self.stages, self.polished = 1, False
         x_pol = None
         if self._two_stage and status != "infeasible":
-            left = self._max_iter - iters
-            x_pol = self._polish(r, last=left < self.MIN_SECOND_STAGE)
-            if x_pol is None and left >= self.MIN_SECOND_STAGE:
-                self._solver.update_settings(**self._tight, max_iter=left)
-                try:
+            eps = self._coarse["eps_abs"]
+            changed = False
+            try:
+                for rung in self._rungs:
+                    left = self._max_iter - iters
+                    go_on = left >= self.MIN_SECOND_STAGE
+                    x_pol = self._polish(r, last=not go_on)
+                    if x_pol is not None:
+                        break
+                    if not go_on:
+                        status = self._short(status, eps)
+                        break
+                    self._solver.update_settings(**rung, max_iter=left)
+                    changed = True
                     r, status = self._one()
-                finally:
-                    self._solver.update_settings(**self._coarse, max_iter=self._max_iter)
-                iters += int(r.info.iter)
-                t += float(r.info.solve_time)
-                self.stages = 2
-                if status != "infeasible":
+                    iters += int(r.info.iter)
+                    t += float(r.info.solve_time)
+                    self.stages += 1
+                    eps = rung["eps_abs"]
+                    if status == "infeasible":
+                        break
+                else:
                     x_pol = self._polish(r, last=True)
-            elif x_pol is None:
-                # short of the tight tolerance: coarse-solved is "inaccurate" at the tight one
-                status = "solved_inaccurate" if status == "solved" else "max_iter"
+            finally:
+                if changed:
+                    self._solver.update_settings(**self._coarse, max_iter=self._max_iter)
         #: OSQP's info of the last solve (of its last stage: iterations, rho updates, times)
         self.info = r.info
         if x_pol is not None:
