@@ -114,11 +114,12 @@ class MPCCueing(CueingAlgorithm):
         clamped by the safety layer against none, for a score of 3.043 against 3.047),
         ``rescue`` (``"none"``, the default, or ``"piqp"``: a solve OSQP stops short on is
         solved again by PIQP, :mod:`~mpc_cueing.cueing.mpc.rescue`, with
-        ``rescue_settings``; measured on the hexapod, ``benchmarks/mpc_speed.py``: the worst
-        first move 11.0 -> 1.2 % of ``a_max`` on the lap in oracle, fallbacks 13 -> 2 on the
-        slalom in oracle, but a rescued step costs OSQP's capped iterations plus 2.5-5 ms of
-        PIQP, and the worst steps rose to 10-15 ms: exact answers for design and benchmark
-        runs, not for a 10 ms real-time budget), ``osqp``, ``piqp`` and
+        ``rescue_settings``; measured on the hexapod with the one-stage solve
+        (``osqp.coarse_eps = 0``), ``benchmarks/mpc_speed.py``: the worst first move 11.0 ->
+        1.2 % of ``a_max`` on the lap in oracle, fallbacks 13 -> 2 on the slalom in oracle,
+        but a rescued step costs OSQP's capped iterations plus 2.5-5 ms of PIQP, and the
+        worst steps rose to 10-15 ms; behind the default two-stage solve, whose uncertified
+        solves are rare, it has little left to do), ``osqp``, ``piqp`` and
         ``rescue_settings`` (backend settings, see
         :data:`~mpc_cueing.cueing.mpc.qp.OSQP_DEFAULTS` and
         :data:`~mpc_cueing.cueing.mpc.rescue.RESCUE_DEFAULTS`). With OSQP on whitened
