@@ -67,7 +67,15 @@ class MPCCueing(CueingAlgorithm):
         score against 3.2 x; oracle geometric mean 0.28 x against 0.32 x) but cost the first
         move's accuracy even with whitened inputs (lane change, oracle: worst 4.2 % of
         ``a_max`` off the exact solution of the same QP against 0.3 %; 58 % without
-        whitening) and step time (lap, hold: median 2.9 ms against 2.0 ms).
+        whitening) and step time (lap, hold: median 2.9 ms against 2.0 ms). With the
+        certified two-stage solve (``solver.osqp.coarse_eps``), measured again over the seven
+        scenarios (hold / oracle geometric mean over the tuned classical; oracle over the
+        offline design): 16 blocks from 0.01 s, 0.667 / 0.283 x against 0.690 / 0.316 x,
+        bumpy road 1.43 x offline against 3.19 x, but the bumpy road in hold 0.99 x against
+        0.88 x, and city still 1.20 x offline; a 3 s horizon of 16 blocks from 0.05 s,
+        0.663 / 0.294 x, city 1.11 x and bumpy road 2.2 x offline, but 294 variables
+        against 270 and the slalom's worst step (oracle, per-step minimum of three runs)
+        12.7 ms against 10.3 ms, with a worst first move of 2.1 % of ``a_max``.
     weights : table
         ``perceived`` (6 channel weights on the perceived error in perceived thresholds, per
         second), ``perceived_decay_time`` (s, a number or six, one per channel; when positive
