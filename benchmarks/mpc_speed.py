@@ -55,8 +55,9 @@ from mpc_cueing.vehicle import make_scenario
 #: (it needs only the current sample, like ``hold``).
 HOLD_PREDICTOR = {"predictor": {"kind": "decay", "decay_time": 0.5}}
 #: The defaults before this version: OSQP in one stage at 1e-4 (``coarse_eps = 0``, no
-#: certified polish; :data:`~mpc_cueing.cueing.mpc.qp.OSQP_DEFAULTS`): the "before" rows.
-PREVIOUS_DEFAULTS = {"solver": {"osqp": {"coarse_eps": 0.0}}}
+#: certified polish) with its cap at 200 iterations
+#: (:data:`~mpc_cueing.cueing.mpc.qp.OSQP_DEFAULTS`): the "before" rows.
+PREVIOUS_DEFAULTS = {"solver": {"osqp": {"coarse_eps": 0.0, "max_iter": 200}}}
 #: The PIQP rescue of the solves OSQP stops short on (``solver.rescue``): the rescue rows.
 RESCUE = {"solver": {"rescue": "piqp"}}
 #: label -> (preview mode, parameters, harness options)
@@ -220,7 +221,8 @@ def write(out: dict[str, Any], directory: Path) -> None:
              "current sample held is solved with the `hold` weights: the perceived error "
              "discounted over the horizon per channel); `*-previous` with the previous defaults "
              f"`{json.dumps(PREVIOUS_DEFAULTS)}` (OSQP in one stage at 1e-4, no certified "
-             f"polish); `*-rescue` with `{json.dumps(RESCUE)}`; `hold-predictor` with "
+             f"polish, a cap of 200 iterations); `*-rescue` with `{json.dumps(RESCUE)}`; "
+             f"`hold-predictor` with "
              f"`{json.dumps(HOLD_PREDICTOR)}`. The classical washout is the tuned one "
              "(`make_algorithm('classical', ...)` loads mpc_cueing/tuned/), measured in the "
              "same run.", "",

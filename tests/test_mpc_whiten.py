@@ -153,8 +153,9 @@ def test_first_moves_match_the_exact_solution_of_the_same_qp():
     plat, perc = load_platform("hexapod"), get_perception("reid-nahon")
     traj = load_trajectory("lane-change", 0.01).slice(300, 700)
     worst = {}
-    for name, solver in (("two-stage", {}), ("whitened", {"osqp": {"coarse_eps": 0.0}}),
-                         ("plain", {"whiten": False})):
+    one_stage = {"coarse_eps": 0.0, "max_iter": 200}  # (the defaults before the two stages)
+    for name, solver in (("two-stage", {}), ("whitened", {"osqp": one_stage}),
+                         ("plain", {"whiten": False, "osqp": one_stage})):
         errors, d = _first_move_errors(plat, perc, traj, {"solver": solver})
         assert len(errors) > 350
         worst[name] = max(errors)

@@ -65,11 +65,15 @@ __all__ = ["QPResult", "QPSolver", "OSQPSolver", "PIQPSolver", "make_solver", "S
 #: 10 (4 saved 10-25 % of the iterations but doubled the lap's worst first-move error). The
 #: iteration cap bounds the worst step (about 27 us per iteration on the default
 #: 270-variable whitened problem): 200, against 300 before, took the worst CPU step over the
-#: lap and slalom runs from 12.7 to 10.8 ms for the same scores. A capped solve reports
+#: lap and slalom runs from 12.7 to 10.8 ms for the same scores (one stage). With the two
+#: stages the worst step is a solve whose polish fails at ``coarse_eps`` and which goes on
+#: to the cap: the slalom ``oracle``'s, per-step minimum of three interleaved runs, was 9.2 /
+#: 7.6 / 6.5 ms at a cap of 200 / 180 / 160, with the same scores and every solve still
+#: ``solved`` at 160 (lap, slalom, city, step steer). A capped solve reports
 #: ``max_iter`` or ``solved_inaccurate``; the controller falls back or applies it
 #: (``solver.accept_inaccurate``), or has PIQP solve it (``solver.rescue``).
 OSQP_DEFAULTS: dict[str, Any] = {
-    "eps_abs": 1e-4, "eps_rel": 1e-4, "max_iter": 200, "polishing": False, "coarse_eps": 5e-3,
+    "eps_abs": 1e-4, "eps_rel": 1e-4, "max_iter": 160, "polishing": False, "coarse_eps": 5e-3,
     "adaptive_rho": True, "adaptive_rho_interval": 10, "check_termination": 5,
     "scaling": 10, "rho": 0.1, "sigma": 1e-6, "alpha": 1.6, "time_limit": 0.0,
     "warm_starting": True,

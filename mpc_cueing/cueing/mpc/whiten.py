@@ -231,14 +231,14 @@ class WhitenedSolver(QPSolver):
         (:attr:`POLISH_SIGN_TOL`): the KKT conditions of the convex QP, so it is its
         solution. Otherwise rows that break their bound join the set and multipliers of the
         wrong sign leave it, up to :attr:`POLISH_CORRECTIONS` times (``last``) or
-        :attr:`POLISH_CORRECTIONS_FIRST` times (when OSQP can still go on).
+        :attr:`POLISH_CORRECTIONS_FIRST` times (when OSQP can still go on), and no further
+        once a set comes back.
 
         Parameters
         ----------
         v, y : ndarray
             Primal point (whitened coordinates) and constraint multipliers (OSQP's sign:
             negative at a lower bound).
-
         last : bool
             Whether this is the last attempt (more corrections).
 
@@ -255,7 +255,12 @@ class WhitenedSolver(QPSolver):
         eq = (u - l) <= 1e-12
         low = (z - l < -y) & ~eq
         upp = (u - z < y) & ~eq
+        seen: set[bytes] = set()
         for _ in range((self.POLISH_CORRECTIONS if last else self.POLISH_CORRECTIONS_FIRST) + 1):
+            key = low.tobytes() + upp.tobytes()
+            if key in seen:
+                return None  # the corrections cycle: no set they reach is optimal
+            seen.add(key)
             act = np.flatnonzero(low | upp | eq)
             Aa = A[act]
             b = np.where(low[act], l[act], u[act])
