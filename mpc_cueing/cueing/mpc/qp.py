@@ -11,7 +11,10 @@ sparsity) change (``update``). Backends:
 ``osqp``
     OSQP 1.x (ADMM, the toolkit's primary solver): vector updates keep the factorisation;
     ``Ax`` updates refactor numerically with the symbolic factorisation kept. Warm started
-    from the previous solution.
+    from the previous solution. Behind the whitened solver
+    (:class:`~mpc_cueing.cueing.mpc.whiten.WhitenedSolver`) a solve has two stages: a coarse
+    tolerance, then the exact solution on OSQP's active set, certified by the optimality
+    conditions, or the tight tolerance where that fails (:class:`OSQPSolver`).
 ``piqp``
     PIQP (proximal interior point; sparse KKT by default, ``dense = true`` for the dense
     one): the second backend and, at tight tolerances, the exact reference the tests and the
