@@ -397,6 +397,9 @@ class MPCCueing(CueingAlgorithm):
             self._solver_hold.setup(self.qp_hold.P, np.zeros(self.qp.n), self._A, _finite(l),
                                     _finite(u), A_mask=self.qp.A_mask,
                                     P_mask=self.qp_hold.P_mask)
+        # the two-stage OSQP inside each solver's wrappers, for the diagnostics' counts
+        cores = {"preview": _osqp_of(self._solver), "hold": _osqp_of(self._solver_hold)}
+        self._cores = {k: c for k, c in cores.items() if c is not None and c.two_stage}
         self._amax = self.platform.limits.acceleration[self.model.dofs]
         lim = self.platform.limits
         self._pos_lo = lim.position[self.model.dofs, 0]
@@ -533,8 +536,8 @@ class MPCCueing(CueingAlgorithm):
         res = solver.solve()
         if hold:
             self._stats["hold_solves"] += 1
-        core = _osqp_of(solver)
-        if core is not None and core.two_stage:
+        core = self._cores.get(active)
+        if core is not None:
             self._stats["certified"] += core.polished
             self._stats["second_stages"] += core.stages >= 2
         elapsed = time.perf_counter() - t0
