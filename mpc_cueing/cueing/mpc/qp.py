@@ -223,10 +223,6 @@ class OSQPSolver(QPSolver):
         self._two_stage = (self.polisher is not None
                            and coarse > max(st["eps_abs"], st["eps_rel"]))
         self._coarse = {"eps_abs": float(coarse), "eps_rel": float(coarse)}
-        # the tolerances OSQP goes on to (a rung between the coarse and the tight one changed
-        # nothing measurable: the solves whose polish fails at 5e-3 are the ones OSQP takes
-        # 130-190 iterations to bring to 7e-4)
-        self._rungs = [self._tight]
         self._tight_max = max(st["eps_abs"], st["eps_rel"])
         if self._two_stage:
             st.update(self._coarse)
@@ -297,11 +293,10 @@ class OSQPSolver(QPSolver):
             return None
         return self.polisher(np.asarray(r.x), np.asarray(r.y), last)
 
-    def _short(self, status: str, eps: float) -> str:
-        """The status, at the tight tolerance, of an uncertified solve OSQP ran to ``eps``."""
-        if eps <= self._tight_max:
-            return status
-        if status == "solved" and eps <= 10 * self._tight_max:
+    def _short(self, status: str) -> str:
+        """The status, at the tight tolerance, of an uncertified first stage that has no
+        iterations left to go on with."""
+        if status == "solved" and self._coarse["eps_abs"] <= 10 * self._tight_max:
             return "solved_inaccurate"  # OSQP's meaning: within ten times the tolerance
         return "max_iter" if status in ("solved", "solved_inaccurate") else status
 
@@ -311,32 +306,24 @@ class OSQPSolver(QPSolver):
         self.stages, self.polished = 1, False
         x_pol = None
         if self._two_stage and status != "infeasible":
-            eps = self._coarse["eps_abs"]
-            changed = False
-            try:
-                for rung in self._rungs:
-                    left = self._max_iter - iters
-                    go_on = left >= self.MIN_SECOND_STAGE
-                    x_pol = self._polish(r, last=not go_on)
-                    if x_pol is not None:
-                        break
-                    if not go_on:
-                        status = self._short(status, eps)
-                        break
-                    self._solver.update_settings(**rung, max_iter=left)
-                    changed = True
+            left = self._max_iter - iters
+            go_on = left >= self.MIN_SECOND_STAGE
+            x_pol = self._polish(r, last=not go_on)
+            if x_pol is None and not go_on:
+                status = self._short(status)
+            elif x_pol is None:
+                # a tolerance between the coarse and the tight one changed nothing measurable:
+                # the solves whose polish fails at 5e-3 take OSQP 130-190 iterations to 7e-4
+                self._solver.update_settings(**self._tight, max_iter=left)
+                try:
                     r, status = self._one()
-                    iters += int(r.info.iter)
-                    t += float(r.info.solve_time)
-                    self.stages += 1
-                    eps = rung["eps_abs"]
-                    if status == "infeasible":
-                        break
-                else:
-                    x_pol = self._polish(r, last=True)
-            finally:
-                if changed:
+                finally:
                     self._solver.update_settings(**self._coarse, max_iter=self._max_iter)
+                iters += int(r.info.iter)
+                t += float(r.info.solve_time)
+                self.stages = 2
+                if status != "infeasible":
+                    x_pol = self._polish(r, last=True)
         #: OSQP's info of the last solve (of its last stage: iterations, rho updates, times)
         self.info = r.info
         if x_pol is not None:
