@@ -1,7 +1,7 @@
 """MPC speed and accuracy benchmark (issue 7's targets).
 
 For each scenario, on a platform and perception model (default: the full-size ``hexapod`` and
-``reid-nahon``, 100 Hz, the MPC's default 2 s horizon):
+``reid-nahon``, 100 Hz, the MPC's default 3 s horizon):
 
 * the classical washout (``make_algorithm``: the tuned parameters of mpc_cueing/tuned/ when
   there are some for the platform) as the baseline: score and step time;
@@ -57,7 +57,8 @@ HOLD_PREDICTOR = {"predictor": {"kind": "decay", "decay_time": 0.5}}
 #: The defaults before this version: OSQP in one stage at 1e-4 (``coarse_eps = 0``, no
 #: certified polish) with its cap at 200 iterations
 #: (:data:`~mpc_cueing.cueing.mpc.qp.OSQP_DEFAULTS`): the "before" rows.
-PREVIOUS_DEFAULTS = {"solver": {"osqp": {"coarse_eps": 0.0, "max_iter": 200}}}
+PREVIOUS_DEFAULTS = {"horizon": 2.0, "n_blocks": 12, "first_block": 0.1,
+                     "solver": {"osqp": {"max_iter": 160}}}
 #: The PIQP rescue of the solves OSQP stops short on (``solver.rescue``): the rescue rows.
 RESCUE = {"solver": {"rescue": "piqp"}}
 #: label -> (preview mode, parameters, harness options)
@@ -220,8 +221,9 @@ def write(out: dict[str, Any], directory: Path) -> None:
              "Rows: `hold` and `oracle` with the default parameters (a preview that is the "
              "current sample held is solved with the `hold` weights: the perceived error "
              "discounted over the horizon per channel); `*-previous` with the previous defaults "
-             f"`{json.dumps(PREVIOUS_DEFAULTS)}` (OSQP in one stage at 1e-4, no certified "
-             f"polish, a cap of 200 iterations); `*-rescue` with `{json.dumps(RESCUE)}`; "
+             f"`{json.dumps(PREVIOUS_DEFAULTS)}` (the last stop's 2 s horizon of 12 blocks from "
+             f"0.1 s and cap of 160 iterations, with this stop's polish); `*-rescue` with "
+             f"`{json.dumps(RESCUE)}`; "
              f"`hold-predictor` with "
              f"`{json.dumps(HOLD_PREDICTOR)}`. The classical washout is the tuned one "
              "(`make_algorithm('classical', ...)` loads mpc_cueing/tuned/), measured in the "

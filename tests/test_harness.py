@@ -14,6 +14,7 @@ from mpc_cueing.harness import make_preview, simulate
 from mpc_cueing.kinematics import head_motion
 from mpc_cueing.metrics import false_cue_events, lag_and_correlation, score
 from mpc_cueing.perception import IdentityPerception
+from mpc_cueing.perception.base import REST
 from mpc_cueing.platforms import IdealPlatform
 from mpc_cueing.signals import Trajectory, TrajectoryError
 
@@ -84,7 +85,9 @@ def test_outputs_written_in_convention_format(tmp_path):
 def test_preview_modes():
     ref = np.tile([0.0, 0.0, G, 0, 0, 0], (10, 1))
     ref[:, 0] = np.arange(10.0)
-    np.testing.assert_array_equal(make_preview(ref, 7, 5, "oracle", DT)[:, 0], [7, 8, 9, 9, 9])
+    o = make_preview(ref, 7, 5, "oracle", DT)
+    np.testing.assert_array_equal(o[:, 0], [7, 8, 9, 0, 0])
+    np.testing.assert_array_equal(o[3:], np.tile(REST, (2, 1)))  # past the end: at rest
     np.testing.assert_array_equal(make_preview(ref, 3, 4, "hold", DT)[:, 0], [3, 3, 3, 3])
     d = make_preview(ref, 4, 101, "decay", DT, decay_time=1.0)
     assert d[0, 0] == 4 and d[100, 0] == pytest.approx(4 * np.exp(-1))

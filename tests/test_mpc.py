@@ -349,12 +349,12 @@ def test_the_hold_predictor_replaces_only_held_previews():
     plain = {**base, "hold": {"predictor": "held", "perceived_decay_time": 0.0}}
     c = simulate(MPCCueing(plat, DT, perc, plain), plat, traj, perc, preview="hold")
     assert not np.allclose(a.pose, c.pose)
-    # oracle: the true future is used as is; only the last sample's preview (the trajectory's
-    # end, padded with it) is constant
+    # oracle: the true future is used as is (past the trajectory's end, the vehicle at rest):
+    # no preview is constant, so the hold predictor never runs
     o = simulate(MPCCueing(plat, DT, perc, in_hold), plat, traj, perc, preview="oracle")
     p = simulate(MPCCueing(plat, DT, perc, plain), plat, traj, perc, preview="oracle")
-    assert o.diagnostics["hold_predictions"] == 1
-    assert np.array_equal(o.pose[:-1], p.pose[:-1])
+    assert o.diagnostics["hold_predictions"] == 0
+    assert np.array_equal(o.pose, p.pose)
 
 
 def test_an_inaccurate_solve_falls_back_unless_accepted():

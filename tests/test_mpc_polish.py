@@ -14,7 +14,8 @@ from mpc_cueing.cueing.mpc.qp import OSQP_DEFAULTS, OSQPSolver, PIQPSolver, make
 from mpc_cueing.perception import get_perception
 from mpc_cueing.platforms import load_platform
 
-TIGHT = {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 400}
+TIGHT = {"eps_abs": 1e-10, "eps_rel": 1e-10, "eps_duality_gap_abs": 1e-13,
+         "eps_duality_gap_rel": 1e-13, "max_iter": 400}
 
 
 def _random_qp(seed: int, n_u: int = 12, n_s: int = 4, m: int = 10):
@@ -96,12 +97,12 @@ def test_a_spurious_active_row_is_corrected():
     inactive = np.flatnonzero((z > lo + 1e-3) & (z < hi - 1e-3))
     y_bad = y.copy()
     y_bad[inactive[0]] = 10.0  # taken in at its upper bound
-    saved = s.POLISH_CORRECTIONS
+    saved = s.POLISH_STEPS
     try:
-        s.POLISH_CORRECTIONS = 0
+        s.POLISH_STEPS = 0
         assert s.polish(v, y_bad) is None  # its multiplier has the wrong sign
     finally:
-        s.POLISH_CORRECTIONS = saved
+        s.POLISH_STEPS = saved
     vp = s.polish(v, y_bad)
     assert vp is not None
     np.testing.assert_allclose(s.from_white(vp), x, atol=1e-7)
@@ -120,12 +121,32 @@ def test_the_polish_certifies_the_solution_or_nothing(seed, noise_seed, noise):
         np.testing.assert_allclose(s.from_white(vp), x, atol=1e-6)
 
 
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2 ** 31 - 1), st.booleans())
+def test_the_dual_active_set_steps_find_the_solution_from_no_guess(seed, all_active):
+    """Goldfarb-Idnani from the unconstrained minimiser (no row in the set), or from every
+    inequality row in it at its upper bound: with enough steps, the exact solution."""
+    P, q, A, lo, hi = _random_qp(seed)
+    s = make_solver("osqp", {}, whiten=12)
+    s.setup(P, q, A, lo, hi)
+    x = _exact(P, q, A, lo, hi)
+    y = np.full(A.shape[0], 1e3 if all_active else 0.0)
+    saved = s.POLISH_STEPS
+    try:
+        s.POLISH_STEPS = 200
+        vp = s.polish(np.zeros(P.shape[0]), y)
+    finally:
+        s.POLISH_STEPS = saved
+    assert vp is not None
+    np.testing.assert_allclose(s.from_white(vp), x, atol=1e-6)
+
+
 def test_one_stage_without_a_certificate():
     P, q, A, lo, hi = _random_qp(2)
     plain = make_solver("osqp", {}, whiten=0)  # no whitening: no polisher
     plain.setup(P, q, A, lo, hi)
     assert isinstance(plain, OSQPSolver) and not plain.two_stage
-    off = make_solver("osqp", {"coarse_eps": 0.0}, whiten=12)
+    off = make_solver("osqp", {"coarse_eps": 0.0, "max_iter": 400}, whiten=12)
     off.setup(P, q, A, lo, hi)
     assert not off.inner.two_stage
     r = off.solve()

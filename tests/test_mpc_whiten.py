@@ -142,10 +142,12 @@ def _first_move_errors(plat, perc, traj, params) -> tuple[list[float], dict]:
 
 
 def test_first_moves_match_the_exact_solution_of_the_same_qp():
-    """Hexapod, Reid & Nahon, the default QP in closed loop on a lane change: the applied
-    first move of the default two-stage solve is within 0.1 % of a_max of PIQP's at 1e-9
-    (certified); OSQP alone at eps 1e-4 on the whitened inputs is within 1 % of it, and the
-    plain formulation several times further off."""
+    """Hexapod, Reid & Nahon, in closed loop on a lane change: the applied first move of the
+    default two-stage solve on the default QP is within 0.1 % of a_max of PIQP's at 1e-9
+    (certified). On the QP of the earlier defaults (2 s of 12 blocks from 0.1 s), OSQP alone
+    at eps 1e-4 on the whitened inputs is within 1 % of it, and the plain formulation
+    several times further off (on the default QP, with its 0.02 s first block, the one-stage
+    whitened solve is 3.3 % off: the polish is what makes that block usable)."""
     from mpc_cueing.bench.runner import load_trajectory
     from mpc_cueing.perception import get_perception
     from mpc_cueing.platforms import load_platform
@@ -154,10 +156,12 @@ def test_first_moves_match_the_exact_solution_of_the_same_qp():
     traj = load_trajectory("lane-change", 0.01).slice(300, 700)
     worst = {}
     one_stage = {"coarse_eps": 0.0, "max_iter": 200}  # (the defaults before the two stages)
-    for name, solver in (("two-stage", {}), ("whitened", {"osqp": one_stage}),
-                         ("plain", {"whiten": False, "osqp": one_stage})):
-        errors, d = _first_move_errors(plat, perc, traj, {"solver": solver})
-        assert len(errors) > 350
+    earlier = {"horizon": 2.0, "n_blocks": 12, "first_block": 0.1}
+    for name, params in (("two-stage", {}),
+                         ("whitened", {**earlier, "solver": {"osqp": one_stage}}),
+                         ("plain", {**earlier, "solver": {"whiten": False, "osqp": one_stage}})):
+        errors, d = _first_move_errors(plat, perc, traj, params)
+        assert len(errors) >= 398  # (PIQP, the reference, solves every one of them)
         worst[name] = max(errors)
         if name == "two-stage":
             assert d["certified"] >= 0.97 * d["solves"]

@@ -10,7 +10,14 @@ import numpy as np
 
 from ..cueing.mpc.qp import PIQPSolver
 
-__all__ = ["FirstMoveCheck"]
+__all__ = ["FirstMoveCheck", "REFERENCE_SETTINGS"]
+
+#: PIQP settings of the reference. PIQP stops on its residuals *and* its duality gap, whose
+#: default tolerance (1e-8 absolute) let it stop 0.75 % of a_max off in the first move of a
+#: lane-change QP (3 s horizon) where OSQP at 1e-12 and the certified polish agreed to 1.5e-8;
+#: with the gap at 1e-12 it was 9e-6 off.
+REFERENCE_SETTINGS = {"eps_abs": 1e-9, "eps_rel": 1e-10, "eps_duality_gap_abs": 1e-12,
+                      "eps_duality_gap_rel": 1e-13, "max_iter": 400}
 
 
 class FirstMoveCheck:
@@ -44,7 +51,7 @@ class FirstMoveCheck:
                 self._wrap(qp, solver, np.clip(l0, -1e30, 1e30), np.clip(u0, -1e30, 1e30))
 
     def _wrap(self, qp: Any, solver: Any, l0: np.ndarray, u0: np.ndarray) -> None:
-        ref = PIQPSolver({"eps_abs": 1e-9, "eps_rel": 1e-10, "max_iter": 400})
+        ref = PIQPSolver(REFERENCE_SETTINGS)
         ref.setup(qp.P, np.zeros(qp.n), self.alg._A, l0, u0, A_mask=qp.A_mask,
                   P_mask=qp.P_mask)
         inner_update, inner_solve = solver.update, solver.solve

@@ -736,7 +736,8 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
 
 MPC_TEST_PROGRAM = r"""/* Reproduces the Python controller's first moves on a stored input.
  * usage: mc_mpc_test REF.txt STATE.txt N [hold]
- *   REF.txt    rows of 6 (f with gravity, omega): the whole reference (oracle preview)
+ *   REF.txt    rows of 6 (f with gravity, omega): the whole reference (oracle preview; at
+ *              rest past its end, as the harness)
  *   STATE.txt  rows of 19: the pose, velocity, acceleration (18) the harness fed step k
  *              (row 0: neutral at rest), then what the Python controller did with step k's
  *              solution: 0 applied, 1 rejected (kept the previous plan), 2 washed out
@@ -766,10 +767,11 @@ int main(int argc, char **argv)
     for (int k = 0; k < n && k < nr; ++k) {
         for (int i = 0; i < 19; ++i)
             if (fscanf(fs, "%lf", st + i) != 1) { fprintf(stderr, "short state\n"); return 2; }
-        for (int h = 0; h < MC_MPC_H_SAMPLES; ++h) {
-            int kk = k + h < nr ? k + h : nr - 1;
-            for (int i = 0; i < 6; ++i) preview[6 * h + i] = ref[6 * kk + i];
-        }
+        /* the harness's oracle preview: past the end of the input, the vehicle at rest */
+        static const double rest[6] = {0.0, 0.0, 9.81, 0.0, 0.0, 0.0};
+        for (int h = 0; h < MC_MPC_H_SAMPLES; ++h)
+            for (int i = 0; i < 6; ++i)
+                preview[6 * h + i] = k + h < nr ? ref[6 * (k + h) + i] : rest[i];
         int status = mc_mpc_step(&s, ref + 6 * k, hold ? NULL : preview, st, st + 6, st + 12,
                                  NULL, NULL, NULL, a0, cp, cv, ca);
         if (st[18] == 1.0) mc_mpc_reject(&s, 0);

@@ -52,30 +52,28 @@ class MPCCueing(CueingAlgorithm):
     Parameters (``parameters`` table, SI)
     -------------------------------------
     horizon : float
-        Prediction horizon, s (default 2.0); a multiple of ``dt``.
+        Prediction horizon, s (default 3.0); a multiple of ``dt``.
     n_blocks : int
-        Move blocks over the horizon (default 12).
+        Move blocks over the horizon (default 16).
     first_block : float
-        Length of the first block, s (a multiple of ``dt``; default 0.1); the others grow
+        Length of the first block, s (a multiple of ``dt``; default 0.02); the others grow
         geometrically to fill the horizon (uniform when ``n_blocks * first_block ==
-        horizon``; see :func:`~mpc_cueing.cueing.mpc.model.make_blocks`). The default: blocks
-        of 10, 11, 12, 13, 14, 15, 17, 18, 20, 22, 23 and 25 steps at 100 Hz over 2 s (72
-        inputs on six DOFs). Measured on the hexapod with Reid & Nahon against ten uniform
-        blocks of 0.2 s (hold / oracle score over the tuned classical's): lane change 0.76
-        -> 0.70 / 0.27 -> 0.25, bumpy road 0.89 -> 0.85 / 0.74 -> 0.36. Shorter first blocks
-        follow road bumps better (0.02 s: oracle bumpy road 0.17 x, 1.5 x the offline design's
-        score against 3.2 x; oracle geometric mean 0.28 x against 0.32 x) but cost the first
-        move's accuracy even with whitened inputs (lane change, oracle: worst 4.2 % of
-        ``a_max`` off the exact solution of the same QP against 0.3 %; 58 % without
-        whitening) and step time (lap, hold: median 2.9 ms against 2.0 ms). With the
-        certified two-stage solve (``solver.osqp.coarse_eps``), measured again over the seven
-        scenarios (hold / oracle geometric mean over the tuned classical; oracle over the
-        offline design): 16 blocks from 0.01 s, 0.667 / 0.283 x against 0.690 / 0.316 x,
-        bumpy road 1.43 x offline against 3.19 x, but the bumpy road in hold 0.99 x against
-        0.88 x, and city still 1.20 x offline; a 3 s horizon of 16 blocks from 0.05 s,
-        0.663 / 0.294 x, city 1.11 x and bumpy road 2.2 x offline, but 294 variables
-        against 270 and the slalom's worst step (oracle, per-step minimum of three runs)
-        12.7 ms against 10.3 ms, with a worst first move of 2.1 % of ``a_max``.
+        horizon``; see :func:`~mpc_cueing.cueing.mpc.model.make_blocks`). The default: 16
+        blocks from 2 steps to 63 at 100 Hz over 3 s (96 inputs on six DOFs). Measured on the
+        hexapod with Reid & Nahon over the seven scenarios (hold / oracle geometric mean of
+        the score over the tuned classical's; oracle over the offline design), against the
+        earlier 2 s of 12 blocks from 0.1 s: 0.664 / 0.257 x against 0.690 / 0.316 x; city
+        1.12 x offline against 1.19 x (the longer horizon: the hexapod's yaw is planned
+        across the next turn), bumpy road 0.79 x against 3.19 x (the short first block: a
+        first block of 0.1 s applies its mean over the next 0.1 s, five samples early, and
+        cannot follow the road's bumps; and the oracle preview past the trajectory's end,
+        :func:`~mpc_cueing.harness.make_preview`); the bumpy road in hold 0.97 x against 0.88
+        x. The offline design's inputs are 0.05 s intervals, so the oracle can beat it where
+        the road is rough. The short first block had made the first move inaccurate (lap,
+        hold: 8 % of ``a_max``) until the polish became a dual active-set method
+        (:meth:`~mpc_cueing.cueing.mpc.whiten.WhitenedSolver.polish`; then 0.16 %). Also
+        measured: 2 s of 16 blocks from 0.01 s (city 1.20 x offline), 3 s of 16 blocks from
+        0.01 s (bumpy road in hold 1.02 x the classical), 3 s of 18 blocks (no better).
     weights : table
         ``perceived`` (6 channel weights on the perceived error in perceived thresholds, per
         second), ``perceived_decay_time`` (s, a number or six, one per channel; when positive
@@ -212,9 +210,9 @@ class MPCCueing(CueingAlgorithm):
     @classmethod
     def default_parameters(cls) -> dict[str, Any]:
         return {
-            "horizon": 2.0,
-            "n_blocks": 12,
-            "first_block": 0.1,
+            "horizon": 3.0,
+            "n_blocks": 16,
+            "first_block": 0.02,
             "weights": {
                 "perceived": [1.0, 1.0, 1.0, 1.0, 1.0, 1.0],
                 "perceived_decay_time": 0.0,

@@ -72,18 +72,27 @@ __all__ = ["QPResult", "QPSolver", "OSQPSolver", "PIQPSolver", "make_solver", "S
 #: stages the worst step is a solve whose polish fails at ``coarse_eps`` and which goes on
 #: to the cap: the slalom ``oracle``'s, per-step minimum of three interleaved runs, was 9.2 /
 #: 7.6 / 6.5 ms at a cap of 200 / 180 / 160, with the same scores and every solve still
-#: ``solved`` at 160 (lap, slalom, city, step steer). A capped solve reports
+#: ``solved`` at 160 (lap, slalom, city, step steer). With the dual active-set polish (which
+#: certifies from a worse guess) and the 3 s, 16-block horizon: 100, with the same scores,
+#: first moves (lap and slalom, both modes) and every solve ``solved``; slalom ``oracle``
+#: worst step 9.7 ms at 160, 7.7 at 120 and 7.0 at 90 (per-step minimum of three runs). A
+#: capped solve reports
 #: ``max_iter`` or ``solved_inaccurate``; the controller falls back or applies it
 #: (``solver.accept_inaccurate``), or has PIQP solve it (``solver.rescue``).
 OSQP_DEFAULTS: dict[str, Any] = {
-    "eps_abs": 1e-4, "eps_rel": 1e-4, "max_iter": 160, "polishing": False, "coarse_eps": 5e-3,
+    "eps_abs": 1e-4, "eps_rel": 1e-4, "max_iter": 100, "polishing": False, "coarse_eps": 5e-3,
     "adaptive_rho": True, "adaptive_rho_interval": 10, "check_termination": 5,
     "scaling": 10, "rho": 0.1, "sigma": 1e-6, "alpha": 1.6, "time_limit": 0.0,
     "warm_starting": True,
 }
-#: PIQP settings (tight: the reference).
+#: PIQP settings (tight: the reference). The infeasibility tolerances: at PIQP 0.7's default
+#: of 1e-4 it declared primal infeasible, after about 9 iterations, 63 of the 400 closed-loop
+#: QPs of a lane change (3 s horizon; the soft rows' slack penalty puts 2e6 on the Hessian's
+#: diagonal next to 1), every one of them feasible (OSQP at 1e-9; HiGHS); at 1e-10 it solved
+#: all 400 (its cost scaling, ``preconditioner_scale_cost``, moved the failures to others).
 PIQP_DEFAULTS: dict[str, Any] = {"eps_abs": 1e-8, "eps_rel": 1e-9, "max_iter": 250,
-                                 "dense": False}
+                                 "dense": False, "eps_primal_inf": 1e-10,
+                                 "eps_dual_inf": 1e-10}
 
 
 @dataclass

@@ -98,11 +98,14 @@ class WhitenedSolver(QPSolver):
         slacks) keep their coordinates and must not be coupled to them in ``P``.
     """
 
-    #: active-set corrections :meth:`polish` tries after OSQP's guess: when OSQP could still
-    #: go on (the first stage of a two-stage solve), and when it is the last chance. A failed
-    #: correction costs about 0.2 ms on the default hexapod problem; closed-loop lap
-    #: (oracle): 8 corrections certified a solve whose first move was 12 % of a_max off with 2
-    POLISH_CORRECTIONS_FIRST, POLISH_CORRECTIONS = 3, 8
+    #: dual active-set steps :meth:`polish` may take from OSQP's guess (a drop of a row whose
+    #: multiplier has the wrong sign, or a step towards a violated row): when OSQP could still
+    #: go on (the first stage of a two-stage solve), and when it is the last chance. Measured
+    #: on the closed-loop lap in hold (3 s horizon, 16 blocks from 0.02 s): 99 % of the
+    #: polishes took at most 4 steps, the most 27; the earlier corrections (every violated
+    #: row in, every wrong sign out, at once) left 16 of the 7401 solves uncertified, one of
+    #: them 8 % of a_max off; these steps left none
+    POLISH_STEPS_FIRST, POLISH_STEPS = 10, 40
     #: feasibility tolerance of a certified solution (row units: the rows are scaled to their
     #: limits) and the multiplier-sign tolerance
     POLISH_FEAS_TOL, POLISH_SIGN_TOL = 1e-7, 1e-9
@@ -222,17 +225,19 @@ class WhitenedSolver(QPSolver):
         """The exact solution of the current whitened problem from an approximate
         primal-dual pair, or None.
 
-        The active set is OSQP's rule (row ``i`` at its lower bound when ``A_i v - l_i <
-        -y_i``, at its upper when ``u_i - A_i v < y_i``, equality rows always). With the
-        diagonal whitened Hessian ``D`` the optimality conditions on that set are ``D v + A_a'
-        y_a = -q`` and ``A_a v = b_a``: ``(A_a D^-1 A_a') y_a = -A_a D^-1 q - b_a``. The
-        answer is certified when every row holds within :attr:`POLISH_FEAS_TOL` (the rows of
-        the set at their bounds) and every multiplier has its bound's sign
-        (:attr:`POLISH_SIGN_TOL`): the KKT conditions of the convex QP, so it is its
-        solution. Otherwise rows that break their bound join the set and multipliers of the
-        wrong sign leave it, up to :attr:`POLISH_CORRECTIONS` times (``last``) or
-        :attr:`POLISH_CORRECTIONS_FIRST` times (when OSQP can still go on), and no further
-        once a set comes back.
+        The active set starts as OSQP's guess (row ``i`` at its lower bound when ``A_i v - l_i
+        < -y_i``, at its upper when ``u_i - A_i v < y_i``, equality rows always) and is
+        corrected by a dual active-set method (Goldfarb and Idnani, "A numerically stable dual
+        method for solving strictly convex quadratic programs", Math. Programming 27, 1983):
+        rows whose multiplier has the wrong sign leave it one at a time, then the most violated
+        row is taken in, with a step that keeps every multiplier's sign (a row whose multiplier
+        reaches zero on the way leaves). With the diagonal whitened Hessian ``D`` every step
+        is one small linear solve, the Schur complement ``A_a D^-1 A_a'`` of the set.
+
+        The answer is certified when every row holds within :attr:`POLISH_FEAS_TOL` (the rows
+        of the set at their bounds) and every multiplier has its bound's sign
+        (:attr:`POLISH_SIGN_TOL`), checked on the final set by a solve of its own: the KKT
+        conditions of the convex QP, so it is its solution.
 
         Parameters
         ----------
@@ -240,7 +245,8 @@ class WhitenedSolver(QPSolver):
             Primal point (whitened coordinates) and constraint multipliers (OSQP's sign:
             negative at a lower bound).
         last : bool
-            Whether this is the last attempt (more corrections).
+            Whether this is the last attempt (:attr:`POLISH_STEPS` steps, else
+            :attr:`POLISH_STEPS_FIRST`).
 
         Returns
         -------
@@ -253,40 +259,26 @@ class WhitenedSolver(QPSolver):
         A, q, l, u = self._Aw, self._qw, self._l, self._u
         z = A @ v
         eq = (u - l) <= 1e-12
-        low = (z - l < -y) & ~eq
-        upp = (u - z < y) & ~eq
-        seen: set[bytes] = set()
-        for _ in range((self.POLISH_CORRECTIONS if last else self.POLISH_CORRECTIONS_FIRST) + 1):
-            key = low.tobytes() + upp.tobytes()
-            if key in seen:
-                return None  # the corrections cycle: no set they reach is optimal
-            seen.add(key)
-            act = np.flatnonzero(low | upp | eq)
-            Aa = A[act]
-            b = np.where(low[act], l[act], u[act])
-            AD = Aa / d
-            ya = np.zeros(0)
-            if act.size:
-                S = AD @ Aa.T
-                S.flat[::act.size + 1] += 1e-13
-                try:
-                    ya = np.linalg.solve(S, -(AD @ q) - b)
-                except np.linalg.LinAlgError:
-                    return None
-            vp = -(q + Aa.T @ ya) / d
-            zp = A @ vp
-            tol = self.POLISH_FEAS_TOL
-            if np.any(np.abs(zp[act] - b) > tol):
-                return None  # the linear solve is too inexact to certify anything
-            below, above = zp < l - tol, zp > u + tol
-            wrong = np.zeros(z.size, bool)
-            wrong[act] = np.where(low[act], ya > self.POLISH_SIGN_TOL,
-                                  ya < -self.POLISH_SIGN_TOL) & ~eq[act]
-            if not (below.any() or above.any() or wrong.any()):
-                return vp
-            low = (low & ~wrong) | below
-            upp = (upp & ~wrong) | above
-        return None
+        side = np.where((z - l < -y) & ~eq, -1, np.where((u - z < y) & ~eq, 1, 0))
+        steps = self.POLISH_STEPS if last else self.POLISH_STEPS_FIRST
+        side = _dual_active_set(A, d, q, l, u, eq, side, steps, self.POLISH_FEAS_TOL,
+                                self.POLISH_SIGN_TOL)
+        if side is None:
+            return None
+        try:
+            act, ya, vp = _on_set(A, d, q, l, u, side, eq)
+        except np.linalg.LinAlgError:
+            return None
+        tol = self.POLISH_FEAS_TOL
+        zp = A @ vp
+        b = np.where(side[act] < 0, l[act], u[act])
+        if act.size and np.max(np.abs(zp[act] - b)) > tol:
+            return None  # the linear solve is too inexact to certify anything
+        if np.any(zp < l - tol) or np.any(zp > u + tol):
+            return None
+        if np.any(side[act] * ya < -self.POLISH_SIGN_TOL):
+            return None
+        return vp
 
     def solve(self) -> QPResult:
         r = self.inner.solve()
@@ -300,3 +292,100 @@ class WhitenedSolver(QPSolver):
     def whitened_A(self) -> np.ndarray:
         """The whitened ``A`` the inner solver holds."""
         return self._Aw
+
+
+# ---------------------------------------------------------------------- the active-set steps
+def _on_set(A: np.ndarray, d: np.ndarray, q: np.ndarray, l: np.ndarray, u: np.ndarray,
+            side: np.ndarray, eq: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The minimiser of ``v' diag(d) v / 2 + q' v`` with the rows of the set at their bounds
+    (``side`` -1: lower, +1: upper; ``eq`` rows always): the set's rows, their multipliers
+    (OSQP's sign) and ``v``. Raises ``numpy.linalg.LinAlgError`` on a singular set."""
+    act = np.flatnonzero((side != 0) | eq)
+    Aa = A[act]
+    b = np.where(side[act] < 0, l[act], u[act])
+    AD = Aa / d
+    ya = np.zeros(0)
+    if act.size:
+        S = AD @ Aa.T
+        S.flat[::act.size + 1] += 1e-13
+        ya = np.linalg.solve(S, -(AD @ q) - b)
+    return act, ya, -(q + Aa.T @ ya) / d
+
+
+def _dual_active_set(A: np.ndarray, d: np.ndarray, q: np.ndarray, l: np.ndarray,
+                     u: np.ndarray, eq: np.ndarray, side: np.ndarray, steps: int,
+                     feas_tol: float, sign_tol: float) -> np.ndarray | None:
+    """Goldfarb and Idnani's dual active-set method for ``min v' diag(d) v / 2 + q' v`` with
+    ``l <= A v <= u``, from the set ``side`` (-1: at the lower bound, +1: at the upper, 0:
+    free; ``eq`` rows are always in). Returns the optimal set, or None after ``steps`` steps
+    (or on a singular set, or when no step can remove a violation: an infeasible problem).
+
+    First the rows whose multiplier has the wrong sign leave, the worst first, until the set's
+    minimiser is dual feasible; then, while a row is violated by more than ``feas_tol``, the
+    most violated one is pushed towards its bound along the direction that keeps the set's
+    rows at theirs, the multipliers moving linearly; a multiplier that reaches zero first takes
+    its row out of the set, and the push goes on."""
+    side = np.where(eq, 0, side)
+    k = 0
+    try:
+        while True:
+            act, ya, v = _on_set(A, d, q, l, u, side, eq)
+            s = side[act]
+            bad = (s != 0) & (s * ya < -sign_tol)
+            if not bad.any():
+                break
+            k += 1
+            if k > steps:
+                return None
+            side[act[np.flatnonzero(bad)[np.argmin((s * ya)[bad])]]] = 0
+        y = np.zeros(A.shape[0])
+        y[act] = ya
+        while True:
+            z = A @ v
+            viol = np.maximum(l - z, z - u)
+            viol[(side != 0) | eq] = 0.0
+            p = int(np.argmax(viol))
+            if viol[p] <= feas_tol:
+                return side
+            sig = -1.0 if l[p] - z[p] > 0 else 1.0
+            bp = l[p] if sig < 0 else u[p]
+            ap = A[p]
+            yp = 0.0
+            while True:
+                k += 1
+                if k > steps:
+                    return None
+                act = np.flatnonzero((side != 0) | eq)
+                Aa = A[act]
+                r = np.zeros(0)
+                if act.size:
+                    AD = Aa / d
+                    S = AD @ Aa.T
+                    S.flat[::act.size + 1] += 1e-13
+                    r = np.linalg.solve(S, AD @ ap)
+                # the primal direction keeps the set's rows at their bounds
+                dz = (ap - Aa.T @ r) / d
+                curv = float(ap @ dz)
+                t_full = sig * (ap @ v - bp) / curv if curv > 1e-14 else np.inf
+                s = side[act]
+                rate = s * sig * r
+                cand = np.flatnonzero((s != 0) & (rate > 1e-14))
+                t_drop, j = np.inf, -1
+                if cand.size:
+                    ratios = s[cand] * y[act[cand]] / rate[cand]
+                    i = int(np.argmin(ratios))
+                    t_drop, j = max(float(ratios[i]), 0.0), int(act[cand[i]])
+                t = min(t_full, t_drop)
+                if not np.isfinite(t):
+                    return None  # nothing can remove the violation: infeasible
+                v = v - t * sig * dz
+                y[act] -= t * sig * r
+                yp += t
+                if t_full <= t_drop:
+                    side[p] = int(sig)
+                    y[p] = sig * yp
+                    break
+                side[j] = 0
+                y[j] = 0.0
+    except np.linalg.LinAlgError:
+        return None
