@@ -100,12 +100,18 @@ class WhitenedSolver(QPSolver):
 
     #: dual active-set steps :meth:`polish` may take from OSQP's guess (a drop of a row whose
     #: multiplier has the wrong sign, or a step towards a violated row): when OSQP could still
-    #: go on (the first stage of a two-stage solve), and when it is the last chance. Measured
-    #: on the closed-loop lap in hold (3 s horizon, 16 blocks from 0.02 s): 99 % of the
-    #: polishes took at most 4 steps, the most 27; the earlier corrections (every violated
-    #: row in, every wrong sign out, at once) left 16 of the 7401 solves uncertified, one of
-    #: them 8 % of a_max off; these steps left none
-    POLISH_STEPS_FIRST, POLISH_STEPS = 10, 40
+    #: go on (the first stage of a two-stage solve), and when it is the last chance. A step
+    #: costs about 0.1 ms on the default hexapod problem. Closed loop on the hexapod (3 s
+    #: horizon, 16 blocks from 0.02 s), with 100 steps at the first chance: half the polishes
+    #: took at most 1 step, 99 % at most 23, the most 53. The earlier corrections (every
+    #: violated row in, every wrong sign out, at once) left 16 of the lap's 7401 solves in
+    #: ``hold`` uncertified, one 8 % of a_max off. Certified solves of the lap ``oracle`` /
+    #: lap ``hold`` / slalom ``oracle`` and worst first move (every second solve against PIQP)
+    #: at 10 / 40 steps: 7400 / 7401 / 1401 of 7401 / 7401 / 1401, 0.00 %; at 10 / 20: 7395 /
+    #: 7394 / 1400, 1.77 %; at 10 / 30: 7398 / 7400 / 1400, 0.97 %. The last chance's steps
+    #: come after OSQP's capped iterations, so they set the worst step (lap ``oracle``: 12.6
+    #: ms at 10 / 40, 8.7 at 10 / 20, in the same run)
+    POLISH_STEPS_FIRST, POLISH_STEPS = 10, 30
     #: feasibility tolerance of a certified solution (row units: the rows are scaled to their
     #: limits) and the multiplier-sign tolerance
     POLISH_FEAS_TOL, POLISH_SIGN_TOL = 1e-7, 1e-9
@@ -261,16 +267,12 @@ class WhitenedSolver(QPSolver):
         eq = (u - l) <= 1e-12
         side = np.where((z - l < -y) & ~eq, -1, np.where((u - z < y) & ~eq, 1, 0))
         steps = self.POLISH_STEPS if last else self.POLISH_STEPS_FIRST
-        side = _dual_active_set(A, d, q, l, u, eq, side, steps, self.POLISH_FEAS_TOL,
-                                self.POLISH_SIGN_TOL)
-        if side is None:
+        found = _dual_active_set(A, d, q, l, u, eq, side, steps, self.POLISH_FEAS_TOL,
+                                 self.POLISH_SIGN_TOL)
+        if found is None:
             return None
-        try:
-            act, ya, vp = _on_set(A, d, q, l, u, side, eq)
-        except np.linalg.LinAlgError:
-            return None
+        side, act, ya, vp, zp = found
         tol = self.POLISH_FEAS_TOL
-        zp = A @ vp
         b = np.where(side[act] < 0, l[act], u[act])
         if act.size and np.max(np.abs(zp[act] - b)) > tol:
             return None  # the linear solve is too inexact to certify anything
@@ -295,30 +297,58 @@ class WhitenedSolver(QPSolver):
 
 
 # ---------------------------------------------------------------------- the active-set steps
+_posv = sla.get_lapack_funcs("posv", (np.zeros((1, 1)),))
+
+
+def _spd_solve(S: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``S^-1 b`` for a symmetric positive definite ``S`` (LAPACK's Cholesky ``posv``: a few
+    microseconds on the polish's 20-80 rows, against 10-60 for ``numpy.linalg.solve``; LU
+    when the Cholesky finds ``S`` not numerically definite)."""
+    _, x, info = _posv(S, b)
+    return x if info == 0 else np.linalg.solve(S, b)
+
+
+def _schur(A: np.ndarray, d: np.ndarray,
+           act: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The set's rows on the columns they touch, those columns, their ``d`` and the Schur
+    complement ``A_a diag(d)^-1 A_a'`` (the columns no row of the set touches add nothing:
+    on the cueing QP the set's rows read the inputs and their own slacks, a third of the
+    columns)."""
+    Aa = A[act]
+    cols = np.flatnonzero(np.any(Aa != 0.0, axis=0))
+    Ac = Aa[:, cols]
+    dc = d[cols]
+    S = (Ac / dc) @ Ac.T
+    S.flat[::act.size + 1] += 1e-13
+    return Ac, cols, dc, S
+
+
 def _on_set(A: np.ndarray, d: np.ndarray, q: np.ndarray, l: np.ndarray, u: np.ndarray,
             side: np.ndarray, eq: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The minimiser of ``v' diag(d) v / 2 + q' v`` with the rows of the set at their bounds
     (``side`` -1: lower, +1: upper; ``eq`` rows always): the set's rows, their multipliers
-    (OSQP's sign) and ``v``. Raises ``numpy.linalg.LinAlgError`` on a singular set."""
+    (OSQP's sign) and ``v``."""
     act = np.flatnonzero((side != 0) | eq)
-    Aa = A[act]
-    b = np.where(side[act] < 0, l[act], u[act])
-    AD = Aa / d
+    v = -q / d
     ya = np.zeros(0)
     if act.size:
-        S = AD @ Aa.T
-        S.flat[::act.size + 1] += 1e-13
-        ya = np.linalg.solve(S, -(AD @ q) - b)
-    return act, ya, -(q + Aa.T @ ya) / d
+        Ac, cols, dc, S = _schur(A, d, act)
+        b = np.where(side[act] < 0, l[act], u[act])
+        ya = _spd_solve(S, -(Ac @ (q[cols] / dc)) - b)
+        v[cols] -= (Ac.T @ ya) / dc
+    return act, ya, v
 
 
 def _dual_active_set(A: np.ndarray, d: np.ndarray, q: np.ndarray, l: np.ndarray,
                      u: np.ndarray, eq: np.ndarray, side: np.ndarray, steps: int,
-                     feas_tol: float, sign_tol: float) -> np.ndarray | None:
+                     feas_tol: float, sign_tol: float
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                np.ndarray] | None:
     """Goldfarb and Idnani's dual active-set method for ``min v' diag(d) v / 2 + q' v`` with
     ``l <= A v <= u``, from the set ``side`` (-1: at the lower bound, +1: at the upper, 0:
-    free; ``eq`` rows are always in). Returns the optimal set, or None after ``steps`` steps
-    (or on a singular set, or when no step can remove a violation: an infeasible problem).
+    free; ``eq`` rows are always in). Returns the optimal set with its rows, multipliers,
+    minimiser and ``A v`` (from a solve on that set), or None after ``steps`` steps (or on a
+    singular set, or when no step can remove a violation: an infeasible problem).
 
     First the rows whose multiplier has the wrong sign leave, the worst first, until the set's
     minimiser is dual feasible; then, while a row is violated by more than ``feas_tol``, the
@@ -340,13 +370,18 @@ def _dual_active_set(A: np.ndarray, d: np.ndarray, q: np.ndarray, l: np.ndarray,
             side[act[np.flatnonzero(bad)[np.argmin((s * ya)[bad])]]] = 0
         y = np.zeros(A.shape[0])
         y[act] = ya
+        exact = True  # v and y are the solve's, not the steps' running updates
         while True:
             z = A @ v
             viol = np.maximum(l - z, z - u)
             viol[(side != 0) | eq] = 0.0
             p = int(np.argmax(viol))
             if viol[p] <= feas_tol:
-                return side
+                if not exact:
+                    act, ya, v = _on_set(A, d, q, l, u, side, eq)
+                    z = A @ v
+                return side, act, ya, v, z
+            exact = False
             sig = -1.0 if l[p] - z[p] > 0 else 1.0
             bp = l[p] if sig < 0 else u[p]
             ap = A[p]
@@ -356,15 +391,13 @@ def _dual_active_set(A: np.ndarray, d: np.ndarray, q: np.ndarray, l: np.ndarray,
                 if k > steps:
                     return None
                 act = np.flatnonzero((side != 0) | eq)
-                Aa = A[act]
+                # the primal direction keeps the set's rows at their bounds
+                dz = ap / d
                 r = np.zeros(0)
                 if act.size:
-                    AD = Aa / d
-                    S = AD @ Aa.T
-                    S.flat[::act.size + 1] += 1e-13
-                    r = np.linalg.solve(S, AD @ ap)
-                # the primal direction keeps the set's rows at their bounds
-                dz = (ap - Aa.T @ r) / d
+                    Ac, cols, dc, S = _schur(A, d, act)
+                    r = _spd_solve(S, Ac @ dz[cols])
+                    dz[cols] -= (Ac.T @ r) / dc
                 curv = float(ap @ dz)
                 t_full = sig * (ap @ v - bp) / curv if curv > 1e-14 else np.inf
                 s = side[act]
