@@ -646,7 +646,11 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
     solve that stops short returns OSQP's status (solved inaccurate or the iteration cap) and
     the caller's own policy decides, as with any other status. Nor the two-stage solve with
     its certified polish (``coarse_eps``): the generated OSQP solves in one stage to
-    ``eps_abs`` / ``eps_rel``, as a Python controller with ``coarse_eps = 0`` does.
+    ``eps_abs`` / ``eps_rel``, as a Python controller with ``coarse_eps = 0`` does. On the
+    default hexapod QP (a 0.02 s first block) such a first move was up to 3.3 % of
+    ``a_max`` off the exact one at 1e-4 on a closed-loop lane change (against 0.01 % for the
+    certified two-stage solve); export a controller with tighter ``solver.osqp`` tolerances,
+    or a longer ``first_block``, where the target needs more.
     """
     import warnings
 
