@@ -170,15 +170,22 @@ class MPCCueing(CueingAlgorithm):
         weights is built at configuration and solved instead of the base one on such steps
         (warm started from the last solution when it takes over);
         ``diagnostics()["hold_solves"]`` counts them, ``["hold_predictions"]`` the steps
-        predicted. The defaults (f_z 0.15 s: a bump is over in a tenth of a second; pitch rate
-        1.5 s) were chosen on the scenario library (hexapod, Reid & Nahon, 100 Hz; hold score
-        and f RMS over the tuned classical's): the blend with this discount against the held
-        rows with the previous discount (1.5, 0.4, 0.15, 0.3, 0.7, 0.3 s): brake 0.50 / 0.48
-        (0.53 / 0.51), lane change 0.68 / 0.59 (0.70 / 0.64), city 0.64 / 0.57 (0.77 / 0.70),
-        step steer 0.73 (0.75), lap 0.59 (0.60), bumpy road 0.88 (0.85), slalom 0.92 (0.81),
-        geometric mean 0.69 (0.71). Discounting the lateral force as well (0.4 s) gave slalom
-        0.72 but step steer 1.28 and city 0.91; roll-rate discounts cost the lane change (f
-        0.62-0.64).
+        predicted. The defaults (f_z 0.15 s: a bump is over in a tenth of a second; roll
+        rate 1 s, pitch rate 0.7 s) were chosen with the 3 s horizon of 16 blocks from 0.02
+        s, against roll none and pitch 1.5 s (hold score over the tuned classical's,
+        hexapod, Reid & Nahon): bumpy road 0.97 -> 0.74, step steer 0.68 -> 0.65, lap 0.55
+        -> 0.55, city 0.62 -> 0.62, brake 0.48 -> 0.49, slalom 0.83 -> 0.85, lane change
+        0.63 -> 0.65 (its f RMS 0.53 -> 0.56), geometric mean 0.664 -> 0.641; roll 0.3 s
+        took the bumpy road to 0.60 but the lane change to 0.69 (geometric mean 0.637); a
+        jerk weight of 1e-3 or 1e-2 on the hold QP made every scenario worse. The earlier
+        defaults (f_z 0.15 s, pitch 1.5 s, with the 2 s horizon of 12 blocks from 0.1 s)
+        were chosen on the scenario library (hexapod, Reid & Nahon, 100 Hz; hold score and f
+        RMS over the tuned classical's): the blend with that discount against the held rows
+        with the previous discount (1.5, 0.4, 0.15, 0.3, 0.7, 0.3 s): brake 0.50 / 0.48
+        (0.53 / 0.51), lane change 0.68 / 0.59 (0.70 / 0.64), city 0.64 / 0.57 (0.77 /
+        0.70), step steer 0.73 (0.75), lap 0.59 (0.60), bumpy road 0.88 (0.85), slalom 0.92
+        (0.81), geometric mean 0.69 (0.71). Discounting the lateral force as well (0.4 s)
+        gave slalom 0.72 but step steer 1.28 and city 0.91.
     fallback : table
         ``washout_frequency`` (Hz, of the critically damped washout to neutral, default 0.3).
     linearisation : table
@@ -250,7 +257,7 @@ class MPCCueing(CueingAlgorithm):
             "hold": {
                 "detect": True,
                 "perceived": [1.0, 1.0, 1.0, 1.0, 1.0, 1.0],
-                "perceived_decay_time": [0.0, 0.0, 0.15, 0.0, 1.5, 0.0],
+                "perceived_decay_time": [0.0, 0.0, 0.15, 1.0, 0.7, 0.0],
                 "predictor": "blend",
                 "lowpass_time": [0.5, 10.0, 10.0, 10.0, 10.0, 10.0],
                 "decay_time": [3.0, 0.5, 0.15, 0.3, 0.7, 0.3],
