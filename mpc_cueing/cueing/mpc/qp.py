@@ -46,8 +46,9 @@ __all__ = ["QPResult", "QPSolver", "OSQPSolver", "PIQPSolver", "make_solver", "S
 #: ``coarse_eps`` (not an OSQP setting; 0 turns it off): the two-stage solve of
 #: :class:`OSQPSolver` behind a solver that can certify a solution (the whitened one,
 #: :meth:`~mpc_cueing.cueing.mpc.whiten.WhitenedSolver.polish`). Each solve first runs to
-#: this looser tolerance; the active set OSQP has found then gives the exact solution by one
-#: small linear solve, checked against every constraint and the signs of the multipliers.
+#: this looser tolerance; the active set OSQP has found, corrected by a few dual active-set
+#: steps where it is wrong, then gives the exact solution by small linear solves, checked
+#: against every constraint and the signs of the multipliers.
 #: Only when that check fails does OSQP go on, warm, to ``eps_abs`` / ``eps_rel``, within
 #: the same ``max_iter`` in all. Closed loop on the hexapod (lap ``hold``, slalom
 #: ``oracle``, city ``hold``, bumpy road ``oracle``): the check passed on 99.6-100 % of the

@@ -30,7 +30,8 @@ ms; worst first move (the previous version's run) lane change 5.0 -> 0.05 %, sla
 iteration cap now costs more: the slalom's worst step went 6.5 -> 11.1 ms.
 
 The whitened Hessian is diagonal (identity on ``v``, the slacks' penalties), so the exact
-solution on a guessed active set is one small linear solve: :meth:`WhitenedSolver.polish`,
+solution on a guessed active set is one small linear solve, and a dual active-set step from
+one set to the next is another: :meth:`WhitenedSolver.polish`,
 the certificate behind OSQP's two-stage solves (``coarse_eps``,
 :data:`~mpc_cueing.cueing.mpc.qp.OSQP_DEFAULTS`).
 """
