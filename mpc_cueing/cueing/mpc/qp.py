@@ -77,9 +77,8 @@ __all__ = ["QPResult", "QPSolver", "OSQPSolver", "PIQPSolver", "make_solver", "S
 #: certifies from a worse guess) and the 3 s, 16-block horizon: 100, with the same scores,
 #: first moves (lap and slalom, both modes) and every solve ``solved``; slalom ``oracle``
 #: worst step 9.7 ms at 160, 7.7 at 120 and 7.0 at 90 (per-step minimum of three runs). A
-#: capped solve reports
-#: ``max_iter`` or ``solved_inaccurate``; the controller falls back or applies it
-#: (``solver.accept_inaccurate``), or has PIQP solve it (``solver.rescue``).
+#: capped solve reports ``max_iter`` or ``solved_inaccurate``; the controller falls back or
+#: applies it (``solver.accept_inaccurate``), or has PIQP solve it (``solver.rescue``).
 OSQP_DEFAULTS: dict[str, Any] = {
     "eps_abs": 1e-4, "eps_rel": 1e-4, "max_iter": 100, "polishing": False, "coarse_eps": 5e-3,
     "adaptive_rho": True, "adaptive_rho_interval": 10, "check_termination": 5,
