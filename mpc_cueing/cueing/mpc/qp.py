@@ -76,7 +76,10 @@ __all__ = ["QPResult", "QPSolver", "OSQPSolver", "PIQPSolver", "make_solver", "S
 #: ``solved`` at 160 (lap, slalom, city, step steer). With the dual active-set polish (which
 #: certifies from a worse guess) and the 3 s, 16-block horizon: 100, with the same scores,
 #: first moves (lap and slalom, both modes) and every solve ``solved``; slalom ``oracle``
-#: worst step 9.7 ms at 160, 7.7 at 120 and 7.0 at 90 (per-step minimum of three runs). A
+#: worst step 9.7 ms at 160, 7.7 at 120 and 7.0 at 90 (per-step minimum of three runs).
+#: Since the polish may take 60 steps at the first chance
+#: (:attr:`~mpc_cueing.cueing.mpc.whiten.WhitenedSolver.POLISH_STEPS_FIRST`), the second
+#: stage is rare (none on the lap and slalom runs) and the cap is a backstop. A
 #: capped solve reports ``max_iter`` or ``solved_inaccurate``; the controller falls back or
 #: applies it (``solver.accept_inaccurate``), or has PIQP solve it (``solver.rescue``).
 OSQP_DEFAULTS: dict[str, Any] = {

@@ -102,17 +102,21 @@ class WhitenedSolver(QPSolver):
     #: dual active-set steps :meth:`polish` may take from OSQP's guess (a drop of a row whose
     #: multiplier has the wrong sign, or a step towards a violated row): when OSQP could still
     #: go on (the first stage of a two-stage solve), and when it is the last chance. A step
-    #: costs about 0.1 ms on the default hexapod problem. Closed loop on the hexapod (3 s
-    #: horizon, 16 blocks from 0.02 s), with 100 steps at the first chance: half the polishes
-    #: took at most 1 step, 99 % at most 23, the most 53. The earlier corrections (every
-    #: violated row in, every wrong sign out, at once) left 16 of the lap's 7401 solves in
-    #: ``hold`` uncertified, one 8 % of a_max off. Certified solves of the lap ``oracle`` /
-    #: lap ``hold`` / slalom ``oracle`` and worst first move (every second solve against PIQP)
-    #: at 10 / 40 steps: 7400 / 7401 / 1401 of 7401 / 7401 / 1401, 0.00 %; at 10 / 20: 7395 /
-    #: 7394 / 1400, 1.77 %; at 10 / 30: 7398 / 7400 / 1400, 0.97 %. The last chance's steps
-    #: come after OSQP's capped iterations, so they set the worst step (lap ``oracle``: 12.6
-    #: ms at 10 / 40, 8.7 at 10 / 20, in the same run)
-    POLISH_STEPS_FIRST, POLISH_STEPS = 10, 30
+    #: costs about 35 us on the default hexapod problem, about as much as one OSQP iteration
+    #: (3 s horizon, 16 blocks from 0.02 s). Closed loop on the hexapod, with 100 steps at the
+    #: first chance: half the polishes took at most 1 step, 99 % at most 23, the most 53. The
+    #: earlier corrections (every violated row in, every wrong sign out, at once) left 16 of
+    #: the lap's 7401 solves in ``hold`` uncertified, one 8 % of a_max off. At 10 / 30 (when a
+    #: step cost 60 us), a failed first polish sent the solve on to OSQP's iteration cap and a
+    #: second polish after it: 63 / 99 / 13 second stages on the lap ``oracle`` / lap
+    #: ``hold`` / slalom ``oracle``, 3 / 3 / 1 solves uncertified, and those solves set the
+    #: worst step (per-step minimum of two runs: lap ``hold`` 11.95 ms in
+    #: ``benchmarks/results/mpc_speed.md`` at 5d31cba). At 60 / 30, with the cheaper steps: no
+    #: second stage and every solve certified on those three runs and the city ``hold``, worst
+    #: step 6.3 / 5.7 / 5.7 ms and median 1.38 / 1.21 / 1.35 ms (same measure, one run each
+    #: on two cores), every second first move within 0.01 % of a_max of PIQP; 40 / 30 left 1
+    #: / 3 / 2 second stages and worst steps of 5.9 / 7.3 / 7.4 ms
+    POLISH_STEPS_FIRST, POLISH_STEPS = 60, 30
     #: feasibility tolerance of a certified solution (row units: the rows are scaled to their
     #: limits) and the multiplier-sign tolerance
     POLISH_FEAS_TOL, POLISH_SIGN_TOL = 1e-7, 1e-9
@@ -299,6 +303,8 @@ class WhitenedSolver(QPSolver):
 
 # ---------------------------------------------------------------------- the active-set steps
 _posv = sla.get_lapack_funcs("posv", (np.zeros((1, 1)),))
+#: added to the Schur complement's diagonal: a set with a dependent row stays solvable
+_SCHUR_REG = 1e-13
 
 
 def _spd_solve(S: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -320,7 +326,7 @@ def _schur(A: np.ndarray, d: np.ndarray,
     Ac = Aa[:, cols]
     dc = d[cols]
     S = (Ac / dc) @ Ac.T
-    S.flat[::act.size + 1] += 1e-13
+    S.flat[::act.size + 1] += _SCHUR_REG
     return Ac, cols, dc, S
 
 
@@ -355,27 +361,44 @@ def _dual_active_set(A: np.ndarray, d: np.ndarray, q: np.ndarray, l: np.ndarray,
     minimiser is dual feasible; then, while a row is violated by more than ``feas_tol``, the
     most violated one is pushed towards its bound along the direction that keeps the set's
     rows at theirs, the multipliers moving linearly; a multiplier that reaches zero first takes
-    its row out of the set, and the push goes on."""
+    its row out of the set, and the push goes on.
+
+    The set's Schur complement ``S`` is built once and then kept up to date, a row and a
+    column at a time: a row pushed to its bound brings its row of ``S``, which is the
+    right-hand side of the step's own solve (``A_a D^-1 a_p``), and a row that leaves takes
+    its row and column with it. That halved the cost of a step (about 60 -> 35 us on the
+    default hexapod problem, replayed polishes of the lap in ``hold``); the final set's solve
+    builds its own ``S``, so the certificate does not rest on the updates."""
     side = np.where(eq, 0, side)
     k = 0
+    qd = q / d
     try:
-        while True:
-            act, ya, v = _on_set(A, d, q, l, u, side, eq)
-            s = side[act]
-            bad = (s != 0) & (s * ya < -sign_tol)
-            if not bad.any():
-                break
-            k += 1
-            if k > steps:
-                return None
-            side[act[np.flatnonzero(bad)[np.argmin((s * ya)[bad])]]] = 0
+        act = np.flatnonzero((side != 0) | eq)
+        S = _schur(A, d, act)[3] if act.size else np.zeros((0, 0))
+        if act.size:
+            rhs = -(A[act] @ qd) - np.where(side[act] < 0, l[act], u[act])
+            while True:
+                ya = _spd_solve(S, rhs)
+                sy = side[act] * ya  # equality rows: 0, never wrong
+                i = int(np.argmin(sy))
+                if sy[i] >= -sign_tol:
+                    break
+                k += 1
+                if k > steps:
+                    return None
+                side[act[i]] = 0
+                keep = np.arange(act.size) != i
+                act, S, rhs = act[keep], S[keep][:, keep], rhs[keep]
+            v = -qd - (A[act].T @ ya) / d
+        else:
+            ya, v = np.zeros(0), -qd
         y = np.zeros(A.shape[0])
         y[act] = ya
         exact = True  # v and y are the solve's, not the steps' running updates
         while True:
             z = A @ v
             viol = np.maximum(l - z, z - u)
-            viol[(side != 0) | eq] = 0.0
+            viol[act] = 0.0
             p = int(np.argmax(viol))
             if viol[p] <= feas_tol:
                 if not exact:
@@ -386,29 +409,28 @@ def _dual_active_set(A: np.ndarray, d: np.ndarray, q: np.ndarray, l: np.ndarray,
             sig = -1.0 if l[p] - z[p] > 0 else 1.0
             bp = l[p] if sig < 0 else u[p]
             ap = A[p]
+            apd = ap / d
             yp = 0.0
             while True:
                 k += 1
                 if k > steps:
                     return None
-                act = np.flatnonzero((side != 0) | eq)
                 # the primal direction keeps the set's rows at their bounds
-                dz = ap / d
-                r = np.zeros(0)
-                if act.size:
-                    Ac, cols, dc, S = _schur(A, d, act)
-                    r = _spd_solve(S, Ac @ dz[cols])
-                    dz[cols] -= (Ac.T @ r) / dc
+                Aa = A[act]
+                sp = Aa @ apd
+                r = _spd_solve(S, sp) if act.size else sp
+                dz = apd - (Aa.T @ r) / d
                 curv = float(ap @ dz)
                 t_full = sig * (ap @ v - bp) / curv if curv > 1e-14 else np.inf
-                s = side[act]
-                rate = s * sig * r
-                cand = np.flatnonzero((s != 0) & (rate > 1e-14))
-                t_drop, j = np.inf, -1
-                if cand.size:
-                    ratios = s[cand] * y[act[cand]] / rate[cand]
+                # the multipliers moving towards zero (equality rows have side 0: never)
+                rate = (sig * side[act]) * r
+                ratios = np.full(act.size, np.inf)
+                mv = rate > 1e-14
+                ratios[mv] = side[act[mv]] * y[act[mv]] / rate[mv]
+                t_drop, i = np.inf, -1
+                if act.size:
                     i = int(np.argmin(ratios))
-                    t_drop, j = max(float(ratios[i]), 0.0), int(act[cand[i]])
+                    t_drop = max(float(ratios[i]), 0.0)
                 t = min(t_full, t_drop)
                 if not np.isfinite(t):
                     return None  # nothing can remove the violation: infeasible
@@ -418,8 +440,16 @@ def _dual_active_set(A: np.ndarray, d: np.ndarray, q: np.ndarray, l: np.ndarray,
                 if t_full <= t_drop:
                     side[p] = int(sig)
                     y[p] = sig * yp
+                    m = act.size
+                    S_new = np.empty((m + 1, m + 1))
+                    S_new[:m, :m] = S
+                    S_new[m, :m] = S_new[:m, m] = sp
+                    S_new[m, m] = ap @ apd + _SCHUR_REG
+                    act, S = np.append(act, p), S_new
                     break
-                side[j] = 0
-                y[j] = 0.0
+                side[act[i]] = 0
+                y[act[i]] = 0.0
+                keep = np.arange(act.size) != i
+                act, S = act[keep], S[keep][:, keep]
     except np.linalg.LinAlgError:
         return None
