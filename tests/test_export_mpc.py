@@ -35,17 +35,26 @@ def _reference(n: int) -> np.ndarray:
     return ref
 
 
-@pytest.mark.parametrize("name,actuators,mode", [("rpz-3dof", False, "preview"),
-                                                 ("hexapod", True, "hold")])
-def test_generated_mpc_reproduces_the_first_moves(tmp_path, name, actuators, mode):
+@pytest.mark.parametrize("name,actuators,mode,two_stage", [
+    ("rpz-3dof", False, "preview", True), ("hexapod", True, "hold", True),
+    ("hexapod", True, "hold", False)])
+def test_generated_mpc_reproduces_the_first_moves(tmp_path, name, actuators, mode, two_stage):
+    """The same statuses, OSQP iterations, certified solves and first moves (to 1e-8) as the
+    Python controller, with the two-stage solve and its polish (the default) and without
+    (``coarse_eps = 0``: one stage at the tight tolerance)."""
     from mpc_cueing.export.mpc_codegen import MPC_TEST_PROGRAM, export_mpc_c
 
     plat = load_platform(name)
     per = get_perception("reid-nahon")
     params = {**PARAMS, "constraints": {**PARAMS["constraints"], "actuators": actuators}}
+    if not two_stage:
+        params["solver"] = {"osqp": {"coarse_eps": 0.0}}
     out = export_mpc_c(mpc_controller.MPCCueing(plat, 0.01, per, params), tmp_path / "gen",
                        score=0.5, scenarios=["x"], mode=mode)
-    assert f'#define MC_MPC_MODE "{mode}"' in (out / "mc_mpc.h").read_text()
+    header = (out / "mc_mpc.h").read_text()
+    assert f'#define MC_MPC_MODE "{mode}"' in header
+    assert f"#define MC_MPC_POLISH {int(two_stage)}" in header
+    assert (out / "mc_mpc_polish_data.h").exists() == two_stage
     assert (out / "mc_mpc_act_data.h").exists() == actuators
     assert (out / "osqp" / "mc_mpc_workspace.c").exists()
     assert (out / "mc_mpc_functions.c").exists()
@@ -60,14 +69,12 @@ def test_generated_mpc_reproduces_the_first_moves(tmp_path, name, actuators, mod
                          str(out / "libmc_mpc.a"), "-lm"], capture_output=True, text=True)
     assert cc.returncode == 0, cc.stderr[-2000:]
 
-    # the Python controller in the harness, recording each solve's first move; the export
-    # came from a two-stage controller (the default) and solves in one stage, to the tight
-    # tolerance, as this one does
+    # the Python controller with the exported parameters in the harness, recording each
+    # solve's first move
     n = 120
     ref = _reference(n)
-    alg = mpc_controller.MPCCueing(plat, 0.01, per,
-                                   {**params, "solver": {"osqp": {"coarse_eps": 0.0}}})
-    moves, iters, xs, codes, used = [], [], [], [], []
+    alg = mpc_controller.MPCCueing(plat, 0.01, per, params)
+    moves, iters, xs, codes, used, certified, stages = [], [], [], [], [], [], []
     step = alg.step
 
     def recording(solver, tag):
@@ -79,6 +86,9 @@ def test_generated_mpc_reproduces_the_first_moves(tmp_path, name, actuators, mod
             iters.append(res.iterations)
             xs.append(res.x)
             used.append(tag)
+            core = alg._cores.get(tag)  # (the two-stage solvers only)
+            certified.append(int(core.polished) if core else 0)
+            stages.append(core.stages if core else 1)
             return res
 
         solver.solve = recording_solve
@@ -106,7 +116,7 @@ def test_generated_mpc_reproduces_the_first_moves(tmp_path, name, actuators, mod
     run = subprocess.run(args + (["hold"] if mode == "hold" else []), capture_output=True,
                          text=True, check=True)
     rows = [ln.split() for ln in run.stdout.splitlines()]
-    c_moves = np.array([[float(v) for v in r[2:]] for r in rows])
+    c_moves = np.array([[float(v) for v in r[4:]] for r in rows])
     assert c_moves.shape == (n, alg.model.nd)
     # the steps the Python controller solved with the exported QP (in preview mode, an
     # oracle window that has become constant at the end of the input switches it to its
@@ -115,6 +125,11 @@ def test_generated_mpc_reproduces_the_first_moves(tmp_path, name, actuators, mod
     k = next((i for i, t in enumerate(used) if t != want), n)
     assert k >= n - alg.H
     assert [int(r[1]) for r in rows[:k]] == iters[:k]  # the same OSQP iterations
+    assert [int(r[2]) for r in rows[:k]] == stages[:k]
+    assert [int(r[3]) for r in rows[:k]] == certified[:k]
+    if two_stage:
+        assert sum(certified[:k]) >= 0.9 * k  # the polish ran, and certified
+        assert all(int(r[0]) == 1 for r, c in zip(rows[:k], certified[:k], strict=True) if c)
     scale = max(1.0, float(np.max(np.abs(moves[:k]))))
     assert np.max(np.abs(c_moves[:k] - np.array(moves[:k]))) <= 1e-8 * scale
 
