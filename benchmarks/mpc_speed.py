@@ -338,7 +338,7 @@ def main() -> None:
     ap.add_argument("--platform", default="hexapod")
     ap.add_argument("--perception", default="reid-nahon")
     ap.add_argument("--check-every", type=int, default=10)
-    ap.add_argument("--offline-interval", type=float, default=0.05)
+    ap.add_argument("--offline-interval", type=float, default=0.02)
     ap.add_argument("--quick", action="store_true", help="first 15 s of each scenario")
     ap.add_argument("--repeats", type=int, default=2,
                     help="timed runs of the hold and oracle rows (per-step minimum reported)")

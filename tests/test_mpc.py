@@ -252,6 +252,47 @@ def test_offline_design_is_feasible_and_beats_the_neutral_platform():
     assert res.score < 0.5 * neutral.score
 
 
+def test_offline_design_says_when_piqp_fails(monkeypatch):
+    """A first pass PIQP does not solve is an error that names it; a later one keeps the last
+    solved pass's design (here the first's, linearised about neutral), with a warning and
+    ``info["status"] == "partial"``."""
+    import piqp
+
+    from mpc_cueing.cueing.mpc import controller
+
+    plat = load_platform("hexapod")
+    perc = get_perception("reid-nahon")
+    traj = _busy_reference(200)
+    monkeypatch.setitem(controller.OFFLINE_PIQP_SETTINGS, "max_iter", 1)
+    with pytest.raises(RuntimeError, match="PIQP stopped with .* on pass 1"):
+        solve_offline(plat, perc, traj, interval=0.1)
+    monkeypatch.setitem(controller.OFFLINE_PIQP_SETTINGS, "max_iter", 200)
+    calls = []
+    real = piqp.SparseSolver
+
+    class SecondFails:  # the real solver, with the second pass's solve cut to one iteration
+        def __init__(self):
+            self._s = real()
+            self.settings, calls[:] = self._s.settings, calls + [1]
+
+        def __getattr__(self, name):
+            return getattr(self._s, name)
+
+        def setup(self, *args):
+            if len(calls) == 2:
+                self._s.settings.max_iter = 1
+            return self._s.setup(*args)
+
+    monkeypatch.setattr(piqp, "SparseSolver", SecondFails)
+    with pytest.warns(UserWarning, match="on pass 2 .*: the design is the previous pass's"):
+        plan = solve_offline(plat, perc, traj, interval=0.1)
+    assert plan.info["status"] == "partial" and len(plan.info["passes"]) == 2
+    monkeypatch.setattr(piqp, "SparseSolver", real)
+    first = solve_offline(plat, perc, traj, interval=0.1, passes=1)
+    assert first.info["status"] == "solved"
+    np.testing.assert_allclose(plan.poses, first.poses)  # the first pass's design
+
+
 @pytest.mark.parametrize("params, key", [
     ({"horizon": 0.015}, "horizon"),
     ({"n_blocks": 0}, "n_blocks"),

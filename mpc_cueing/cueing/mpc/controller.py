@@ -68,9 +68,11 @@ class MPCCueing(CueingAlgorithm):
         first block of 0.1 s applies its mean over the next 0.1 s, five samples early, and
         cannot follow the road's bumps; and the oracle preview past the trajectory's end,
         :func:`~mpc_cueing.harness.make_preview`); the bumpy road in hold 0.97 x against 0.88
-        x. The offline design's inputs are 0.05 s intervals, so the oracle can beat it where
-        the road is rough. The short first block had made the first move inaccurate (lap,
-        hold: 8 % of ``a_max``) until the polish became a dual active-set method
+        x (offline designs at 0.05 s intervals; against the default 0.02 s of
+        :func:`solve_offline`, the bumpy road's oracle is 1.30 x offline with this default
+        and 1.11 x with a first block of 0.01 s, whose hold is 0.653 x, against 0.641 x, the
+        classical over the seven scenarios). The short first block had made the first move
+        inaccurate (lap, hold: 8 % of ``a_max``) until the polish became a dual active-set method
         (:meth:`~mpc_cueing.cueing.mpc.whiten.WhitenedSolver.polish`; then 0.16 %). Also
         measured: 2 s of 16 blocks from 0.01 s (city 1.20 x offline), 3 s of 16 blocks from
         0.01 s (bumpy road in hold 1.02 x the classical), 3 s of 18 blocks (no better).
@@ -906,9 +908,19 @@ class OfflinePlan(CueingAlgorithm):
         return dict(self.info)
 
 
+#: PIQP settings of :func:`solve_offline`. PIQP's default lower limit on its regularisation
+#: (1e-10) let the KKT system degenerate on the long problems of short intervals: at 0.01 s
+#: on the bumpy road (99060 variables) the iterates were at a primal residual of 7e-5 after
+#: 10 iterations, then diverged to the iteration cap (also 1000), and on the brake likewise;
+#: at 1e-8 every pass of those solved in 9-16 iterations, and the 0.02 s and 0.05 s designs
+#: kept their scores to four digits.
+OFFLINE_PIQP_SETTINGS: dict[str, Any] = {"eps_abs": 1e-7, "eps_rel": 1e-8, "max_iter": 200,
+                                         "reg_lower_limit": 1e-8, "verbose": False}
+
+
 def solve_offline(platform: Platform, perception: PerceptionModel | None,
                   trajectory: Trajectory, parameters: Mapping[str, Any] | None = None,
-                  interval: float = 0.05, passes: int = 5,
+                  interval: float = 0.02, passes: int = 5,
                   speed_margin: float = 0.1) -> OfflinePlan:
     """The whole trajectory as one QP: the best the MPC's model can do on this platform.
 
@@ -921,7 +933,14 @@ def solve_offline(platform: Platform, perception: PerceptionModel | None,
     (hard: the problem is always feasible, staying at neutral satisfies them): input box, DOF
     positions and velocities at the boundaries, actuator lengths and speeds linearised about
     neutral in the first pass and about the previous pass's poses afterwards (``passes``).
-    Solved by PIQP (sparse interior point; ADMM is not accurate enough on a problem this long).
+    Solved by PIQP (sparse interior point; ADMM is not accurate enough on a problem this long;
+    :data:`OFFLINE_PIQP_SETTINGS`).
+
+    The interval: the default 0.02 s is the default MPC's first block. Hexapod, Reid & Nahon,
+    scores at 0.05 / 0.02 s: the same to 0.3 % on the brake, lane change, slalom, step steer,
+    city and lap, but the bumpy road 0.0364 / 0.0220 (0.0217 at 0.01 s, the control step):
+    0.05 s cannot follow its bumps, and the receding-horizon MPC beat that design. The
+    0.02 s designs cost 2-5 times the solve time of 0.05 s (lap 82 s, city 44 s).
 
     Parameters
     ----------
@@ -944,8 +963,16 @@ def solve_offline(platform: Platform, perception: PerceptionModel | None,
     -------
     OfflinePlan
         An algorithm that replays the design through the harness; ``info`` holds the solver
-        statistics.
+        statistics (``status``: ``solved``, or ``partial`` when a later pass failed and the
+        design is the last solved pass's, with a ``UserWarning``).
+
+    Raises
+    ------
+    RuntimeError
+        When PIQP does not solve the first pass (there is no design at all).
     """
+    import warnings
+
     import piqp
     import scipy.sparse as sps
 
@@ -1100,7 +1127,8 @@ def solve_offline(platform: Platform, perception: PerceptionModel | None,
     if act is not None and np.all(np.isfinite(act.max_acceleration)):
         cl = dt + float(np.max(act.max_velocity / (2 * act.max_acceleration)))
     pbar = np.zeros((n_int + 1, nd))
-    info: dict[str, Any] = {"intervals": n_int, "variables": nvar, "passes": []}
+    info: dict[str, Any] = {"intervals": n_int, "variables": nvar, "passes": [],
+                            "status": "solved"}
     sol = None
     for _ in range(max(1, passes) if act is not None else 1):
         G = None
@@ -1135,18 +1163,22 @@ def solve_offline(platform: Platform, perception: PerceptionModel | None,
             hl = hbl if hl is None else np.concatenate([hbl, hl])
             hu = hbu if hu is None else np.concatenate([hbu, hu])
         solver = piqp.SparseSolver()
-        solver.settings.verbose = False
-        solver.settings.eps_abs = 1e-7
-        solver.settings.eps_rel = 1e-8
-        solver.settings.max_iter = 200
+        for key, value in OFFLINE_PIQP_SETTINGS.items():
+            setattr(solver.settings, key, value)
         solver.setup(P, qv, Aeq, beq, G, hl, hu, x_l, x_u)
         t0 = time.perf_counter()
         status = solver.solve()
         info["passes"].append({"status": str(status), "iterations": int(solver.result.info.iter),
                                "time_s": time.perf_counter() - t0})
         if status != piqp.PIQP_SOLVED:
+            what = (f"solve_offline: PIQP stopped with {status} after "
+                    f"{int(solver.result.info.iter)} iterations on pass {len(info['passes'])} "
+                    f"({n_int} intervals of {interval} s, {nvar} variables)")
             if sol is None:
-                sol = np.zeros(nvar)
+                raise RuntimeError(f"{what}: no design (try a longer interval)")
+            warnings.warn(f"{what}: the design is the previous pass's", UserWarning,
+                          stacklevel=2)
+            info["status"] = "partial"
             break
         sol = np.array(solver.result.x)
         pbar = np.stack([sol[ix(n)][:nd] for n in range(n_int + 1)])
