@@ -54,9 +54,8 @@ from mpc_cueing.vehicle import make_scenario
 #: Hold mode with the controller's own predictor: the current deviation decaying over 0.5 s
 #: (it needs only the current sample, like ``hold``).
 HOLD_PREDICTOR = {"predictor": {"kind": "decay", "decay_time": 0.5}}
-#: The defaults before this version: OSQP in one stage at 1e-4 (``coarse_eps = 0``, no
-#: certified polish) with its cap at 200 iterations
-#: (:data:`~mpc_cueing.cueing.mpc.qp.OSQP_DEFAULTS`): the "before" rows.
+#: The earlier problem structure (a 2 s horizon of 12 blocks from 0.1 s, an OSQP cap of 160
+#: iterations), with the current solver and hold weights: the "previous" rows.
 PREVIOUS_DEFAULTS = {"horizon": 2.0, "n_blocks": 12, "first_block": 0.1,
                      "solver": {"osqp": {"max_iter": 160}}}
 #: The PIQP rescue of the solves OSQP stops short on (``solver.rescue``): the rescue rows.

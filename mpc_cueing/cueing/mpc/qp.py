@@ -79,9 +79,10 @@ __all__ = ["QPResult", "QPSolver", "OSQPSolver", "PIQPSolver", "make_solver", "S
 #: worst step 9.7 ms at 160, 7.7 at 120 and 7.0 at 90 (per-step minimum of three runs).
 #: Since the polish may take 60 steps at the first chance
 #: (:attr:`~mpc_cueing.cueing.mpc.whiten.WhitenedSolver.POLISH_STEPS_FIRST`), the second
-#: stage is rare (none on the lap and slalom runs) and the cap is a backstop. A
-#: capped solve reports ``max_iter`` or ``solved_inaccurate``; the controller falls back or
-#: applies it (``solver.accept_inaccurate``), or has PIQP solve it (``solver.rescue``).
+#: stage is rare (none in the fourteen runs of ``benchmarks/results/mpc_speed.md``) and the
+#: cap is a backstop. A capped solve reports ``max_iter`` or ``solved_inaccurate``; the
+#: controller falls back or applies it (``solver.accept_inaccurate``), or has PIQP solve it
+#: (``solver.rescue``).
 OSQP_DEFAULTS: dict[str, Any] = {
     "eps_abs": 1e-4, "eps_rel": 1e-4, "max_iter": 100, "polishing": False, "coarse_eps": 5e-3,
     "adaptive_rho": True, "adaptive_rho_interval": 10, "check_termination": 5,
