@@ -911,9 +911,9 @@ class OfflinePlan(CueingAlgorithm):
 #: PIQP settings of :func:`solve_offline`. PIQP's default lower limit on its regularisation
 #: (1e-10) let the KKT system degenerate on the long problems of short intervals: at 0.01 s
 #: on the bumpy road (99060 variables) the iterates were at a primal residual of 7e-5 after
-#: 10 iterations, then diverged to the iteration cap (also 1000), and on the brake likewise;
-#: at 1e-8 every pass of those solved in 9-16 iterations, and the 0.02 s and 0.05 s designs
-#: kept their scores to four digits.
+#: 10 iterations, then diverged to the iteration cap (also at 1000), and a pass of the
+#: brake's design failed likewise; at 1e-8 every pass of those solved in 9-17 iterations, and
+#: the 0.02 s and 0.05 s designs kept their scores to four digits.
 OFFLINE_PIQP_SETTINGS: dict[str, Any] = {"eps_abs": 1e-7, "eps_rel": 1e-8, "max_iter": 200,
                                          "reg_lower_limit": 1e-8, "verbose": False}
 

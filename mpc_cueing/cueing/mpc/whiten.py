@@ -366,7 +366,7 @@ def _dual_active_set(A: np.ndarray, d: np.ndarray, q: np.ndarray, l: np.ndarray,
     The set's Schur complement ``S`` is built once and then kept up to date, a row and a
     column at a time: a row pushed to its bound brings its row of ``S``, which is the
     right-hand side of the step's own solve (``A_a D^-1 a_p``), and a row that leaves takes
-    its row and column with it. That halved the cost of a step (about 60 -> 35 us on the
+    its row and column with it. That cut the cost of a step by 40 % (about 60 -> 35 us on the
     default hexapod problem, replayed polishes of the lap in ``hold``); the final set's solve
     builds its own ``S``, so the certificate does not rest on the updates."""
     side = np.where(eq, 0, side)
