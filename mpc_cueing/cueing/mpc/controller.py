@@ -56,10 +56,18 @@ class MPCCueing(CueingAlgorithm):
     n_blocks : int
         Move blocks over the horizon (default 16).
     first_block : float
-        Length of the first block, s (a multiple of ``dt``; default 0.02); the others grow
+        Length of the first block, s (a multiple of ``dt``; default 0.01); the others grow
         geometrically to fill the horizon (uniform when ``n_blocks * first_block ==
         horizon``; see :func:`~mpc_cueing.cueing.mpc.model.make_blocks`). The default: 16
-        blocks from 2 steps to 63 at 100 Hz over 3 s (96 inputs on six DOFs). Measured on the
+        blocks from 1 step to 76 at 100 Hz over 3 s (96 inputs on six DOFs). Against a first
+        block of 0.02 s (``benchmarks/mpc_speed.py``, the same protocol, hexapod, Reid &
+        Nahon): the oracle over the offline design (0.02 s intervals) 1.03-1.13 x on the
+        seven scenarios against 1.02-1.12 x on six and 1.30 x on the bumpy road (a two-step
+        first block applies its mean over both steps and cannot follow the bumps); hold
+        0.653 x the classical against 0.641 x (the brake, step steer, city, lap and bumpy
+        road 1-6 % worse, the lane change and slalom 1-2 % better); worst step 8.7 against
+        6.2 ms, median 1.08-1.89 against 1.07-1.80 ms; first moves within 0.03 % of
+        ``a_max``, every solve certified. The 0.02 s block was chosen as follows. Measured on the
         hexapod with Reid & Nahon over the seven scenarios (hold / oracle geometric mean of
         the score over the tuned classical's; oracle over the offline design), against the
         earlier 2 s of 12 blocks from 0.1 s: 0.664 / 0.257 x against 0.690 / 0.316 x; city
@@ -221,7 +229,7 @@ class MPCCueing(CueingAlgorithm):
         return {
             "horizon": 3.0,
             "n_blocks": 16,
-            "first_block": 0.02,
+            "first_block": 0.01,
             "weights": {
                 "perceived": [1.0, 1.0, 1.0, 1.0, 1.0, 1.0],
                 "perceived_decay_time": 0.0,
@@ -936,7 +944,8 @@ def solve_offline(platform: Platform, perception: PerceptionModel | None,
     Solved by PIQP (sparse interior point; ADMM is not accurate enough on a problem this long;
     :data:`OFFLINE_PIQP_SETTINGS`).
 
-    The interval: the default 0.02 s is the default MPC's first block. Hexapod, Reid & Nahon,
+    The interval: the default 0.02 s is within 1.4 % of the control step's design (below)
+    at half its solve time; the default MPC's first block is 0.01 s. Hexapod, Reid & Nahon,
     scores at 0.05 / 0.02 s: the same to 0.3 % on the brake, lane change, slalom, step steer,
     city and lap, but the bumpy road 0.0364 / 0.0220 (0.0217 at 0.01 s, the control step):
     0.05 s cannot follow its bumps, and the receding-horizon MPC beat that design. The
