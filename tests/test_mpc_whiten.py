@@ -146,8 +146,8 @@ def test_first_moves_match_the_exact_solution_of_the_same_qp():
     default two-stage solve on the default QP is within 0.1 % of a_max of PIQP's at 1e-9
     (certified). On the QP of the earlier defaults (2 s of 12 blocks from 0.1 s), OSQP alone
     at eps 1e-4 on the whitened inputs is within 1 % of it, and the plain formulation
-    several times further off (on the default QP, with its 0.02 s first block, the one-stage
-    whitened solve is 3.3 % off: the polish is what makes that block usable)."""
+    several times further off (on the QP with a 0.02 s first block, the one-stage whitened
+    solve was 3.3 % off: the polish is what makes short first blocks usable)."""
     from mpc_cueing.bench.runner import load_trajectory
     from mpc_cueing.perception import get_perception
     from mpc_cueing.platforms import load_platform

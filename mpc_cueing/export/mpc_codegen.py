@@ -683,7 +683,7 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
     solve that stops short returns OSQP's status (solved inaccurate or the iteration cap) and
     the caller's own policy decides, as with any other status. It does carry the two-stage
     solve with its certified polish (see the module docstring). An export with ``coarse_eps
-    = 0`` solves in one stage: on the default hexapod QP (a 0.02 s first block) such a first
+    = 0`` solves in one stage: on the hexapod QP with a 0.02 s first block such a first
     move was up to 3.3 % of ``a_max`` off the exact one at 1e-4 on a closed-loop lane change,
     against 0.01 % for the certified two-stage solve.
     """

@@ -65,9 +65,10 @@ class MPCCueing(CueingAlgorithm):
         seven scenarios against 1.02-1.12 x on six and 1.30 x on the bumpy road (a two-step
         first block applies its mean over both steps and cannot follow the bumps); hold
         0.653 x the classical against 0.641 x (the brake, step steer, city, lap and bumpy
-        road 1-6 % worse, the lane change and slalom 1-2 % better); worst step 8.7 against
-        6.2 ms, median 1.08-1.89 against 1.07-1.80 ms; first moves within 0.03 % of
-        ``a_max``, every solve certified. The 0.02 s block was chosen as follows. Measured on the
+        road 1-6 % worse, the lane change and slalom 1-2 % better); worst step 7.1 against
+        6.2 ms, median 1.03-1.64 against 1.07-1.80 ms (at 50cef64 and 1305bed); first moves
+        within 0.03 % of ``a_max``, every solve certified. The 0.02 s block was chosen as
+        follows. Measured on the
         hexapod with Reid & Nahon over the seven scenarios (hold / oracle geometric mean of
         the score over the tuned classical's; oracle over the offline design), against the
         earlier 2 s of 12 blocks from 0.1 s: 0.664 / 0.257 x against 0.690 / 0.316 x; city
