@@ -221,20 +221,26 @@ static void pa_Av(const double *v, double *z)
     for (long i = 0; i < NC; ++i) z[i] = pa_dot(pa_A + i * NX, v, NX);
 }
 
-/* the minimiser on the set side / eq (rows in index order): act, m, ya, v */
+/* the set of pa_side / pa_eq in index order into pa_act, its S and the right-hand side of
+   its multipliers' solve (pa_rhs); returns its size */
+static long pa_collect(const double *l, const double *u)
+{
+    long m = 0;
+    for (long i = 0; i < NC; ++i)
+        if (pa_side[i] != 0 || pa_eq[i]) pa_act[m++] = i;
+    if (m) pa_schur(m);
+    for (long i = 0; i < m; ++i) {
+        long a = pa_act[i];
+        pa_rhs[i] = -pa_dot(pa_A + a * NX, pa_qd, NX) - (pa_side[a] < 0 ? l[a] : u[a]);
+    }
+    return m;
+}
+
+/* the minimiser on the set: act, m, ya, v */
 static int pa_on_set(const double *l, const double *u, long *m)
 {
-    *m = 0;
-    for (long i = 0; i < NC; ++i)
-        if (pa_side[i] != 0 || pa_eq[i]) pa_act[(*m)++] = i;
-    if (*m) {
-        pa_schur(*m);
-        for (long i = 0; i < *m; ++i) {
-            long a = pa_act[i];
-            pa_rhs[i] = -pa_dot(pa_A + a * NX, pa_qd, NX) - (pa_side[a] < 0 ? l[a] : u[a]);
-        }
-        if (pa_solve(*m, pa_rhs, pa_ya)) return -1;
-    }
+    *m = pa_collect(l, u);
+    if (*m && pa_solve(*m, pa_rhs, pa_ya)) return -1;
     pa_primal(*m, pa_ya);
     return 0;
 }
@@ -247,16 +253,10 @@ static int pa_dual_active_set(const double *q, const double *l, const double *u,
     long m = 0;
     int k = 0;
     for (long i = 0; i < NX; ++i) pa_qd[i] = q[i] / MC_MPC_PDIAG[i];
-    for (long i = 0; i < NC; ++i) {
+    for (long i = 0; i < NC; ++i)
         if (pa_eq[i]) pa_side[i] = 0;
-        if (pa_side[i] != 0 || pa_eq[i]) pa_act[m++] = i;
-    }
+    m = pa_collect(l, u);
     if (m) {
-        pa_schur(m);
-        for (long i = 0; i < m; ++i) {
-            long a = pa_act[i];
-            pa_rhs[i] = -pa_dot(pa_A + a * NX, pa_qd, NX) - (pa_side[a] < 0 ? l[a] : u[a]);
-        }
         for (;;) {  /* the wrong-sign rows leave, the worst first */
             if (pa_solve(m, pa_rhs, pa_ya)) return -1;
             long w = 0;
