@@ -37,34 +37,49 @@ def _parse_columns(spec: str | None) -> dict[str, str] | None:
 
 
 def load_input(args: argparse.Namespace) -> Any:
-    """The trajectory of ``--input`` (with unit flags) or ``--scenario``, on the ``--dt`` grid."""
-    from .signals import ColumnMap, Trajectory, load_telemetry
+    """The trajectory of ``--input`` (with its unit flags) or ``--scenario``, on the ``--dt``
+    grid.
+
+    Every ``--input`` goes through :func:`mpc_cueing.signals.load_telemetry`, whatever the
+    flags: the same columns are kept, the same checks run, and what it had to do to the data
+    (averaged timestamps, bridged gaps, resampling) is reported on stderr.
+    """
+    from .signals import DEFAULT_MAX_GAP, ColumnMap, load_telemetry
 
     dt = args.dt
+    if not (dt > 0 and dt < float("inf")):
+        raise UserError(f"--dt: expected a positive number of seconds, got {dt:g}")
     if getattr(args, "scenario", None):
         from .vehicle import make_scenario
 
         return make_scenario(args.scenario, dt=dt)
+    if not (args.time_scale > 0 and args.time_scale < float("inf")):
+        raise UserError(f"--time-scale: expected a positive factor, got {args.time_scale:g}")
+    max_gap = getattr(args, "max_gap", DEFAULT_MAX_GAP)
+    if max_gap is not None and not max_gap > 0:
+        raise UserError(f"--max-gap: expected a positive number of seconds, got {max_gap:g}")
     path = Path(args.input)
     columns = _parse_columns(args.columns)
-    plain = (columns is None and args.force_unit == "m/s^2" and args.rate_unit == "rad/s"
-             and not args.force_is_acceleration)
-    if plain:
-        traj = Trajectory.from_csv(path, allow_large=args.allow_large)
-        if traj.is_uniform() and abs(traj.dt - dt) <= 1e-9 * dt:
-            return traj
-    base = {c: c for c in ("t", "f_x", "f_y", "f_z", "omega_x", "omega_y", "omega_z")}
-    mapping = ColumnMap(columns or base, force_unit=args.force_unit, rate_unit=args.rate_unit,
-                        angle_unit=args.angle_unit, time_scale=args.time_scale,
-                        force_is_acceleration=args.force_is_acceleration)
-    traj, report = load_telemetry(path, mapping, dt=dt, allow_large=args.allow_large)
-    msg = (f"{path}: {report.n_in} rows resampled to {report.n_out} at dt = {dt} s "
-           f"(source step {report.source_dt:.4g} s")
-    if report.duplicate_times or report.held_rows:
-        msg += f", {report.duplicate_times} duplicate times, {report.held_rows} held rows"
-    if report.gaps:
-        msg += f", {len(report.gaps)} gaps bridged"
-    print(msg + ")", file=sys.stderr)
+    mapping = None
+    if (columns is not None or args.force_unit != "m/s^2" or args.rate_unit != "rad/s"
+            or args.angle_unit != "rad" or args.time_scale != 1.0
+            or args.force_is_acceleration):
+        base = {c: c for c in ("t", "f_x", "f_y", "f_z", "omega_x", "omega_y", "omega_z")}
+        mapping = ColumnMap(columns or base, force_unit=args.force_unit,
+                            rate_unit=args.rate_unit, angle_unit=args.angle_unit,
+                            time_scale=args.time_scale,
+                            force_is_acceleration=args.force_is_acceleration)
+    traj, report = load_telemetry(path, mapping, dt=dt, allow_large=args.allow_large,
+                                  max_gap=max_gap,
+                                  allow_implausible=getattr(args, "allow_implausible", False))
+    if report.resampled:
+        msg = (f"{path}: {report.n_in} rows resampled to {report.n_out} at dt = {dt:g} s "
+               f"(source step {report.source_dt:.4g} s")
+        if report.held_rows:
+            msg += f", {report.held_rows} held rows dropped"
+        print(msg + ")", file=sys.stderr)
+    for w in report.warnings:
+        print(f"mpc-cueing: warning: {path}: {w}", file=sys.stderr)
     return traj
 
 
@@ -87,6 +102,12 @@ def _add_input_args(p: argparse.ArgumentParser, required: bool = True) -> None:
                    help="map foreign column names, e.g. t=time,f_x=ax,... ('-' flips a sign)")
     p.add_argument("--allow-large", action="store_true",
                    help="accept samples above 100 m/s^2 or 20 rad/s")
+    p.add_argument("--allow-implausible", action="store_true",
+                   help="run an input whose time step or gravity is not that of vehicle motion "
+                        "in CONVENTIONS.md units (refused by default: f_z far from +g, a time "
+                        "step outside 0.1 ms .. 0.5 s)")
+    p.add_argument("--max-gap", type=float, default=1.0, metavar="S",
+                   help="longest gap without samples bridged by interpolation, s (default 1)")
 
 
 # ---------------------------------------------------------------------- commands

@@ -29,6 +29,9 @@ __all__ = [
     "ResampleReport",
     "resample_log",
     "load_telemetry",
+    "check_gravity",
+    "check_time_unit",
+    "DEFAULT_MAX_GAP",
     "atomic_write",
     "G_TO_MS2",
     "DEG_TO_RAD",
@@ -172,8 +175,9 @@ class Trajectory:
         if np.any(dt <= 0):
             i = int(np.argmax(dt <= 0))
             raise TrajectoryError(
-                f"{where}: time must be strictly increasing; t[{i + 1}] = {t[i + 1]!r} "
-                f"follows t[{i}] = {t[i]!r}")
+                f"{where}: time must be strictly increasing; sample {i + 1} (t = "
+                f"{float(t[i + 1])!r} s) follows sample {i} (t = {float(t[i])!r} s), "
+                "counting from 0")
         if not self.allow_large:
             self._check_magnitude(where, "f", MAX_SPECIFIC_FORCE, "m/s^2",
                                   "is the file in g or mm/s^2? convert it, or pass allow_large")
@@ -331,6 +335,13 @@ class Trajectory:
         kw = {key: (table[names[0]] if len(names) == 1 else
                     np.column_stack([table[nm] for nm in names]))
               for key, names in groups.items()}
+        bad = np.flatnonzero(np.diff(table["t"]) <= 0)
+        if bad.size:
+            i = int(bad[0])
+            raise TrajectoryError(
+                f"{path}: line {rows[i + 1][0]}: time must be strictly increasing; t = "
+                f"{float(table['t'][i + 1])!r} s follows t = {float(table['t'][i])!r} s on line "
+                f"{rows[i][0]}")
         try:
             return cls(table["t"], np.column_stack([table[c] for c in CHANNELS[:3]]),
                        np.column_stack([table[c] for c in CHANNELS[3:]]),
@@ -467,6 +478,12 @@ class ResampleReport:
         Median source step, s.
     antialiased : bool
         Whether a low-pass filter was applied before decimation.
+    resampled : bool
+        False when the file was already on the requested grid and its values were kept as read.
+    time_shift : float
+        Seconds subtracted from the file's time so that the trajectory starts at 0.
+    warnings : tuple of str
+        What the caller should tell the user: repeated timestamps averaged, gaps bridged.
     """
 
     n_in: int
@@ -476,6 +493,9 @@ class ResampleReport:
     gaps: list[tuple[float, float]]
     source_dt: float
     antialiased: bool
+    resampled: bool = True
+    time_shift: float = 0.0
+    warnings: tuple[str, ...] = ()
 
 
 def resample_log(t: np.ndarray, values: np.ndarray, dt: float, *, antialias: bool = True,
@@ -519,7 +539,8 @@ def resample_log(t: np.ndarray, values: np.ndarray, dt: float, *, antialias: boo
     if values.ndim == 1:
         values = values[:, None]
     if not (dt > 0 and math.isfinite(dt)):
-        raise TrajectoryError(f"resample: dt must be a positive number of seconds, got {dt!r}")
+        raise TrajectoryError(f"resample: dt must be a positive number of seconds, got "
+                              f"{float(dt)!r}")
     if t.ndim != 1 or values.shape[0] != t.shape[0]:
         raise TrajectoryError(f"resample: t has shape {t.shape} but values {values.shape}")
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(values))):
@@ -527,8 +548,8 @@ def resample_log(t: np.ndarray, values: np.ndarray, dt: float, *, antialias: boo
     d = np.diff(t)
     if np.any(d < 0):
         i = int(np.argmax(d < 0))
-        raise TrajectoryError(f"resample: time goes backwards at row {i + 1} "
-                              f"({t[i + 1]!r} after {t[i]!r})")
+        raise TrajectoryError(f"resample: time goes backwards at sample {i + 1}, counting "
+                              f"from 0 ({float(t[i + 1])!r} s after {float(t[i])!r} s)")
     n_in = t.shape[0]
     # 1. duplicate timestamps -> mean
     uniq, inverse, counts = np.unique(t, return_inverse=True, return_counts=True)
@@ -624,23 +645,25 @@ class ColumnMap:
 
     def __post_init__(self) -> None:
         if self.force_unit not in ("m/s^2", "g"):
-            raise TrajectoryError(f"ColumnMap.force_unit must be 'm/s^2' or 'g', "
+            raise TrajectoryError(f"force unit (--force-unit) must be 'm/s^2' or 'g', "
                                   f"got {self.force_unit!r}")
         if self.rate_unit not in ("rad/s", "deg/s"):
-            raise TrajectoryError(f"ColumnMap.rate_unit must be 'rad/s' or 'deg/s', "
+            raise TrajectoryError(f"rate unit (--rate-unit) must be 'rad/s' or 'deg/s', "
                                   f"got {self.rate_unit!r}")
         if self.angle_unit not in ("rad", "deg"):
-            raise TrajectoryError(f"ColumnMap.angle_unit must be 'rad' or 'deg', "
+            raise TrajectoryError(f"angle unit (--angle-unit) must be 'rad' or 'deg', "
                                   f"got {self.angle_unit!r}")
         known = set(_REQUIRED_COLUMNS) | {nm for names in OPTIONAL_COLUMNS.values()
                                           for nm in names}
         unknown = set(self.columns) - known
         if unknown:
-            raise TrajectoryError(f"ColumnMap: unknown target column(s) {sorted(unknown)}; "
-                                  f"expected some of {sorted(known)}")
+            raise TrajectoryError(f"column map (--columns): unknown column(s) "
+                                  f"{', '.join(sorted(unknown))} on the left of '='; expected "
+                                  f"some of {', '.join(sorted(known))}")
         missing = [c for c in _REQUIRED_COLUMNS if c not in self.columns]
         if missing:
-            raise TrajectoryError(f"ColumnMap: no source column given for {', '.join(missing)}")
+            raise TrajectoryError(f"column map (--columns): no file column given for "
+                                  f"{', '.join(missing)} (ours=theirs pairs)")
 
     def scale_for(self, ours: str) -> float:
         """Factor from the foreign unit to SI for one of our columns."""
@@ -657,57 +680,242 @@ class ColumnMap:
         return 1.0
 
 
-def load_telemetry(path: str | os.PathLike[str], mapping: ColumnMap | None = None, *,
-                   dt: float = 0.01, allow_large: bool = False, antialias: bool = True,
-                   max_gap: float | None = None) -> tuple[Trajectory, ResampleReport]:
-    """Read a real telemetry log (foreign columns and units, jitter, repeats, gaps) and
-    return it as a uniform :class:`Trajectory` at step ``dt``.
+#: The longest interval without samples that :func:`load_telemetry` bridges by interpolation
+#: unless told otherwise, s: beyond it the interpolated motion is invented, not measured.
+DEFAULT_MAX_GAP = 1.0
+#: The plausible median source step, s: a log sampled slower than 2 Hz carries no motion cue,
+#: and one faster than 10 kHz is almost surely in the wrong time unit.
+SOURCE_STEP_RANGE = (1e-4, 0.5)
+#: How far (in g) the median f_z may sit from +g: the specific force at the head of a vehicle on
+#: any drivable slope, with gravity in it and z up (``CONVENTIONS.md``).
+GRAVITY_TOLERANCE = 0.35
 
-    Without ``mapping`` the file must already use the column names of ``CONVENTIONS.md``
-    (SI units), but its sampling may be irregular.
+_IMPLAUSIBLE_OVERRIDE = "or pass --allow-implausible (allow_implausible=True) to use it as it is"
+
+
+def _fmt(x: float) -> str:
+    return f"{float(x):.4g}"
+
+
+def check_time_unit(t: np.ndarray, where: str) -> None:
+    """Refuse a time column whose median step is not that of a motion log in seconds.
 
     Raises
     ------
     TrajectoryError
-        Naming the file, line and column for unreadable values, and the column for implausible
-        magnitudes (the usual sign of a unit mistake).
+        Suggesting the ``--time-scale`` that would make the step plausible.
+    """
+    steps = np.diff(t)
+    steps = steps[steps > 0]
+    if steps.size == 0:
+        return
+    step = float(np.median(steps))
+    lo, hi = SOURCE_STEP_RANGE
+    if lo <= step <= hi:
+        return
+    hint = ""
+    for scale, unit in ((1e-3, "milliseconds"), (1e-6, "microseconds"), (1e-9, "nanoseconds")):
+        if lo <= step * scale <= hi:
+            hint = f" (time in {unit}? pass --time-scale {scale:g})"
+            break
+    if not hint and step < lo:
+        hint = " (is --time-scale too small?)"
+    raise TrajectoryError(
+        f"{where}: the median time step is {_fmt(step)} s, a {_fmt(1 / step)} Hz log lasting "
+        f"{_fmt(t[-1] - t[0])} s; expected a step between {lo:g} and {hi:g} s{hint}; "
+        + _IMPLAUSIBLE_OVERRIDE)
+
+
+def check_gravity(f: np.ndarray, where: str) -> None:
+    """Refuse specific force that does not carry gravity along +z (``CONVENTIONS.md``).
+
+    The median over the log of each component is taken (robust to manoeuvres and spikes): a
+    vehicle's f_z stays near +g on any road, so a median f_z near 1 means g units, near 0 a log
+    with gravity removed, near -g a z axis pointing down.
+
+    Raises
+    ------
+    TrajectoryError
+        Naming the likely mistake and the flag that fixes it.
+    """
+    med = np.median(f, axis=0)
+    fz, norm = float(med[2]), float(np.linalg.norm(med))
+    tol = GRAVITY_TOLERANCE
+    if abs(fz - G) <= tol * G:
+        return
+    if abs(fz - 1.0) <= tol:
+        why = "about 1: the file looks like it is in g; pass --force-unit g"
+    elif abs(fz - G * G) <= tol * G * G:
+        why = "about g^2: the file is in m/s^2 already; drop --force-unit g"
+    elif abs(fz + G) <= tol * G:
+        why = ("about -g: gravity points the wrong way (z axis down, or acceleration with its "
+               "sign flipped); flip the axes with --columns f_z=-NAME,...")
+    elif norm <= tol * G:
+        why = ("about 0: gravity is missing (acceleration, not specific force); pass "
+               "--force-is-acceleration to add +g")
+    elif abs(norm - G) <= tol * G:
+        why = (f"while the median of f is ({_fmt(med[0])}, {_fmt(med[1])}, {_fmt(med[2])}): "
+               "gravity lies along another axis, so the axes are not the head's (x forward, "
+               "y left, z up); map them with --columns")
+    else:
+        why = "expected about +g (specific force with gravity)"
+    raise TrajectoryError(f"{where}: the median of f_z is {_fmt(fz)} m/s^2, {why}; "
+                          + _IMPLAUSIBLE_OVERRIDE)
+
+
+def _check_groups(where: str, names: set[str]) -> None:
+    for group in OPTIONAL_COLUMNS.values():
+        present = [nm for nm in group if nm in names]
+        if present and len(present) != len(group):
+            lacking = [nm for nm in group if nm not in names]
+            raise TrajectoryError(f"{where}: column(s) {', '.join(present)} given without "
+                                  f"{', '.join(lacking)}: expected all of {', '.join(group)}")
+
+
+def load_telemetry(path: str | os.PathLike[str], mapping: ColumnMap | None = None, *,
+                   dt: float = 0.01, allow_large: bool = False, antialias: bool = True,
+                   max_gap: float | None = DEFAULT_MAX_GAP,
+                   allow_implausible: bool = False) -> tuple[Trajectory, ResampleReport]:
+    """Read a trajectory file or a real telemetry log and return it on the uniform grid ``dt``.
+
+    This is the one reader of input files (the command line's ``--input`` and every unit flag
+    go through it). In order:
+
+    1. columns: ``mapping`` names the foreign columns (a leading ``-`` flips a sign); the
+       optional columns of ``CONVENTIONS.md`` (``roll,pitch,yaw``, ``heave``, ``v_x``,
+       ``beta``, ``road_*``) present in the file under their own names are read too unless the
+       mapping says otherwise; each group must be complete;
+    2. units: ``mapping``'s time scale, force, rate, angle and speed units, then +g on f_z for
+       a log of acceleration;
+    3. checks: time never goes backwards; the median step is that of a log in seconds
+       (:func:`check_time_unit`); f_z carries +g (:func:`check_gravity`); no gap is longer
+       than ``max_gap``; magnitudes are plausible (``allow_large``);
+    4. grid: a file already on the ``dt`` grid, without repeated timestamps, is kept as read;
+       any other is resampled (:func:`resample_log`: repeated timestamps averaged, holds
+       dropped, anti-aliased when coarser). Time starts at 0 (``report.time_shift``).
+
+    Parameters
+    ----------
+    path : path
+        The CSV file.
+    mapping : ColumnMap, optional
+        Foreign names and units; default the names of ``CONVENTIONS.md`` in SI.
+    dt : float
+        Step of the output grid, s.
+    allow_large : bool
+        Accept samples above 100 m/s^2 or 20 rad/s.
+    antialias : bool
+        Low-pass before decimation.
+    max_gap : float or None
+        Longest interval without samples bridged by interpolation, s (None: any).
+    allow_implausible : bool
+        Skip the time-unit and gravity checks (a log that is not vehicle motion at the head).
+
+    Returns
+    -------
+    Trajectory
+        Uniform at ``dt``, named after the file.
+    ResampleReport
+        What was done, with :attr:`ResampleReport.warnings` for the user.
+
+    Raises
+    ------
+    TrajectoryError
+        Naming the file, and the line and column for unreadable values, the column for
+        implausible magnitudes, and the flag that fixes or overrides a failed check.
     """
     path = Path(path)
+    if not (dt > 0 and math.isfinite(dt)):
+        raise TrajectoryError(f"dt must be a positive number of seconds, got {float(dt)!r}")
     header, rows = _read_csv_table(path)
-    mapping = mapping or ColumnMap({c: c for c in _REQUIRED_COLUMNS} | {
-        nm: nm for names in OPTIONAL_COLUMNS.values() for nm in names if nm in header})
-    src = {ours: theirs.lstrip("-") for ours, theirs in mapping.columns.items()}
+    if mapping is None:
+        missing = [c for c in _REQUIRED_COLUMNS if c not in header]
+        if missing:
+            raise TrajectoryError(
+                f"{path}: missing required column(s) {', '.join(missing)}; the header must "
+                f"contain {','.join(_REQUIRED_COLUMNS)} (got {','.join(header)}), or map "
+                "foreign names with --columns")
+        mapping = ColumnMap({c: c for c in _REQUIRED_COLUMNS})
+    columns = dict(mapping.columns)
+    used = {theirs.lstrip("-") for theirs in columns.values()}
+    for names in OPTIONAL_COLUMNS.values():
+        for nm in names:
+            if nm in header and nm not in columns and nm not in used:
+                columns[nm] = nm
+    _check_groups(str(path), set(columns))
+    src = {ours: theirs.lstrip("-") for ours, theirs in columns.items()}
     missing = [f"{theirs!r} (for {ours})" for ours, theirs in src.items() if theirs not in header]
     if missing:
         raise TrajectoryError(f"{path}: missing column(s) {', '.join(missing)}; the header has "
                               f"{','.join(header)}")
     raw = _parse_numbers(path, header, rows, sorted(set(src.values())))
     table = {}
-    for ours, theirs in mapping.columns.items():
+    for ours, theirs in columns.items():
         sign = -1.0 if theirs.startswith("-") else 1.0
         table[ours] = sign * mapping.scale_for(ours) * raw[theirs.lstrip("-")]
     if mapping.force_is_acceleration:
         table["f_z"] = table["f_z"] + G
     t = table.pop("t")
-    order = np.argsort(t, kind="stable")
-    if np.any(np.diff(t) < 0):
-        i = int(np.argmax(np.diff(t) < 0))
+    d = np.diff(t)
+    if np.any(d < 0):
+        i = int(np.argmax(d < 0))
         raise TrajectoryError(f"{path}: line {rows[i + 1][0]}: time goes backwards "
-                              f"({t[i + 1]!r} after {t[i]!r}); expected a time-ordered log")
+                              f"({_fmt(t[i + 1])} s after {_fmt(t[i])} s on line {rows[i][0]}); "
+                              "expected a time-ordered log")
+    if t.shape[0] < 2 or t[-1] == t[0]:
+        raise TrajectoryError(f"{path}: fewer than 2 distinct times; expected a log")
+    f = np.column_stack([table[c] for c in CHANNELS[:3]])
+    if not allow_implausible:
+        check_time_unit(t, str(path))
+        if allow_large or float(np.max(np.abs(f))) <= MAX_SPECIFIC_FORCE:
+            # beyond the bound the magnitude check below says more (which column, when)
+            check_gravity(f, str(path))
+    if max_gap is not None:
+        big = np.flatnonzero(d > max_gap)
+        if big.size:
+            i = int(big[np.argmax(d[big])])
+            raise TrajectoryError(
+                f"{path}: line {rows[i + 1][0]}: {big.size} gap(s) without samples longer "
+                f"than {max_gap:g} s, the longest {_fmt(d[i])} s after t = {_fmt(t[i])} s; "
+                "cut the log there, or pass --max-gap S (max_gap) to bridge it by "
+                "interpolation")
     names = list(table)
-    values = np.column_stack([table[c][order] for c in names])
-    if "yaw" in names:
-        values[:, names.index("yaw")] = np.unwrap(values[:, names.index("yaw")])
-    try:
-        t_new, v_new, report = resample_log(t[order], values, dt, antialias=antialias,
-                                            max_gap=max_gap)
-    except TrajectoryError as exc:
-        raise TrajectoryError(f"{path}: {exc}") from None
-    if "yaw" in names:
-        j = names.index("yaw")
-        v_new[:, j] = np.angle(np.exp(1j * v_new[:, j]))
+    values = np.column_stack([table[c] for c in names])
+    n = t.shape[0]
+    k = np.arange(n)
+    shift = float(t[0])
+    on_grid = bool(np.all(d > 0)) and float(np.max(np.abs(t - t[0] - k * dt))) <= 1e-6 * dt
+    warnings: list[str] = []
+    if on_grid:
+        t_new, v_new = dt * k, values
+        report = ResampleReport(n_in=n, n_out=n, duplicate_times=0, held_rows=0, gaps=[],
+                                source_dt=dt, antialiased=False, resampled=False,
+                                time_shift=shift)
+    else:
+        if "yaw" in names:
+            values[:, names.index("yaw")] = np.unwrap(values[:, names.index("yaw")])
+        try:
+            t_new, v_new, rep = resample_log(t, values, dt, antialias=antialias, max_gap=None)
+        except TrajectoryError as exc:
+            raise TrajectoryError(f"{path}: {exc}") from None
+        if "yaw" in names:
+            j = names.index("yaw")
+            v_new[:, j] = np.angle(np.exp(1j * v_new[:, j]))
+        t_new = t_new - t_new[0]
+        if rep.duplicate_times:
+            warnings.append(f"{rep.duplicate_times} row(s) repeat the previous row's timestamp: "
+                            "averaged into one sample each")
+        if rep.gaps:
+            longest = max(rep.gaps, key=lambda g: g[1] - g[0])
+            warnings.append(f"{len(rep.gaps)} gap(s) longer than 5 source steps bridged by "
+                            f"linear interpolation, the longest {_fmt(longest[1] - longest[0])} s "
+                            f"at t = {_fmt(longest[0] - shift)} s")
+        report = replace(rep, time_shift=shift)
+    if shift != 0.0:
+        warnings.append(f"time shifted by {_fmt(-shift)} s to start at 0")
+    report = replace(report, warnings=tuple(warnings))
     out = dict(zip(names, v_new.T, strict=True))
-    out["t"] = t_new - t_new[0]
+    out["t"] = t_new
     try:
         traj = _from_table(out, name=path.stem, allow_large=allow_large)
     except TrajectoryError as exc:
