@@ -110,6 +110,105 @@ def _add_input_args(p: argparse.ArgumentParser, required: bool = True) -> None:
                    help="longest gap without samples bridged by interpolation, s (default 1)")
 
 
+# ---------------------------------------------------------------------- outputs
+def _same_file(a: str | os.PathLike[str], b: str | os.PathLike[str]) -> bool:
+    pa, pb = Path(a), Path(b)
+    if pa.resolve() == pb.resolve():
+        return True
+    try:
+        return pa.exists() and pb.exists() and os.path.samefile(pa, pb)
+    except OSError:
+        return False
+
+
+def check_outputs(outputs: dict[str, Any], inputs: dict[str, Any] | None = None) -> None:
+    """Refuse outputs that would overwrite an input (or each other), that are folders, or whose
+    folder does not exist; before any work is done.
+
+    Parameters
+    ----------
+    outputs, inputs : dict
+        Flag name (``--output``) -> path or None (not given). Paths are compared resolved
+        (symbolic links, ``..``, relative to the working directory) and as the same file
+        (hard links).
+
+    Raises
+    ------
+    UserError
+        Naming both flags and the path.
+    """
+    given = [(k, v) for k, v in outputs.items() if v]
+    for k, v in (inputs or {}).items():
+        for name in ([v] if isinstance(v, (str, os.PathLike)) else (v or [])):
+            for ko, vo in given:
+                if _same_file(vo, name):
+                    raise UserError(f"{ko} {vo} is the {k} file {name}: writing it would "
+                                    "overwrite your input; choose another output file")
+    for i, (k, v) in enumerate(given):
+        for k2, v2 in given[:i]:
+            if _same_file(v, v2):
+                raise UserError(f"{k} and {k2} are the same file {v}; give each output its "
+                                "own file")
+        if Path(v).is_dir():
+            raise UserError(f"{k} {v}: is a folder, expected a file name")
+        parent = Path(v).parent
+        if not parent.is_dir():
+            raise UserError(f"{k} {v}: the folder {parent} does not exist")
+
+
+class Outputs:
+    """All-or-nothing outputs: every file is written to a temporary sibling, and the files are
+    moved into place together only when all of them were written (a failing plot, or a full
+    disk, leaves none of them behind, and the files that were there are untouched).
+
+    Use ``with Outputs() as out: write(out.path(final)) ...``.
+    """
+
+    def __init__(self) -> None:
+        self._pending: list[tuple[Path, Path]] = []
+
+    def path(self, final: str | os.PathLike[str]) -> Path:
+        """The temporary path to write ``final`` to."""
+        import tempfile
+
+        final = Path(final)
+        if final.exists() and not final.is_file() and not final.is_dir():
+            return final  # a device or a pipe: written in place (atomic_write knows)
+        fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".part",
+                                   dir=final.parent)
+        os.close(fd)
+        self._pending.append((Path(tmp), final))
+        return Path(tmp)
+
+    def __enter__(self) -> Outputs:
+        return self
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
+        if exc_type is None:
+            try:
+                for tmp, final in self._pending:
+                    os.replace(tmp, final)
+            finally:
+                self._discard()
+        else:
+            if isinstance(exc, OSError) and exc.filename:
+                # name the user's file, not the temporary one
+                for tmp, final in self._pending:
+                    if str(exc.filename) == str(tmp):
+                        exc.filename = str(final)
+            self._discard()
+
+    def _discard(self) -> None:
+        for tmp, final in self._pending:
+            if tmp == final:
+                continue
+            try:
+                tmp.unlink()
+            except FileNotFoundError:
+                pass
+        self._pending.clear()
+
+
 # ---------------------------------------------------------------------- commands
 def cmd_simulate(args: argparse.Namespace) -> int:
     from .cueing import make_algorithm
@@ -117,20 +216,22 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from .perception import get_perception
     from .platforms import load_platform
 
+    check_outputs({"--output": args.output, "--metrics": args.metrics, "--plot": args.plot},
+                  {"--input": args.input, "--config": args.config,
+                   "--platform": args.platform if Path(args.platform).is_file() else None})
     traj = load_input(args)
     platform = load_platform(args.platform)
     perception = get_perception(args.perception)
-    alg = make_algorithm(args.algorithm, platform, traj.dt, perception, config=args.config)
-    for out in (args.output, args.metrics, args.plot):
-        if out and not Path(out).parent.exists():
-            raise UserError(f"{out}: the folder {Path(out).parent} does not exist")
+    alg = make_algorithm(args.algorithm, platform, traj.dt, perception, config=args.config,
+                         allow_other_platform=args.allow_other_platform)
     result = simulate(alg, platform, traj, perception, preview=args.preview,
                       actuator=args.actuator, progress=None if not args.quiet else False)
-    result.to_csv(args.output)
-    if args.metrics:
-        result.write_metrics(args.metrics)
-    if args.plot:
-        result.plot(args.plot)
+    with Outputs() as out:
+        result.to_csv(out.path(args.output))
+        if args.metrics:
+            result.write_metrics(out.path(args.metrics))
+        if args.plot:
+            result.plot(out.path(args.plot))
     print(result_summary(result))
     return 0
 
@@ -174,6 +275,7 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 def cmd_scenario(args: argparse.Namespace) -> int:
     from .vehicle import make_scenario
 
+    check_outputs({"--output": args.output})
     traj = make_scenario(args.name, dt=args.dt)
     traj.to_csv(args.output)
     print(f"{args.output}: {traj.n} samples, {traj.duration:.2f} s")
@@ -199,6 +301,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--platform", default="hexapod", help="preset name or FILE.toml")
     s.add_argument("--algorithm", default="classical", help="see `mpc-cueing list`")
     s.add_argument("--config", metavar="FILE.toml", help="algorithm parameters (TOML or export)")
+    s.add_argument("--allow-other-platform", action="store_true",
+                   help="accept a --config tuned for another platform")
     s.add_argument("--preview", choices=["oracle", "hold", "decay"], default="hold",
                    help="how the future reference is predicted (default hold: real time)")
     s.add_argument("--perception", default="reid-nahon", help="perception model")
@@ -239,25 +343,52 @@ def _add_extra_commands(sub: Any) -> None:
         mod.add_cli(sub)
 
 
+def _os_error_message(exc: OSError) -> str:
+    import errno
+
+    where = exc.filename if exc.filename else None
+    what = exc.strerror or str(exc)
+    msg = f"{where}: {what}" if where else what
+    if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        msg += " (the disk is full: free some space, or write elsewhere; nothing was written)"
+    return msg
+
+
+def _show_warning(message: Any, category: Any, filename: str, lineno: int,
+                  file: Any = None, line: str | None = None) -> None:
+    print(f"mpc-cueing: warning: {message}", file=sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``mpc-cueing`` console script."""
+    import warnings
+
     from .cueing.base import ConfigError
     from .platforms.base import PlatformError
     from .signals import TrajectoryError
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    old_show = warnings.showwarning
+    warnings.showwarning = _show_warning
     try:
         return int(args.func(args) or 0)
-    except (UserError, TrajectoryError, ConfigError, PlatformError, ValueError,
-            FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+    except (UserError, TrajectoryError, ConfigError, PlatformError, ValueError) as exc:
         if os.environ.get("MPC_CUEING_DEBUG"):
             raise
         print(f"mpc-cueing: error: {exc}", file=sys.stderr)
         return EXIT_USER_ERROR
+    except OSError as exc:
+        # a missing file, a full disk, a folder where a file belongs: the user's to fix
+        if os.environ.get("MPC_CUEING_DEBUG"):
+            raise
+        print(f"mpc-cueing: error: {_os_error_message(exc)}", file=sys.stderr)
+        return EXIT_USER_ERROR
     except KeyboardInterrupt:
         print("mpc-cueing: interrupted", file=sys.stderr)
         return 130
+    finally:
+        warnings.showwarning = old_show
 
 
 if __name__ == "__main__":

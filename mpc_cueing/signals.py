@@ -437,11 +437,23 @@ def atomic_write(path: str | os.PathLike[str], write: Any, mode: str = "w") -> P
     """Write a file through a temporary sibling and rename it into place.
 
     ``write(fh)`` fills the file; if it raises, nothing is left at ``path`` (and an existing
-    file there is untouched).
+    file there is untouched). An ``OSError`` without a file name (a full disk) is raised again
+    with ``path`` as its file name.
     """
     path = Path(path)
     if path.parent and not path.parent.exists():
         raise FileNotFoundError(f"{path}: the folder {path.parent} does not exist")
+    if path.exists() and not path.is_file() and not path.is_dir():
+        # a device or a pipe (/dev/stdout, /dev/full): write to it, never rename over it
+        try:
+            with open(path, mode) as fh:
+                write(fh)
+        except OSError as exc:
+            if not exc.filename:
+                raise OSError(exc.errno, f"cannot write it: {exc.strerror or exc}",
+                              str(path)) from None
+            raise
+        return path
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent or ".")
     try:
         with os.fdopen(fd, mode) as fh:
@@ -451,9 +463,13 @@ def atomic_write(path: str | os.PathLike[str], write: Any, mode: str = "w") -> P
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(exc, OSError) and not exc.filename:
+            # a write that failed (a full disk) names no file: name the one being written
+            raise OSError(exc.errno, f"cannot write it: {exc.strerror or exc}",
+                          str(path)) from None
         raise
     return path
 

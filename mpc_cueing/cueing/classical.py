@@ -54,8 +54,8 @@ from __future__ import annotations
 import copy
 import json
 import math
+import warnings
 from collections.abc import Mapping
-from importlib import resources
 from typing import Any
 
 import numpy as np
@@ -63,7 +63,7 @@ import numpy as np
 from ..constants import POSE_NAMES, G
 from ..platforms.base import Platform, PlatformCommand, PlatformState
 from ..signals import Sample
-from .base import ConfigError, CueingAlgorithm, merge_parameters
+from .base import ConfigError, CueingAlgorithm, find_tuned, merge_parameters
 from .filters import (
     FilterBank,
     overdamped_peak,
@@ -277,16 +277,13 @@ def _derive(platform: Platform) -> dict[str, Any]:
 
 
 def _tuned_table(platform: Platform) -> dict[str, Any] | None:
-    """The tuned parameters in package data ``mpc_cueing/tuned/<name>-classical.json``."""
-    try:
-        path = resources.files("mpc_cueing") / "tuned" / f"{platform.name}-classical.json"
-        if not path.is_file():
-            return None
-        doc = json.loads(path.read_text())
-    except (OSError, ValueError, ModuleNotFoundError):
-        return None
-    table = doc.get("parameters", doc) if isinstance(doc, dict) else None
-    return table if isinstance(table, dict) else None
+    """The shipped tuned parameters whose platform matches ``platform``'s geometry and limits
+    (:func:`mpc_cueing.cueing.base.find_tuned`); a platform named like a preset but edited gets
+    none, with a warning saying so."""
+    found = find_tuned("classical", platform)
+    if found.reason:
+        warnings.warn(found.reason, UserWarning, stacklevel=3)
+    return found.parameters
 
 
 def classical_defaults(platform: Platform, *, tuned: bool = True) -> dict[str, Any]:

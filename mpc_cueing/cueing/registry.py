@@ -8,7 +8,7 @@ from typing import Any
 
 from ..perception.base import PerceptionModel
 from ..platforms.base import Platform
-from .base import ConfigError, CueingAlgorithm, read_config
+from .base import ConfigError, CueingAlgorithm, check_config_platform, read_config
 
 _ALGORITHMS: dict[str, tuple[str, str]] = {
     "neutral": ("mpc_cueing.cueing.simple", "Neutral"),
@@ -39,15 +39,47 @@ def algorithm_class(name: str) -> type[CueingAlgorithm]:
 def make_algorithm(name: str, platform: Platform, dt: float = 0.01,
                    perception: PerceptionModel | None = None,
                    parameters: dict[str, Any] | None = None,
-                   config: str | None = None) -> CueingAlgorithm:
+                   config: str | None = None, *,
+                   allow_other_platform: bool = False) -> CueingAlgorithm:
     """Build the algorithm ``name`` for ``platform``, with parameters from a dict or a
-    ``--config`` file (not both)."""
+    ``--config`` file (not both).
+
+    A config that is an export document must be for this algorithm and, unless
+    ``allow_other_platform``, for this platform (:func:`~.base.check_config_platform`: its
+    geometry and limits, not only its name).
+    """
     cls = algorithm_class(name)
     if config is not None:
         if parameters is not None:
             raise ConfigError("give parameters or a config file, not both")
+        doc = _config_document(config)
+        if doc is not None:
+            other = doc.get("algorithm")
+            if other is not None and other != name:
+                raise ConfigError(f"{config}: tuned for algorithm {other!r}, not {name!r}")
+            if not allow_other_platform:
+                check_config_platform(doc, platform, str(config))
         try:
             return cls(platform, dt, perception, read_config(config))
         except ConfigError as exc:
             raise ConfigError(f"{config}: {exc}") from None
     return cls(platform, dt, perception, parameters)
+
+
+def _config_document(config: str) -> dict[str, Any] | None:
+    """The export document of ``config`` (one with a ``parameters`` table), or None for a
+    plain parameter table or an unreadable file (read_config says why)."""
+    import json
+    from pathlib import Path
+
+    from .._toml import tomllib
+
+    path = Path(config)
+    try:
+        text = path.read_text()
+        doc = json.loads(text) if path.suffix.lower() == ".json" else tomllib.loads(text)
+    except (OSError, ValueError, tomllib.TOMLDecodeError):
+        return None
+    if isinstance(doc, dict) and isinstance(doc.get("parameters"), dict):
+        return doc
+    return None

@@ -38,23 +38,29 @@ from .document import (
 
 __all__ = ["export_document", "write_document", "load_document", "dumps", "plain", "FORMAT",
            "FORMAT_VERSION", "header_text", "write_header", "filters_of", "c_test_program",
-           "export_algorithm", "resolve_parameters", "add_cli", "FORMATS"]
+           "export_algorithm", "resolve_parameters", "add_cli", "FORMATS", "has_filters",
+           "c_exportable"]
 
 #: Formats of :func:`export_algorithm`.
 FORMATS = ("json", "toml", "c")
 
 
-def resolve_parameters(algorithm: str, platform_name: str,
-                       config: str | os.PathLike[str] | None = None
+def resolve_parameters(algorithm: str, platform: Any,
+                       config: str | os.PathLike[str] | None = None, *,
+                       allow_other_platform: bool = False
                        ) -> tuple[dict[str, Any] | None, dict[str, Any] | None, str]:
     """The parameters to export: ``(parameters, source document or None, where from)``.
 
-    From ``config`` (an export document, whose algorithm must match, or a plain TOML parameter
-    table), else the shipped tuned table of ``platform_name``, else None (the algorithm's
-    defaults).
+    From ``config`` (an export document, whose algorithm must match and, unless
+    ``allow_other_platform``, whose platform must be ``platform``; or a plain TOML parameter
+    table), else the shipped tuned table whose platform has ``platform``'s geometry and limits
+    (:func:`mpc_cueing.cueing.base.find_tuned`), else None (the algorithm's defaults).
+    ``platform`` is a Platform (or a preset name or file).
     """
-    from ..cueing.base import ConfigError, read_config
+    from ..cueing.base import ConfigError, check_config_platform, find_tuned, read_config
+    from ..platforms import load_platform
 
+    plat = load_platform(platform) if isinstance(platform, str) else platform
     if config is not None:
         path = Path(config)
         try:
@@ -64,20 +70,45 @@ def resolve_parameters(algorithm: str, platform_name: str,
         if doc["algorithm"] != algorithm:
             raise ConfigError(f"{path}: tuned for algorithm {doc['algorithm']!r}, not "
                               f"{algorithm!r}")
+        if not allow_other_platform:
+            check_config_platform(doc, plat, str(path))
         return dict(doc["parameters"]), doc, str(path)
-    from ..tuning import tuned_document, tuned_path
-
-    doc = tuned_document(algorithm, platform_name)
-    if doc is not None:
-        return dict(doc["parameters"]), doc, f"shipped {tuned_path(algorithm, platform_name)}"
+    found = find_tuned(algorithm, plat)
+    if found.reason:
+        print(f"mpc-cueing: warning: {found.reason}", file=sys.stderr)
+    if found.document is not None:
+        return dict(found.document["parameters"]), found.document, f"shipped {found.path}"
     return None, None, "defaults"
+
+
+def has_filters(alg: Any) -> bool:
+    """Whether :func:`filters_of` can write ``alg`` as C (it is made of linear filters)."""
+    return (hasattr(alg, "bank") and hasattr(alg.bank, "filters")) or hasattr(
+        alg, "channel_filters")
+
+
+def c_exportable(platform: Any) -> list[str]:
+    """The registered algorithms that ``--format c`` exports on ``platform``."""
+    from ..cueing import algorithm_names, make_algorithm
+
+    out = []
+    for name in algorithm_names():
+        if name == "mpc":
+            out.append(name)
+            continue
+        try:
+            if has_filters(make_algorithm(name, platform)):
+                out.append(name)
+        except Exception:  # noqa: BLE001, S112 - not for this platform: not listed
+            continue
+    return out
 
 
 def export_algorithm(algorithm: str, platform: str | Any, output: str | os.PathLike[str], *,
                      fmt: str = "json", config: str | os.PathLike[str] | None = None,
                      dt: float | None = None, perception: str = "reid-nahon",
                      scenarios: Sequence[str] | None = None, prefix: str = "MC_",
-                     quiet: bool = True) -> Path:
+                     quiet: bool = True, allow_other_platform: bool = False) -> Path:
     """Export an algorithm's parameters for a platform.
 
     Parameters
@@ -102,6 +133,10 @@ def export_algorithm(algorithm: str, platform: str | Any, output: str | os.PathL
         score is only a comment there).
     prefix : str
         C identifier prefix.
+    quiet : bool
+        Print where the parameters came from and their score on stderr when False.
+    allow_other_platform : bool
+        Accept a ``config`` tuned for another platform.
 
     Returns
     -------
@@ -109,13 +144,15 @@ def export_algorithm(algorithm: str, platform: str | Any, output: str | os.PathL
         What was written.
     """
     from ..cueing import make_algorithm
+    from ..cueing.base import ConfigError
     from ..perception import get_perception
     from ..platforms import load_platform
 
     if fmt not in FORMATS:
         raise ValueError(f"unknown export format {fmt!r}; expected one of {', '.join(FORMATS)}")
     plat = load_platform(platform) if isinstance(platform, str) else platform
-    params, doc, source = resolve_parameters(algorithm, plat.name, config)
+    params, doc, source = resolve_parameters(algorithm, plat, config,
+                                             allow_other_platform=allow_other_platform)
     if doc is not None and dt is None:
         dt = float(doc["dt"])
     dt = 0.01 if dt is None else float(dt)
@@ -123,8 +160,19 @@ def export_algorithm(algorithm: str, platform: str | Any, output: str | os.PathL
         perception = str(doc["perception"])
     model = get_perception(perception)
     alg = make_algorithm(algorithm, plat, dt, model, params)
+    if fmt == "c" and algorithm != "mpc" and not has_filters(alg):
+        raise ConfigError(f"--format c: algorithm {algorithm!r} has no linear filter blocks to "
+                          "write as C; C exports exist for "
+                          f"{', '.join(c_exportable(plat))} on {plat.name!r} "
+                          "(json or toml export any algorithm's parameters)")
     full = alg.parameters
-    valid = (doc is not None and doc.get("platform") == plat.name
+    from ..cueing.base import platform_fingerprint
+
+    fp = platform_fingerprint(plat)
+    same = doc is not None and (doc["platform_fingerprint"] == fp
+                                if "platform_fingerprint" in doc
+                                else doc.get("platform") == plat.name)
+    valid = (doc is not None and same
              and abs(float(doc.get("dt", -1)) - dt) <= 1e-12 * dt
              and doc.get("perception") == model.name
              and doc.get("parameters") == full and not scenarios)
@@ -153,7 +201,7 @@ def export_algorithm(algorithm: str, platform: str | Any, output: str | os.PathL
         tuning = doc.get("tuning") if doc is not None else None
         d = export_document(algorithm, full, platform=plat.name, perception=model.name, dt=dt,
                             scenarios=scen, score=score, scores=scores, tuning=tuning,
-                            extra={"source": source})
+                            extra={"source": source, "platform_fingerprint": fp})
         return write_document(d, out, fmt)
     if algorithm == "mpc":
         from .mpc_codegen import export_mpc_c
@@ -164,15 +212,22 @@ def export_algorithm(algorithm: str, platform: str | Any, output: str | os.PathL
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
+    from ..cli import check_outputs
+
     out = Path(args.output)
-    if not out.parent.exists():
-        raise ValueError(f"{out}: the folder {out.parent} does not exist")
+    is_dir_output = args.format == "c" and args.algorithm == "mpc"
+    check_outputs({} if is_dir_output else {"--output": out},
+                  {"--config": args.config,
+                   "--platform": args.platform if Path(args.platform).is_file() else None})
+    if is_dir_output and not out.parent.is_dir():
+        raise ValueError(f"--output {out}: the folder {out.parent} does not exist")
     fmt = args.format
     scen = ([s.strip() for s in args.scenarios.split(",") if s.strip()]
             if args.scenarios else None)
     path = export_algorithm(args.algorithm, args.platform, out, fmt=fmt, config=args.config,
                             dt=args.dt, perception=args.perception, scenarios=scen,
-                            prefix=args.prefix, quiet=False)
+                            prefix=args.prefix, quiet=False,
+                            allow_other_platform=args.allow_other_platform)
     print(f"wrote {path}")
     return 0
 
@@ -198,4 +253,6 @@ def add_cli(sub: Any) -> None:
     p.add_argument("--scenarios", metavar="A,B,...",
                    help="scenarios to score on when the source carries no valid score")
     p.add_argument("--prefix", default="MC_", help="C identifier prefix (default MC_)")
+    p.add_argument("--allow-other-platform", action="store_true",
+                   help="accept a --config tuned for another platform")
     p.set_defaults(func=_cmd_export)

@@ -23,13 +23,12 @@ from __future__ import annotations
 
 import argparse
 import copy
-import json
 import math
 import sys
 from collections.abc import Sequence
-from importlib import resources
 from typing import Any
 
+from ..cueing.base import ConfigError
 from .engine import (
     ACTIVE_THRESHOLD,
     INFEASIBLE,
@@ -40,10 +39,11 @@ from .engine import (
     peak_use,
     tune,
 )
-from .space import PARAMETER_SPACES, Bound, ParameterSpace, parameter_space
+from .space import PARAMETER_SPACES, Bound, NoParameterSpace, ParameterSpace, parameter_space
 
 __all__ = ["tune_algorithm", "tune", "Evaluator", "Evaluation", "TuneResult", "ParameterSpace",
-           "Bound", "PARAMETER_SPACES", "parameter_space", "tuned_parameters", "tuned_document",
+           "Bound", "NoParameterSpace", "PARAMETER_SPACES", "parameter_space",
+           "tuned_parameters", "tuned_document",
            "tuned_path", "start_parameters", "load_scenarios", "TRAINING_SCENARIOS",
            "START_OFFSETS", "offset_slices",
            "INFEASIBLE", "ACTIVE_THRESHOLD", "parse_weights", "peak_use", "add_cli"]
@@ -54,33 +54,46 @@ TRAINING_SCENARIOS: tuple[str, ...] = ("brake", "lane-change", "city", "slalom")
 
 
 # ---------------------------------------------------------------------- shipped parameters
-def tuned_path(algorithm: str, platform_name: str) -> Any:
-    """The package-data resource ``mpc_cueing/tuned/<platform>-<algorithm>.json``."""
-    return resources.files("mpc_cueing") / "tuned" / f"{platform_name}-{algorithm}.json"
+def _as_platform(platform: Any) -> Any:
+    if not isinstance(platform, str):
+        return platform
+    from ..platforms import load_platform
+    from ..platforms.base import PlatformError
 
-
-def tuned_document(algorithm: str, platform_name: str) -> dict[str, Any] | None:
-    """The shipped export document for ``algorithm`` on the preset ``platform_name``, or None
-    when none is shipped."""
     try:
-        path = tuned_path(algorithm, platform_name)
-        if not path.is_file():
-            return None
-        doc = json.loads(path.read_text())
-    except (OSError, ValueError, ModuleNotFoundError):
+        return load_platform(platform)
+    except (PlatformError, OSError, ValueError):
         return None
-    return doc if isinstance(doc, dict) else None
 
 
-def tuned_parameters(algorithm: str, platform_name: str) -> dict[str, Any] | None:
-    """The shipped tuned parameter table (nested dict, SI) of ``algorithm`` on the preset
-    ``platform_name``, or None when none is shipped.
+def tuned_path(algorithm: str, platform: Any) -> Any:
+    """The package-data file of the shipped tuned table that applies to ``platform`` (a
+    Platform, or a preset name or file), or None; see
+    :func:`mpc_cueing.cueing.base.find_tuned`."""
+    from ..cueing.base import find_tuned
 
-    This is what ``--algorithm classical`` should use by default: pass it as ``parameters`` to
-    :func:`mpc_cueing.cueing.make_algorithm` (or, equivalently, ``--config`` the JSON file of
-    :func:`tuned_path`).
+    plat = _as_platform(platform)
+    return None if plat is None else find_tuned(algorithm, plat).path
+
+
+def tuned_document(algorithm: str, platform: Any) -> dict[str, Any] | None:
+    """The shipped export document for ``algorithm`` whose platform has ``platform``'s
+    geometry and limits (a Platform, or a preset name or file), or None when none applies."""
+    from ..cueing.base import find_tuned
+
+    plat = _as_platform(platform)
+    return None if plat is None else find_tuned(algorithm, plat).document
+
+
+def tuned_parameters(algorithm: str, platform: Any) -> dict[str, Any] | None:
+    """The shipped tuned parameter table (nested dict, SI) of ``algorithm`` on ``platform`` (a
+    Platform, or a preset name or file), or None when none applies.
+
+    This is what ``--algorithm classical`` uses by default (the one lookup,
+    :func:`mpc_cueing.cueing.base.find_tuned`: by the platform's geometry and limits, not its
+    name).
     """
-    doc = tuned_document(algorithm, platform_name)
+    doc = tuned_document(algorithm, platform)
     if doc is None:
         return None
     table = doc.get("parameters")
@@ -275,12 +288,22 @@ def tune_algorithm(algorithm: str, platform: Any, scenarios: Sequence[str] | Non
 def _cmd_tune(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from ..cli import check_outputs
+    from ..cueing import algorithm_class
     from ..export import write_document
 
     out = Path(args.output)
-    if not out.parent.exists():
-        raise ValueError(f"{out}: the folder {out.parent} does not exist")
     scen = [s.strip() for s in args.scenarios.split(",") if s.strip()] if args.scenarios else None
+    check_outputs({"--output": out},
+                  {"--scenarios": [s for s in scen or [] if Path(s).is_file()],
+                   "--platform": args.platform if Path(args.platform).is_file() else None})
+    algorithm_class(args.algorithm)  # an unknown name: the list of known ones
+    if args.algorithm not in PARAMETER_SPACES:
+        raise ConfigError(f"--algorithm {args.algorithm}: nothing to tune (no parameter space "
+                          f"is declared for it); tune one of {', '.join(PARAMETER_SPACES)}")
+    for flag, value, least in (("--maxiter", args.maxiter, 1), ("--popsize", args.popsize, 5)):
+        if value < least:
+            raise ConfigError(f"{flag}: expected at least {least}, got {value}")
     res = tune_algorithm(args.algorithm, args.platform, scen, perception=args.perception,
                          dt=args.dt, duration=args.duration, weights=args.weights,
                          seed=args.seed, maxiter=args.maxiter, popsize=args.popsize,

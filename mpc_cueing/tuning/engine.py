@@ -494,6 +494,7 @@ class TuneResult:
     def to_document(self) -> dict[str, Any]:
         """The tuned-gains export document (``CONVENTIONS.md``), see
         :func:`mpc_cueing.export.export_document`."""
+        from ..cueing.base import platform_fingerprint
         from ..export import export_document
 
         return export_document(
@@ -509,7 +510,9 @@ class TuneResult:
                     "nfev": self.nfev, "generations": self.nit,
                     "wall_time_s": self.wall_time_s,
                     "evaluation_time_s": self.evaluation_time_s,
-                    "searched": self.searched, **self.settings})
+                    "searched": self.searched, **self.settings},
+            extra=({"platform_fingerprint": platform_fingerprint(self.platform_object)}
+                   if self.platform_object is not None else None))
 
 
 def _lhs_population(space: ParameterSpace, n: int, rng: np.random.Generator,
@@ -558,7 +561,8 @@ def tune(evaluator: Evaluator, space: ParameterSpace | None = None, *, seed: int
     tol : float
         scipy's relative convergence tolerance (0: run every generation).
     progress : bool, optional
-        tqdm bar over the generations (default: when stderr is a terminal).
+        Progress on stderr: True a tqdm bar over the generations, False nothing, None (the
+        default) a bar on a terminal and one line per generation otherwise (a log or a pipe).
     scenario_labels : sequence of str, optional
         Names recorded for the scenarios (default their trajectory names).
     local_maxfev : int
@@ -620,13 +624,19 @@ def _tune(evaluator: Evaluator, space: ParameterSpace | None, *, seed: int, maxi
     pool = _PoolMap(objective, workers) if workers > 1 else None
     import sys
 
-    show = sys.stderr.isatty() if progress is None else progress
+    # a terminal gets a bar; a log file or pipe a line per generation (a run lasts minutes)
+    tty = sys.stderr.isatty()
+    show = progress is not False
     bar = None
-    if show:
+    label = f"tune {evaluator.algorithm} on {evaluator.platform.name}"
+    if show and (tty or progress):
         from tqdm import tqdm
 
-        bar = tqdm(total=maxiter, desc=f"tune {evaluator.algorithm} on "
-                   f"{evaluator.platform.name}", unit="gen", leave=True)
+        bar = tqdm(total=maxiter, desc=label, unit="gen", leave=True)
+    elif show:
+        print(f"{label}: {maxiter} generations of {popsize} evaluations (one took "
+              f"{eval_time:.2f} s), start objective {ev_start.objective:.4f}",
+              file=sys.stderr, flush=True)
     nit = [0]
 
     def callback(intermediate_result: Any) -> None:
@@ -634,6 +644,10 @@ def _tune(evaluator: Evaluator, space: ParameterSpace | None, *, seed: int, maxi
         if bar is not None:
             bar.update(1)
             bar.set_postfix(best=f"{float(intermediate_result.fun):.4f}")
+        elif show:
+            print(f"{label}: generation {nit[0]}/{maxiter}, best objective "
+                  f"{float(intermediate_result.fun):.4f}, {time.perf_counter() - wall0:.0f} s",
+                  file=sys.stderr, flush=True)
 
     integrality = space.integrality()
     try:

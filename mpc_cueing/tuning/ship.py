@@ -33,8 +33,11 @@ def tuned_folder() -> Path:
 def rescore(folder: Path, algorithm: str = "classical") -> list[str]:
     """Re-run every shipped table of ``algorithm`` in ``folder`` through the harness with the
     current code and rewrite its ``score``, ``scores`` and feasibility record (the parameters
-    are kept), so that ``--config`` round trips stay exact after a change of the algorithm or
-    the platforms. Returns one summary line per table."""
+    are kept) and the preset's fingerprint (:func:`~mpc_cueing.cueing.base.platform_fingerprint`:
+    the table applies to platforms of that geometry and limits), so that ``--config`` round
+    trips stay exact after a change of the algorithm or the platforms. Returns one summary line
+    per table."""
+    from ..cueing.base import platform_fingerprint
     from ..export import load_document, write_document
     from ..perception import get_perception
     from ..platforms import load_platform
@@ -48,6 +51,8 @@ def rescore(folder: Path, algorithm: str = "classical") -> list[str]:
         ev = Evaluator(algorithm, plat, trajs, get_perception(doc["perception"]), fast=False)
         e = ev.evaluate(doc["parameters"], full=True)
         old = doc["score"]
+        # the table stays valid for the preset as it is now: rescoring it is the check
+        doc["platform_fingerprint"] = platform_fingerprint(plat)
         doc["score"], doc["scores"] = e.score, e.scores
         t = doc.setdefault("tuning", {})
         t.update(feasible=e.feasible, violations=e.violations, clamps=e.clamps,

@@ -25,8 +25,10 @@ from typing import Any
 
 import numpy as np
 
+from ..cueing.base import ConfigError
+
 __all__ = ["Bound", "ParameterSpace", "PARAMETER_SPACES", "parameter_space", "get_dotted",
-           "set_dotted"]
+           "set_dotted", "NoParameterSpace"]
 
 _SCALES = ("lin", "log", "int")
 
@@ -303,6 +305,14 @@ PARAMETER_SPACES: dict[str, dict[str, tuple[Any, ...]]] = {
 }
 
 
+class NoParameterSpace(ConfigError, KeyError):
+    """An algorithm without a declared parameter space: nothing to tune (a user's error on the
+    command line, a KeyError for the mapping it looks up)."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
+
+
 def parameter_space(algorithm: str, dofs: Iterable[str] | None = None,
                     base: Mapping[str, Any] | None = None,
                     overrides: Mapping[str, Any] | None = None) -> ParameterSpace:
@@ -321,14 +331,15 @@ def parameter_space(algorithm: str, dofs: Iterable[str] | None = None,
 
     Raises
     ------
-    KeyError
-        For an algorithm without a declared space.
+    NoParameterSpace
+        (a KeyError and a ConfigError) For an algorithm without a declared space.
     """
     try:
         spec = dict(PARAMETER_SPACES[algorithm])
     except KeyError:
-        raise KeyError(f"no parameter space declared for algorithm {algorithm!r}; expected one "
-                       f"of {', '.join(PARAMETER_SPACES)}, or pass a ParameterSpace") from None
+        raise NoParameterSpace(f"no parameter space declared for algorithm {algorithm!r}; "
+                               f"expected one of {', '.join(PARAMETER_SPACES)}, or pass a "
+                               "ParameterSpace") from None
     for k, v in (overrides or {}).items():
         if v is None:
             spec.pop(k, None)
