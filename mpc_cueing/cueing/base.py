@@ -314,8 +314,8 @@ def find_tuned(algorithm: str, platform: Platform) -> TunedLookup:
             reason += " in " + ", ".join(diff[:6]) + (", ..." if len(diff) > 6 else "")
     except Exception:  # noqa: BLE001 - the reason is only a message
         pass
-    reason += ("; using the parameters derived from its limits (rename it, and run "
-               "`mpc-cueing tune` for tuned ones)")
+    reason += ("; using the parameters derived from its own limits instead (`mpc-cueing tune "
+               "--platform FILE.toml` tunes them for it)")
     return TunedLookup(None, None, reason)
 
 
