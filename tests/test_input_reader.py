@@ -260,3 +260,30 @@ def test_column_map_errors_name_the_flag(tmp_path, capsys):
                "neutral", "--output", str(tmp_path / "o.csv")])
     err = capsys.readouterr().err
     assert rc == 2 and "--columns" in err and "ColumnMap" not in err
+
+
+def test_bench_and_tune_read_input_through_the_same_checks(tmp_path, capsys):
+    cols = _truth(n=201)
+    cols.update({c: cols[c] / G for c in ("f_x", "f_y", "f_z")})  # a log in g
+    p = _write(tmp_path / "in_g.csv", cols)
+    assert main(["bench", "--input", str(p), "--algorithm", "neutral", "--platform",
+                 "ideal-6dof", "--quiet", "--output-dir", str(tmp_path / "b")]) == 2
+    err = capsys.readouterr().err
+    assert "--force-unit g" in err and len(err.strip().splitlines()) == 1
+    assert main(["tune", "--scenarios", str(p), "--output", str(tmp_path / "t.json")]) == 2
+    assert "--force-unit g" in capsys.readouterr().err
+    assert not (tmp_path / "t.json").exists()
+
+
+@pytest.mark.parametrize("argv", [
+    ["simulate", "--scenario", "brake", "--dt", "-1", "--output", "o.csv"],
+    ["bench", "--dt", "0", "--output-dir", "b"],
+    ["tune", "--start-offsets", "x", "--output", "t.json"],
+    ["simulate", "--scenario", "brake", "--config", "nope.toml", "--output", "o.csv"],
+])
+def test_bad_numbers_and_names_are_one_line(tmp_path, capsys, monkeypatch, argv):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert "nope.toml: nope.toml" not in err

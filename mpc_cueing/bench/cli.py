@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from dataclasses import replace
@@ -49,6 +50,11 @@ def add_cli(sub: Any) -> None:
                    dest="scenarios", help="scenario(s) (repeatable or comma list)")
     p.add_argument("--input", metavar="FILE.csv",
                    help="your telemetry (CONVENTIONS.md trajectory CSV) instead of scenarios")
+    p.add_argument("--allow-implausible", action="store_true",
+                   help="run an --input whose time step or gravity is not that of vehicle "
+                        "motion in CONVENTIONS.md units (refused by default)")
+    p.add_argument("--max-gap", type=float, default=1.0, metavar="S",
+                   help="longest gap in --input bridged by interpolation, s (default 1)")
     p.add_argument("--preview", action="append", metavar="MODE[,MODE]",
                    help="preview modes for algorithms that use one: oracle, hold, decay "
                         "(repeatable; default: quick hold,oracle; full hold,decay,oracle)")
@@ -94,15 +100,34 @@ def _suite(args: argparse.Namespace) -> Any:
                               f"{', '.join(PREVIEW_MODES)}")
         suite = replace(suite, previews=previews)
     if args.input:
-        path = Path(args.input)
-        if not path.is_file():
-            raise FileNotFoundError(f"--input: {path}: no such file")
-        suite = replace(suite, input_path=str(path), scenarios=None, windows={})
+        suite = replace(suite, input_path=str(_clean_input(args)), scenarios=None, windows={})
     if args.max_duration is not None:
         if not args.max_duration > 0:
             raise ValueError("--max-duration must be positive")
         suite = replace(suite, max_duration=args.max_duration)
     return suite
+
+
+def _clean_input(args: argparse.Namespace) -> Path:
+    """``--input`` read by the one reader (:func:`mpc_cueing.signals.load_telemetry`: its checks,
+    its resampling) and written on the ``--dt`` grid as ``<output-dir>/input/<name>.csv``, the
+    file the runs read: the input as the benchmark saw it."""
+    from ..signals import load_telemetry
+
+    path = Path(args.input)
+    if not path.is_file():
+        raise FileNotFoundError(f"--input: {path}: no such file")
+    traj, report = load_telemetry(path, dt=args.dt, max_gap=getattr(args, "max_gap", 1.0),
+                                  allow_implausible=getattr(args, "allow_implausible", False))
+    for w in report.warnings:
+        print(f"mpc-cueing: warning: {path}: {w}", file=sys.stderr)
+    folder = Path(args.output_dir) / "input"
+    folder.mkdir(parents=True, exist_ok=True)
+    clean = folder / f"{path.stem}.csv"
+    if clean.resolve() == path.resolve():
+        raise ValueError(f"--input {path} is inside --output-dir's input folder: writing the "
+                         "resampled copy would overwrite it; choose another --output-dir")
+    return traj.to_csv(clean)
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -112,6 +137,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     get_perception(args.perception)  # fail early on a bad name
     if args.jobs < 1:
         raise ValueError("--jobs must be at least 1")
+    if not (args.dt > 0 and math.isfinite(args.dt)):
+        raise ValueError(f"--dt: expected a positive number of seconds, got {args.dt:g}")
     out = Path(args.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     progress = False if args.quiet else None

@@ -59,8 +59,9 @@ def make_algorithm(name: str, platform: Platform, dt: float = 0.01,
                 raise ConfigError(f"{config}: tuned for algorithm {other!r}, not {name!r}")
             if not allow_other_platform:
                 check_config_platform(doc, platform, str(config))
+        table = read_config(config)  # its errors name the file
         try:
-            return cls(platform, dt, perception, read_config(config))
+            return cls(platform, dt, perception, table)
         except ConfigError as exc:
             raise ConfigError(f"{config}: {exc}") from None
     return cls(platform, dt, perception, parameters)

@@ -164,7 +164,7 @@ def load_scenarios(names: Sequence[str], dt: float = 0.01,
     that scenario to 30 s). Returns (trajectories, labels)."""
     import re
 
-    from ..signals import Trajectory
+    from ..signals import load_telemetry
 
     trajs, labels = [], []
     for name in names:
@@ -173,9 +173,7 @@ def load_scenarios(names: Sequence[str], dt: float = 0.01,
         if m:
             name, cut = m.group(1), float(m.group(2))
         if name.endswith(".csv"):
-            traj = Trajectory.from_csv(name)
-            if not (traj.is_uniform() and abs(traj.dt - dt) <= 1e-9 * dt):
-                traj = traj.resample(dt)
+            traj, _ = load_telemetry(name, dt=dt)  # the one reader: its checks and grid
         else:
             try:
                 from ..vehicle import make_scenario
@@ -285,6 +283,22 @@ def tune_algorithm(algorithm: str, platform: Any, scenarios: Sequence[str] | Non
 
 
 # ---------------------------------------------------------------------- CLI
+def _offsets(text: str) -> list[float]:
+    out = []
+    for part in (p.strip() for p in text.split(",")):
+        if not part:
+            continue
+        try:
+            f = float(part)
+        except ValueError:
+            f = math.nan
+        if not 0.0 < f < 1.0:
+            raise ConfigError(f"--start-offsets: expected fractions in (0, 1) separated by "
+                              f"commas, got {part!r}")
+        out.append(f)
+    return out
+
+
 def _cmd_tune(args: argparse.Namespace) -> int:
     from pathlib import Path
 
@@ -309,8 +323,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
                          seed=args.seed, maxiter=args.maxiter, popsize=args.popsize,
                          workers=args.workers, preview=args.preview,
                          allow_clamps=args.allow_clamps, local_maxfev=args.local,
-                         start_offsets=[float(f) for f in args.start_offsets.split(",")
-                                        if f.strip()],
+                         start_offsets=_offsets(args.start_offsets),
                          progress=False if args.quiet else None)
     fmt = args.format or ("toml" if out.suffix.lower() == ".toml" else "json")
     write_document(res.to_document(), out, fmt)
