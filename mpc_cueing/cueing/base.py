@@ -302,7 +302,19 @@ def find_tuned(algorithm: str, platform: Platform) -> TunedLookup:
             named = (path, doc)
     if named is None:
         return TunedLookup(None, None)
-    path, doc = named
+    key = (algorithm, fp, platform.name)
+    if key not in _REASONS:
+        _REASONS[key] = _mismatch_reason(algorithm, platform, *named)
+    return TunedLookup(None, None, _REASONS[key])
+
+
+#: Why a table was not used, by (algorithm, fingerprint, name): the tuner builds the algorithm
+#: thousands of times on one platform, and the reason reads the preset's file.
+_REASONS: dict[tuple[str, str, str], str] = {}
+
+
+def _mismatch_reason(algorithm: str, platform: Platform, path: Any,
+                     doc: Mapping[str, Any]) -> str:
     reason = (f"the shipped tuned {algorithm} parameters {path.name} are for the preset "
               f"{doc.get('platform')!r}, and platform {platform.name!r} differs from it")
     try:
@@ -316,7 +328,7 @@ def find_tuned(algorithm: str, platform: Platform) -> TunedLookup:
         pass
     reason += ("; using the parameters derived from its own limits instead (`mpc-cueing tune "
                "--platform FILE.toml` tunes them for it)")
-    return TunedLookup(None, None, reason)
+    return reason
 
 
 def check_config_platform(doc: Mapping[str, Any], platform: Platform, where: str) -> None:
