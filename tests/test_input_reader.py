@@ -7,8 +7,12 @@ noise, dropouts, and the usual wrong units (g, deg/s, milliseconds).
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mpc_cueing.cli import build_parser, load_input, main
 from mpc_cueing.constants import OPTIONAL_COLUMNS, G
@@ -209,9 +213,9 @@ def _phone_log(rng: np.random.Generator, rate: float = 25.0, duration: float = 2
     return cols, t - t[0], ax, wz
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_realistic_phone_log(tmp_path, capsys, seed):
-    cols, t_true, ax, wz = _phone_log(np.random.default_rng(seed))
+@pytest.mark.parametrize("rate, seed", [(10.0, 0), (25.0, 1), (50.0, 2)])
+def test_realistic_phone_log(tmp_path, capsys, rate, seed):
+    cols, t_true, ax, wz = _phone_log(np.random.default_rng(seed), rate=rate)
     p = _write(tmp_path / "phone.csv", cols, fmt="%.6f")
     mapping = "t=time_ms,f_x=ax,f_y=ay,f_z=az,omega_x=gx,omega_y=gy,omega_z=gz"
     ok = ["--columns", mapping, "--time-scale", "0.001", "--force-unit", "g",
@@ -287,3 +291,46 @@ def test_bad_numbers_and_names_are_one_line(tmp_path, capsys, monkeypatch, argv)
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert "nope.toml: nope.toml" not in err
+
+
+@settings(max_examples=25, deadline=None)
+@given(force_g=st.booleans(), rate_deg=st.booleans(), angle_deg=st.booleans(),
+       time_ms=st.booleans(), accel=st.booleans(), flip_y=st.booleans(),
+       src_dt=st.sampled_from([0.004, 0.01, 0.02]), n=st.integers(40, 200))
+def test_any_flags_give_the_si_file_back(force_g, rate_deg, angle_deg, time_ms, accel, flip_y,
+                                         src_dt, n):
+    """Invariant: a log written in any combination of foreign units and read with the
+    matching flags is the same trajectory as the SI file read without flags."""
+    import tempfile
+
+    from mpc_cueing.signals import ColumnMap
+
+    truth = _truth(n=n, dt=src_dt)
+    cols = dict(truth)
+    if force_g:
+        cols.update({c: cols[c] / G for c in ("f_x", "f_y", "f_z")})
+    if accel:
+        cols["f_z"] = cols["f_z"] - (1.0 if force_g else G)
+    if rate_deg:
+        cols.update({c: np.rad2deg(cols[c]) for c in ("omega_x", "omega_y", "omega_z")})
+    if angle_deg:
+        cols.update({c: np.rad2deg(cols[c]) for c in ("roll", "pitch", "yaw", "beta")})
+    if time_ms:
+        cols["t"] = cols["t"] * 1000.0
+    mapping = {c: c for c in ("t", "f_x", "f_y", "f_z", "omega_x", "omega_y", "omega_z")}
+    if flip_y:
+        cols["ay_right"] = -cols.pop("f_y")
+        mapping["f_y"] = "-ay_right"
+    cmap = ColumnMap(mapping, time_scale=1e-3 if time_ms else 1.0,
+                     force_unit="g" if force_g else "m/s^2", force_is_acceleration=accel,
+                     rate_unit="deg/s" if rate_deg else "rad/s",
+                     angle_unit="deg" if angle_deg else "rad")
+    with tempfile.TemporaryDirectory() as d:
+        ref, _ = load_telemetry(_write(Path(d) / "si.csv", truth), dt=0.01)
+        got, _ = load_telemetry(_write(Path(d) / "foreign.csv", cols), cmap, dt=0.01)
+    assert got.n == ref.n
+    np.testing.assert_allclose(got.t, ref.t, atol=1e-12)
+    np.testing.assert_allclose(got.f, ref.f, atol=1e-9)
+    np.testing.assert_allclose(got.omega, ref.omega, atol=1e-9)
+    for key in OPTIONAL_COLUMNS:
+        np.testing.assert_allclose(getattr(got, key), getattr(ref, key), atol=1e-9, err_msg=key)
