@@ -1,7 +1,9 @@
 """The ``mpc-cueing`` command.
 
-A user's mistake (a bad file, an unknown name, a bad parameter) gets one line on stderr and exit
-code 2, never a traceback; set ``MPC_CUEING_DEBUG=1`` to see the traceback anyway.
+A user's mistake (a bad file, an unknown name, a bad parameter) or a file system's refusal (a
+full disk, a missing folder) gets one line on stderr and exit code 2, never a traceback; set
+``MPC_CUEING_DEBUG=1`` to see the traceback anyway. Outputs never overwrite an input and are
+all-or-nothing (:class:`Outputs`): a run that fails leaves none of its files behind.
 """
 
 from __future__ import annotations
