@@ -29,12 +29,6 @@ from mpc_cueing.signals import Trajectory
 DT = 0.01
 
 
-def _scenarios_available() -> bool:
-    from mpc_cueing.bench.fidelity import _available
-
-    return bool(_available("scenarios"))
-
-
 # ---------------------------------------------------------------------- OMCT fit
 def test_omct_frequencies_are_the_icao_grid():
     assert OMCT_FREQUENCIES.shape == (12,)
@@ -161,8 +155,6 @@ def _check_every_row(out, cases):
     return md, doc
 
 
-@pytest.mark.skipif(not _scenarios_available(),
-                    reason="the vehicle scenarios (mpc_cueing.vehicle) have not landed")
 def test_quick_suite_runs_and_its_table_has_every_row(tmp_path, capsys):
     """The quick suite's rows and platforms on 3 s of each scenario (``--smoke``)."""
     out = tmp_path / "bench"

@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
+from mpc_cueing.cueing.mpc import controller as mpc_controller
 from mpc_cueing.perception import get_perception
 from mpc_cueing.platforms import load_platform
 from mpc_cueing.signals import Trajectory
 from mpc_cueing.tuning import Evaluator, parameter_space, tune
-
-mpc_controller = pytest.importorskip("mpc_cueing.cueing.mpc.controller")
 
 BASE = {"horizon": 0.5, "n_blocks": 5, "first_block": 0.05}
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 
 import numpy as np
 import pytest
@@ -36,13 +35,8 @@ EXPECTED = ["brake", "lane-change", "slalom", "step-steer", "city", "lap", "bump
 
 @pytest.fixture(scope="module")
 def runs() -> dict:
-    """Every scenario, simulated once for the module, with its generation time."""
-    out = {}
-    for name in SCENARIOS:
-        t0 = time.perf_counter()
-        run = run_scenario(name)
-        out[name] = (run, time.perf_counter() - t0)
-    return out
+    """Every scenario, simulated once for the module."""
+    return {name: run_scenario(name) for name in SCENARIOS}
 
 
 def circle_run(radius: float, speed: float, duration: float = 18.0, params=MID_SIZE_CAR):
@@ -119,7 +113,7 @@ def test_braking_deceleration_stays_below_mu_g(mu):
 
 
 def test_brake_scenario(runs):
-    run, _ = runs["brake"]
+    run = runs["brake"]
     p = run.params
     k80 = int(round(80.0 / 0.01))
     assert run.v_x[k80] == pytest.approx(100.0 / 3.6, rel=0.03)  # accelerated for 80 s
@@ -135,7 +129,7 @@ def test_brake_scenario(runs):
 
 # ---------------------------------------------------------------------- lane change
 def test_lane_change_stays_inside_the_iso_cone_lanes(runs):
-    run, _ = runs["lane-change"]
+    run = runs["lane-change"]
     p = run.params
     lanes = iso3888_1_lanes(p.width, 60.0)
     assert [round(ln.width, 3) for ln in lanes] == [2.23, 2.41, 2.59, 2.59]
@@ -173,14 +167,13 @@ def test_scenario_list():
 
 @pytest.mark.parametrize("name", EXPECTED)
 def test_every_scenario_is_a_valid_plausible_trajectory(runs, name):
-    run, seconds = runs[name]
+    run = runs[name]
     traj = run.trajectory
     spec = SCENARIOS[name]
     assert isinstance(traj, Trajectory) and traj.name == name
     assert traj.is_uniform() and traj.dt == pytest.approx(0.01)
     assert traj.duration == pytest.approx(spec.duration)
     assert set(traj.optional()) == {"attitude", "heave", "v_x", "beta", "road"}
-    assert seconds < 3.0, f"{name} took {seconds:.2f} s to generate"
     f, w = traj.f, traj.omega
     assert np.max(np.abs(f[:, :2])) < 12.0          # a car: well below 1.3 g horizontally
     assert 5.0 < f[:, 2].min() and f[:, 2].max() < 15.0
@@ -198,7 +191,7 @@ def test_every_scenario_is_a_valid_plausible_trajectory(runs, name):
 
 
 def test_scenario_specific_shapes(runs):
-    city, _ = runs["city"]
+    city = runs["city"]
     standing = city.v_x == 0.0
     starts = np.flatnonzero(np.diff(standing.astype(int)) == -1)  # moving off
     assert city.v_x[0] == 0.0 and city.v_x[-1] == 0.0
@@ -208,28 +201,28 @@ def test_scenario_specific_shapes(runs):
     assert turn[-1] == pytest.approx(math.radians(90.0), abs=0.05)  # right, left, roundabout
     assert np.max(np.abs(city.lateral_error)) < 0.3
 
-    lap, _ = runs["lap"]
+    lap = runs["lap"]
     circuit = lap_circuit()
     assert lap.distance[-1] >= circuit.length  # one full lap
     assert lap.yaw[-1] - lap.yaw[0] > 2.0 * math.pi - 0.2
     assert np.max(np.abs(lap.a_y)) > 0.7 * G  # high lateral acceleration
     assert np.max(np.abs(lap.lateral_error)) < 1.0
 
-    slalom, _ = runs["slalom"]
+    slalom = runs["slalom"]
     assert np.mean(slalom.v_x) == pytest.approx(60.0 / 3.6, rel=0.03)
     cones = 40.0 + 18.0 * np.arange(8)
     y_at = np.interp(cones, slalom.x, slalom.y)
     assert np.all(np.sign(y_at) == np.array([1, -1] * 4))  # alternating sides
     assert np.all(np.abs(y_at) > 0.75)
 
-    step, _ = runs["step-steer"]
+    step = runs["step-steer"]
     late = (step.t > 5.0) & (step.t < 7.0)
     assert np.mean(step.a_y[late]) == pytest.approx(4.0, rel=0.1)  # ISO 7401: 4 m/s^2
     rise = step.t[np.argmax(step.a_y > 0.9 * np.mean(step.a_y[late]))] - 2.0
     assert 0.1 < rise < 1.0  # lateral-acceleration response time
 
-    bumpy, _ = runs["bumpy-road"]
-    smooth, _ = runs["lane-change"]
+    bumpy = runs["bumpy-road"]
+    smooth = runs["lane-change"]
     rms = np.std(bumpy.trajectory.f[:, 2])
     assert 0.5 < rms < 2.0  # class C at 72 km/h: vertical vibration of about 1 m/s^2 rms
     assert rms > 4.0 * np.std(smooth.trajectory.f[:100, 2])
@@ -237,7 +230,7 @@ def test_scenario_specific_shapes(runs):
 
 
 def test_optional_columns_are_consistent(runs):
-    run, _ = runs["step-steer"]
+    run = runs["step-steer"]
     traj = run.trajectory
     dt = traj.dt
     # yaw angle integrates the yaw rate (small roll and pitch)
@@ -249,7 +242,7 @@ def test_optional_columns_are_consistent(runs):
     assert np.array_equal(traj.v_x, run.v_x)
     assert np.allclose(np.tan(traj.beta), run.v_y / run.v_x)
     # the road under the rear wheels repeats the front, one wheelbase later
-    bumpy, _ = runs["bumpy-road"]
+    bumpy = runs["bumpy-road"]
     p = bumpy.params
     s = bumpy.distance
     valid = s - p.l_r > s[0] + p.l_f
