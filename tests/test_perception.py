@@ -1,5 +1,6 @@
 """Vestibular models against independent references: closed-form frequency responses, the
-published gains, scipy.signal.lsim step responses, control.c2d, Young & Meiry, held tilt."""
+published gains, scipy.signal.lsim step responses, control.c2d, Young & Meiry, held tilt, and
+the discrete models' sampled-sine responses against the published transfer functions."""
 
 from __future__ import annotations
 
@@ -8,8 +9,10 @@ import numpy as np
 import pytest
 from scipy import signal
 
+from mpc_cueing.bench.omct import OMCT_FREQUENCIES
 from mpc_cueing.constants import CHANNELS, G
 from mpc_cueing.perception import (
+    DEFAULT_HOLD,
     REST,
     VestibularModel,
     get_perception,
@@ -208,15 +211,19 @@ def test_reid_nahon_otolith_is_young_meiry() -> None:
 
 
 # ---------------------------------------------------------------------------- time domain
-def test_step_responses_against_lsim(model: VestibularModel) -> None:
+@pytest.mark.parametrize(("hold", "interp"), [(0, False), (1, True)])
+def test_step_responses_against_lsim(model: VestibularModel, hold: int, interp: bool) -> None:
+    # lsim holds (interp=False) or linearly interpolates (interp=True) the samples: the
+    # zero- and first-order holds are exact for those inputs
+    m = get_perception(model.name, hold=hold)
     n = 4001  # 40 s
     t = np.arange(n) * DT
     amp = np.array([1.0, -0.5, 2.0, 0.1, -0.2, 0.05])
     step = (t >= 1.0)[:, None] * amp
-    y = model.perceive_array(REST + step, DT)
+    y = m.perceive_array(REST + step, DT)
     for j in range(6):
         num, den = reference_tf(model.name, j)
-        _, yl, _ = signal.lsim((num, den), step[:, j], t, interp=False)
+        _, yl, _ = signal.lsim((num, den), step[:, j], t, interp=interp)
         scale = abs(amp[j]) * max(model.peak_gain[j], 1.0)
         err = np.abs(y[:, j] - yl).max() / scale
         assert err <= 1e-9, (model.name, CHANNELS[j], err)
@@ -224,38 +231,47 @@ def test_step_responses_against_lsim(model: VestibularModel) -> None:
     assert np.all(y[t < 1.0] == 0.0)
 
 
-def test_exact_zoh_with_coarse_step(model: VestibularModel) -> None:
-    # exact discretisation: a piecewise-constant input gives the continuous response at the
-    # samples whatever dt (here against lsim on a 10x finer grid)
+@pytest.mark.parametrize(("hold", "interp"), [(0, False), (1, True)])
+def test_exact_hold_with_coarse_step(model: VestibularModel, hold: int, interp: bool) -> None:
+    # exact discretisation: a piecewise-constant (hold 0) or piecewise-linear (hold 1) input
+    # gives the continuous response at the samples whatever dt (against lsim on a 10x finer
+    # grid of the same input)
+    m = get_perception(model.name, hold=hold)
     dt = 0.1
     n = 301
     u = np.random.default_rng(1).standard_normal(n)[:, None] * np.ones(6)
-    y = model.simulate(u, dt, x0=np.zeros(model.n_states))
+    u[0] = 0.0  # from rest: the zero state of both the discrete and the continuous model
+    y = m.simulate(u, dt, x0=np.zeros(m.n_discrete_states))
     tf_ = np.arange((n - 1) * 10 + 1) * dt / 10
-    uf = np.repeat(u[:, 0], 10)[: tf_.size]
+    if interp:
+        uf = np.interp(tf_, np.arange(n) * dt, u[:, 0])
+    else:
+        uf = np.repeat(u[:, 0], 10)[: tf_.size]
     for j in (0, 3):
         num, den = reference_tf(model.name, j)
-        _, yl, _ = signal.lsim((num, den), uf, tf_, interp=False)
+        _, yl, _ = signal.lsim((num, den), uf, tf_, interp=interp)
         np.testing.assert_allclose(y[:, j], yl[::10], atol=1e-9 * max(model.peak_gain[j], 1))
 
 
-def test_discretisation_against_c2d(model: VestibularModel) -> None:
+@pytest.mark.parametrize("method", ["zoh", "foh"])
+def test_discretisation_against_c2d(model: VestibularModel, method: str) -> None:
+    m = get_perception(model.name, hold={"zoh": 0, "foh": 1}[method])
     for dt in (0.001, 0.01, 0.05):
-        c = model.state_space("continuous")
-        d = model.state_space("discrete", dt)
+        c = m.state_space("continuous")
+        d = m.state_space("discrete", dt)
         ref = control.c2d(control.ss(np.array(c.A), np.array(c.B), np.array(c.C),
-                                     np.array(c.D)), dt, method="zoh")
+                                     np.array(c.D)), dt, method=method)
         for mine, theirs in ((d.A, ref.A), (d.B, ref.B), (d.C, ref.C), (d.D, ref.D)):
             np.testing.assert_allclose(mine, theirs, rtol=1e-10, atol=1e-14)
         assert d.dt == dt
     # basis-independent: c2d of the published polynomials, compared on the unit circle
     dt = 0.01
-    d = model.state_space("discrete", dt)
+    d = m.state_space("discrete", dt)
     w = np.logspace(-1, np.log10(0.9 * np.pi / dt), 60)
     h = d.frequency_response(w)
     for j in range(6):
         num, den = reference_tf(model.name, j)
-        sysd = control.c2d(control.tf(num, den), dt, method="zoh")
+        sysd = control.c2d(control.tf(num, den), dt, method=method)
         hr = sysd(np.exp(1j * w * dt))
         np.testing.assert_allclose(h[:, j], hr, rtol=1e-6)
 
@@ -293,3 +309,94 @@ def test_steady_state_start_with_initial_tilt(model: VestibularModel) -> None:
     y = model.perceive_array(ref, DT)
     expected = model.dc_gain * (ref[0] - REST)
     np.testing.assert_allclose(y, np.tile(expected, (500, 1)), rtol=1e-12, atol=1e-14)
+
+
+# ---------------------------------------------------------------------------- hold accuracy
+def _sampled_sine_response(m: VestibularModel, omega: float, dt: float) -> np.ndarray:
+    """Complex gain per channel of the discrete model, measured on a sampled sine.
+
+    Simulated from rest; after the hold's earlier samples have been shifted in, the output at
+    the samples is exactly ``a sin(omega t) + b cos(omega t) + sum_i c_i lambda_i^k`` with
+    ``lambda_i`` the discrete poles (the diagonal of the lower-triangular ``Ad``), so a least
+    squares fit on that basis gives the steady-state response without waiting for the slow
+    modes (80 s) to die out.
+    """
+    d = m.state_space("discrete", dt)
+    k0 = int(np.ceil(1.0 / dt))
+    n = k0 + int(np.ceil(max(2 * 2 * np.pi / omega, 30.0) / dt))
+    t = np.arange(n) * dt
+    y = m.simulate(np.sin(omega * t)[:, None] * np.ones(6), dt)
+    k = np.arange(k0, n)
+    out = np.empty(6, dtype=complex)
+    for j in range(6):
+        lam = np.diag(d.A)[d.channel_states[m.channel_names[j]]]
+        lam = lam[lam ** k0 > 1e-12]  # modes still present in the window
+        basis = np.column_stack([np.sin(omega * t[k]), np.cos(omega * t[k]),
+                                 *(lam[None, :] ** (k - k0)[:, None]).T])
+        coef, *_ = np.linalg.lstsq(basis, y[k, j], rcond=None)
+        resid = np.abs(basis @ coef - y[k, j]).max() / np.abs(coef[:2]).max()
+        assert resid < 1e-8, (m.name, j, omega, resid)  # the basis is exact
+        out[j] = coef[0] + 1j * coef[1]  # a sin + b cos = Im((a + j b) e^(j omega t))
+    return out
+
+
+def _hold_errors(name: str, hold: int, dt: float) -> np.ndarray:
+    """|H_measured / H_published - 1|, shape (12 OMCT frequencies, 6 channels)."""
+    m = get_perception(name, hold=hold)
+    href = np.column_stack([signal.freqresp(reference_tf(name, j), OMCT_FREQUENCIES)[1]
+                            for j in range(6)])
+    meas = np.array([_sampled_sine_response(m, w, dt) for w in OMCT_FREQUENCIES])
+    return np.abs(meas / href - 1.0)
+
+
+@pytest.mark.parametrize("dt", [0.01, 0.02])
+@pytest.mark.parametrize("name", MODELS)
+def test_sampled_sines_follow_the_published_transfer_functions(name: str, dt: float) -> None:
+    # the default (cubic) hold: within 0.5 % of the literature's transfer function at every
+    # OMCT frequency, otoliths and canals, at 100 and 50 Hz
+    err = _hold_errors(name, DEFAULT_HOLD, dt)
+    assert err.max() <= 5e-3, (name, dt, err.max(axis=0))
+
+
+def test_the_first_order_hold_meets_the_tolerance_at_100_hz_only_without_a_lead() -> None:
+    # linear interpolation loses about (omega dt)^2 / 12 of a sine: 0.2 % at 100 Hz, 0.8 % at
+    # 50 Hz at 15.85 rad/s; the Telban & Cardullo canal's lead multiplies it
+    rn100 = _hold_errors("reid-nahon", 1, 0.01)
+    assert rn100.max() <= 5e-3
+    w_top = OMCT_FREQUENCIES[-1]
+    np.testing.assert_allclose(rn100[-1, :3], (w_top * 0.01) ** 2 / 12, rtol=0.05)
+    assert _hold_errors("reid-nahon", 1, 0.02).max() > 5e-3
+    assert _hold_errors("telban-cardullo", 1, 0.01)[:, 3:].max() > 5e-3
+
+
+def test_the_zero_order_hold_lags_by_half_a_sample() -> None:
+    # the former discretisation: a half-sample delay, exp(-j omega dt / 2), on top of the
+    # published response (the otolith's -76.5 deg against -74.8 deg at 6 rad/s, 100 Hz)
+    m = get_perception("reid-nahon", hold=0)
+    h = _sampled_sine_response(m, 6.0, 0.01)
+    href = signal.freqresp(reference_tf("reid-nahon", 0), [6.0])[1][0]
+    dphi = np.degrees(np.angle(h[0] / href))
+    assert dphi == pytest.approx(-np.degrees(6.0 * 0.01 / 2), abs=0.05)
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_cubic_hold_is_the_response_to_the_cubic_interpolant(name: str) -> None:
+    # on each step [k, k+1] the input is the cubic through the samples k-2 .. k+1; lsim of
+    # that interpolant on a 100x finer grid (linear between the fine points) is the reference
+    m = get_perception(name, hold=3)
+    dt, n, fine = 0.05, 120, 100
+    u = np.random.default_rng(7).standard_normal(n)
+    u[:3] = 0.0  # from rest: zero history, zero state
+    tf_ = np.arange((n - 1) * fine + 1) * dt / fine
+    uf = np.empty(tf_.size)
+    uf[0] = u[0]
+    s = np.arange(1, fine + 1) / fine  # within the step, in steps
+    for k in range(n - 1):
+        nodes = np.arange(k - 2, k + 2)
+        vals = u[np.clip(nodes, 0, None)]
+        uf[k * fine + 1:(k + 1) * fine + 1] = np.polyval(np.polyfit(nodes - k, vals, 3), s)
+    y = m.simulate(u[:, None] * np.ones(6), dt, x0=np.zeros(m.n_discrete_states))
+    for j in (0, 3):
+        _, yl, _ = signal.lsim(reference_tf(name, j), uf, tf_, interp=True)
+        scale = np.abs(yl).max()
+        np.testing.assert_allclose(y[:, j], yl[::fine], atol=2e-4 * scale)

@@ -65,9 +65,20 @@ def test_state_space_structure(name: str) -> None:
     assert np.all(poles > 0)
     np.testing.assert_allclose(np.sort(np.linalg.eigvals(c.A).real), np.sort(np.diag(c.A)))
     d = m.state_space("discrete", 0.01)
-    assert d.dt == 0.01 and d.kind == "discrete" and d.state_names == c.state_names
-    assert np.all(d.A[~mask] == 0) and np.all(np.triu(d.A, 1) == 0)
-    np.testing.assert_allclose(np.diag(d.A), np.exp(np.diag(c.A) * 0.01), rtol=1e-14)
+    assert d.dt == 0.01 and d.kind == "discrete"
+    assert len(d.state_names) == d.A.shape[0] == m.n_discrete_states
+    lags = m.hold - 1  # the cubic hold keeps two earlier samples per channel
+    dmask = np.zeros_like(d.A, dtype=bool)
+    for ch in CHANNELS:
+        sl, csl = d.channel_states[ch], c.channel_states[ch]
+        dmask[sl, sl] = True
+        names = d.state_names[sl]
+        assert names == tuple(f"{ch}.input_lag{i + 1}" for i in range(lags)) + c.state_names[csl]
+        # the block's own poles, then exact zeros for the delays
+        np.testing.assert_allclose(np.diag(d.A[sl, sl])[lags:],
+                                   np.exp(np.diag(c.A[csl, csl]) * 0.01), rtol=1e-14)
+        assert np.all(np.diag(d.A[sl, sl])[:lags] == 0)
+    assert np.all(d.A[~dmask] == 0) and np.all(np.triu(d.A, 1) == 0)
     assert m.state_space("discrete", 0.01) is d  # cached
     with pytest.raises(ValueError, match="read-only|not writeable"):
         c.A[0, 0] = 1.0
@@ -95,7 +106,10 @@ def test_steady_state(name: str) -> None:
     np.testing.assert_allclose(c.A @ x + c.B @ u, 0.0, atol=1e-15)
     np.testing.assert_allclose(c.C @ x + c.D @ u, m.dc_gain * u, atol=1e-15)
     d = m.state_space("discrete", 0.02)
-    np.testing.assert_allclose(d.A @ x + d.B @ u, x, rtol=1e-13, atol=1e-15)
+    xd = m.steady_state(u, 0.02)
+    assert xd.shape == (m.n_discrete_states,)
+    np.testing.assert_allclose(d.A @ xd + d.B @ u, xd, rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(d.C @ xd + d.D @ u, m.dc_gain * u, rtol=1e-12, atol=1e-15)
 
 
 @pytest.mark.parametrize("name", MODELS)
@@ -110,8 +124,9 @@ def test_casadi_model_matches_numpy(name: str, kind: str) -> None:
     assert cm.function.name_in() == ["x", "u"]
     assert cm.function.name_out() == ["xdot" if kind == "continuous" else "x_next", "y"]
     rng = np.random.default_rng(3)
+    nx = ss.n_states
     for _ in range(3):
-        x, u = rng.standard_normal(m.n_states), rng.standard_normal(6)
+        x, u = rng.standard_normal(nx), rng.standard_normal(6)
         rhs, y = cm.function(x, u)
         np.testing.assert_allclose(np.array(rhs).ravel(), ss.A @ x + ss.B @ u, rtol=1e-14,
                                    atol=1e-14)
@@ -119,11 +134,11 @@ def test_casadi_model_matches_numpy(name: str, kind: str) -> None:
                                    atol=1e-14)
     # usable with MX (Opti) and the Jacobians are the matrices
     jac = ca.Function("j", [cm.x, cm.u], [ca.jacobian(cm.rhs, cm.x), ca.jacobian(cm.y, cm.u)])
-    ja, jd = jac(np.zeros(m.n_states), np.zeros(6))
+    ja, jd = jac(np.zeros(nx), np.zeros(6))
     np.testing.assert_allclose(np.array(ja), ss.A, atol=1e-15)
     np.testing.assert_allclose(np.array(jd), ss.D, atol=1e-15)
-    xm, um = ca.MX.sym("x", m.n_states), ca.MX.sym("u", 6)
-    assert cm.function(xm, um)[0].shape == (m.n_states, 1)
+    xm, um = ca.MX.sym("x", nx), ca.MX.sym("u", 6)
+    assert cm.function(xm, um)[0].shape == (nx, 1)
 
 
 @pytest.mark.parametrize("name", MODELS)
@@ -133,7 +148,7 @@ def test_discrete_casadi_rollout_equals_perceive(name: str) -> None:
     u = np.cumsum(rng.standard_normal((200, 6)), axis=0) * 0.05
     y_ref = m.simulate(u, 0.01)
     cm = m.casadi_model("discrete", 0.01)
-    x = m.steady_state(u[0])
+    x = m.steady_state(u[0], 0.01)
     out = []
     for k in range(u.shape[0]):
         xn, y = cm.function(x, u[k])
@@ -175,11 +190,14 @@ def test_channel_subset() -> None:
     rng = np.random.default_rng(2)
     ref = REST + rng.standard_normal((300, 6))
     full = m.perceive_array(ref, 0.01)
-    np.testing.assert_allclose(sub.perceive_array(ref, 0.01), full[:, [0, 4]], rtol=1e-14)
-    np.testing.assert_allclose(sub.perceive_array(ref[:, [0, 4]], 0.01), full[:, [0, 4]],
-                               rtol=1e-14)
+    # the same arithmetic up to the order of the sums over the (zero) other channels' states
+    tol = {"rtol": 1e-12, "atol": 1e-13}
+    np.testing.assert_allclose(sub.perceive_array(ref, 0.01), full[:, [0, 4]], **tol)
+    np.testing.assert_allclose(sub.perceive_array(ref[:, [0, 4]], 0.01), full[:, [0, 4]], **tol)
     ss = m.state_space("discrete", 0.01, channels=["f_x", "omega_y"])
-    assert ss.input_names == ("f_x", "omega_y") and ss.A.shape == (5, 5)
+    n_sub = 2 + 3 + 2 * (m.hold - 1)  # otolith 2, canal 3 states, the hold's earlier samples
+    assert ss.input_names == ("f_x", "omega_y") and ss.A.shape == (n_sub, n_sub)
+    assert sub.hold == m.hold
     full_ss = m.state_space("discrete", 0.01)
     idx = np.r_[full_ss.channel_states["f_x"], full_ss.channel_states["omega_y"]]
     np.testing.assert_array_equal(ss.A, full_ss.A[np.ix_(idx, idx)])
@@ -248,8 +266,8 @@ def test_constant_input_constant_output(u: np.ndarray, name: str, dt: float, n: 
 def test_time_invariance(a: np.ndarray, shift: int, name: str) -> None:
     m = _model(name)
     delayed = np.vstack([np.zeros((shift, 6)), a])
-    y = m.simulate(a, 0.01, x0=np.zeros(m.n_states))
-    yd = m.simulate(delayed, 0.01, x0=np.zeros(m.n_states))
+    y = m.simulate(a, 0.01, x0=np.zeros(m.n_discrete_states))
+    yd = m.simulate(delayed, 0.01, x0=np.zeros(m.n_discrete_states))
     np.testing.assert_allclose(yd[shift:], y, atol=1e-12 * (1 + np.abs(y).max()))
 
 

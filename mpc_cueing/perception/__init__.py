@@ -26,6 +26,7 @@ from .base import (
 from .blocks import ChannelDynamics, FirstOrderBlock
 from .statespace import StateSpaceModel
 from .vestibular import (
+    DEFAULT_HOLD,
     MODEL_BUILDERS,
     CasadiModel,
     VestibularModel,
@@ -46,7 +47,7 @@ __all__ = ["PerceptionModel", "IdentityPerception", "REST", "deviation_from_rest
            "CasadiModel", "ChannelDynamics", "FirstOrderBlock", "deadzone",
            "otolith_reid_nahon", "canal_reid_nahon", "otolith_telban_cardullo",
            "canal_telban_cardullo", "canal_telban_cardullo_simplified", "reid_nahon",
-           "telban_cardullo", "telban_cardullo_simplified"]
+           "telban_cardullo", "telban_cardullo_simplified", "DEFAULT_HOLD"]
 
 _MODELS: dict[str, Any] = {"identity": IdentityPerception, **MODEL_BUILDERS}
 
@@ -64,8 +65,9 @@ def get_perception(name: str, **params: Any) -> PerceptionModel:
     name : str
         One of :func:`perception_names`.
     **params
-        Passed to the builder: ``thresholds`` (all models), ``otolith`` and ``canal``
-        parameter overrides (the vestibular models, see e.g.
+        Passed to the builder: ``thresholds`` (all models), ``hold`` (the discrete models'
+        hold order, see :class:`~mpc_cueing.perception.vestibular.VestibularModel`),
+        ``otolith`` and ``canal`` parameter overrides (the vestibular models, see e.g.
         :func:`~mpc_cueing.perception.vestibular.reid_nahon`).
 
     Raises

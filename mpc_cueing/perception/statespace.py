@@ -1,5 +1,6 @@
-"""Named state-space matrices of a perception model, their exact ZOH discretisation and a
-vectorised simulator for the lower-triangular systems the vestibular chains produce."""
+"""Named state-space matrices of a perception model, their hold equivalents (exact
+discretisations for a polynomially interpolated input) and a vectorised simulator for the
+lower-triangular systems the vestibular chains produce."""
 
 from __future__ import annotations
 
@@ -10,7 +11,12 @@ from typing import Any
 import numpy as np
 from scipy import linalg, signal
 
-__all__ = ["StateSpaceModel", "zoh", "simulate_lower_triangular"]
+__all__ = ["StateSpaceModel", "zoh", "hold_equivalent", "HOLD_ORDERS", "check_hold",
+           "simulate_lower_triangular"]
+
+#: Hold orders :func:`hold_equivalent` offers: 0 zero-order hold, 1 first-order (triangle)
+#: hold, 2 and 3 the quadratic and cubic holds.
+HOLD_ORDERS = (0, 1, 2, 3)
 
 
 def _check_dt(dt: Any) -> float:
@@ -21,6 +27,28 @@ def _check_dt(dt: Any) -> float:
     if not (math.isfinite(v) and v > 0.0):
         raise ValueError(f"dt must be a positive finite sample time in s, got {dt!r}")
     return v
+
+
+def check_hold(hold: Any) -> int:
+    """``hold`` as an int if it is one of :data:`HOLD_ORDERS`, else a ``ValueError``."""
+    if isinstance(hold, bool) or not isinstance(hold, (int, np.integer)) or int(
+            hold) not in HOLD_ORDERS:
+        raise ValueError(f"hold must be the order of the input's interpolation, one of "
+                         f"{', '.join(map(str, HOLD_ORDERS))}, got {hold!r}")
+    return int(hold)
+
+
+def _tril_clean(A: np.ndarray, Ad: np.ndarray, where: str) -> np.ndarray:
+    """``Ad`` with the round-off above the diagonal removed when ``A`` is lower triangular
+    (the exact ``exp(A dt)`` is then lower triangular too); raises if it is not round-off."""
+    if not np.any(np.triu(A, 1)):
+        upper = np.triu(Ad, 1)
+        if np.any(upper):
+            if np.max(np.abs(upper)) > 1e-13 * max(1.0, float(np.max(np.abs(Ad)))):
+                raise ArithmeticError(f"{where}: exp(A dt) of a lower-triangular A is not "
+                                      f"lower triangular beyond round-off")
+            Ad = np.tril(Ad)
+    return Ad
 
 
 def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -36,15 +64,98 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
     M[:n, :n] = A * dt
     M[:n, n:] = B * dt
     E = linalg.expm(M)
-    Ad, Bd = E[:n, :n], E[:n, n:]
-    if not np.any(np.triu(A, 1)):
-        upper = np.triu(Ad, 1)
-        if np.any(upper):
-            if np.max(np.abs(upper)) > 1e-13 * max(1.0, float(np.max(np.abs(Ad)))):
-                raise ArithmeticError("zoh: exp(A dt) of a lower-triangular A is not lower "
-                                      "triangular beyond round-off")
-            Ad = np.tril(Ad)
-    return Ad, Bd
+    return _tril_clean(A, E[:n, :n], "zoh"), E[:n, n:]
+
+
+def _hold_gains(A: np.ndarray, B: np.ndarray, dt: float, order: int
+                ) -> tuple[np.ndarray, list[np.ndarray]]:
+    """``Phi = exp(A dt)`` and ``Gamma_i`` (i = 0 .. max(order, 1)) with
+    ``x[k+1] = Phi x[k] + sum_i Gamma_i u[k+1-i]`` for an input interpolated over
+    ``[k dt, (k+1) dt]`` by the polynomial of degree ``order`` through the samples
+    ``u[k+1], u[k], ..., u[k+1-order]`` (degree 0: ``u[k]``, the zero-order hold).
+
+    ``Gamma_i = integral_0^dt exp(A (dt - s)) B l_i(s) ds`` with ``l_i`` the Lagrange basis
+    polynomials of the nodes. The moments ``integral exp(A (dt - s)) B s^j / j! ds`` are the
+    top blocks of one matrix exponential of the block-bidiagonal matrix ``[[A, B, 0, ..],
+    [0, 0, I, ..], ..] dt`` (Van Loan, "Computing integrals involving the matrix
+    exponential", IEEE TAC 23(3), 1978; for degree 1 the triangle-hold equivalent of Franklin,
+    Powell & Workman, *Digital Control of Dynamic Systems*, 3rd ed., sec. 6.3.2).
+    """
+    n, m = B.shape
+    p = order
+    N = n + (p + 1) * m
+    F = np.zeros((N, N))
+    F[:n, :n] = A * dt
+    F[:n, n:n + m] = B * dt
+    for j in range(p):
+        F[n + j * m:n + (j + 1) * m, n + (j + 1) * m:n + (j + 2) * m] = np.eye(m) * dt
+    E = linalg.expm(F)
+    Phi = _tril_clean(A, E[:n, :n], "hold_equivalent")
+    # moments of (s / dt)^j: j! / dt^j times the exponential's blocks
+    mom = [math.factorial(j) / dt ** j * E[:n, n + j * m:n + (j + 1) * m] for j in range(p + 1)]
+    # nodes in units of dt, measured from the interval's start: 1 (u[k+1]), 0 (u[k]), -1, ...
+    nodes = np.array([0.0]) if p == 0 else 1.0 - np.arange(p + 1.0)
+    coef = np.linalg.inv(np.vander(nodes, p + 1, increasing=True))  # monomial j of l_i: [j, i]
+    gam = [sum(coef[j, i] * mom[j] for j in range(p + 1)) for i in range(nodes.size)]
+    if p == 0:
+        gam = [np.zeros((n, m)), gam[0]]
+    return Phi, gam
+
+
+def hold_equivalent(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, dt: float,
+                    order: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The discrete model whose output at the sample instants is the continuous model's
+    response to the input interpolated by a polynomial of degree ``order``.
+
+    Over each step ``[k dt, (k+1) dt]`` the input is the polynomial through the samples
+    ``u[k+1], u[k], .., u[k+1-order]``: ``order = 0`` is the zero-order hold (``u[k]`` held),
+    ``order = 1`` the first-order (triangle) hold, linear between the samples, which
+    ``scipy.signal.cont2discrete(method="foh")`` gives too; 2 and 3 the quadratic and cubic
+    holds, which use one and two earlier samples. All are causal: ``y[k]`` depends on
+    ``u[k]`` and earlier. The error of a sampled sinusoid's response falls as the interpolation
+    error, ``(omega dt)^(order + 1)`` (order 0: a delay of half a step).
+
+    Realisation: with ``x`` the continuous state at the sample instants and ``Gamma_i`` the
+    hold's gains (``x[k+1] = Phi x[k] + sum_i Gamma_i u[k+1-i]``), the state is
+    ``(u[k-1], .., u[k-order+1], xi[k])`` (the earlier samples first, for ``order >= 2``) with
+    ``xi = x - Gamma_0 u``; then ``xi[k+1] = Phi xi[k] + (Phi Gamma_0 + Gamma_1) u[k] +
+    sum_{i>=2} Gamma_i u[k+1-i]``, ``y[k] = C xi[k] + (D + C Gamma_0) u[k]``. A lower-triangular
+    ``A`` gives a lower-triangular ``Ad``.
+
+    Parameters
+    ----------
+    A, B, C, D : ndarray
+        Continuous model, shapes (n, n), (n, m), (p, n), (p, m).
+    dt : float
+        Sample time, s.
+    order : int
+        Degree of the hold, one of :data:`HOLD_ORDERS`.
+
+    Returns
+    -------
+    Ad, Bd, Cd, Dd : ndarray
+        Shapes (nd, nd), (nd, m), (p, nd), (p, m) with ``nd = n + m * max(order - 1, 0)``.
+    """
+    dt = _check_dt(dt)
+    order = check_hold(order)
+    A, B = np.asarray(A, float), np.asarray(B, float)
+    C, D = np.asarray(C, float), np.asarray(D, float)
+    n, m = B.shape
+    Phi, gam = _hold_gains(A, B, dt, order)
+    nl = m * max(order - 1, 0)  # earlier samples kept as states
+    Ad = np.zeros((nl + n, nl + n))
+    Bd = np.zeros((nl + n, m))
+    if nl:
+        Bd[:m] = np.eye(m)  # u[k-1] <- u[k]
+        for j in range(1, order - 1):  # u[k-j-1] <- u[k-j]
+            Ad[j * m:(j + 1) * m, (j - 1) * m:j * m] = np.eye(m)
+        for i in range(2, order + 1):  # Gamma_i u[k+1-i], the state u[k-(i-1)]
+            Ad[nl:, (i - 2) * m:(i - 1) * m] = gam[i]
+    Ad[nl:, nl:] = Phi
+    Bd[nl:] = Phi @ gam[0] + gam[1]
+    Cd = np.hstack([np.zeros((C.shape[0], nl)), C])
+    Dd = D + C @ gam[0]
+    return Ad, Bd, Cd, Dd
 
 
 def simulate_lower_triangular(Ad: np.ndarray, Bd: np.ndarray, C: np.ndarray, D: np.ndarray,

@@ -33,6 +33,18 @@ steady state of its first sample, so a trajectory that starts moving, tilted or 
 start-up transient. A held tilt by ``theta`` gives the input ``(-g sin theta, 0,
 g cos theta - g)`` and settles at the otoliths' static gain (0.4) times that.
 
+Discrete time (``hold``): the harness's signals are samples of continuous motion, so a
+discrete model is the continuous model's exact response to the samples *interpolated* by a
+polynomial (:func:`~mpc_cueing.perception.statespace.hold_equivalent`). The default,
+:data:`DEFAULT_HOLD` = 3, interpolates cubically through the sample and the three before it;
+``hold=1`` is the first-order (triangle) hold, linear between the samples; ``hold=0`` the
+zero-order hold, which lags the continuous response by half a sample. A sampled sinusoid's
+perceived response errs by about ``(omega dt)^2 / 12`` with the first-order hold; the lead of
+the Telban & Cardullo canal multiplies that by ``|H - H(inf)| / |H|`` (up to about 8 at the top
+of the OMCT band), and at 50 Hz only the cubic hold keeps every model within 0.5 % of its
+transfer function over the 12 OMCT frequencies (``tests/test_perception_hold.py``). The
+cubic hold keeps the two earlier samples of each channel as states.
+
 Thresholds (``thresholds``, SI): 0.17, 0.17, 0.28 m/s^2 (Reid & Nahon 1985) and 3.0, 3.6,
 2.6 deg/s for roll, pitch, yaw (seeds/001 Table 2, seeds/003), held in rad/s.
 """
@@ -50,12 +62,24 @@ from ..constants import CHANNELS
 from ..signals import Trajectory
 from .base import REST, PerceptionModel, default_thresholds
 from .blocks import ChannelDynamics, check_time_constant, high_pass, lead_lag, low_pass
-from .statespace import StateSpaceModel, _check_dt, simulate_lower_triangular, zoh
+from .statespace import (
+    StateSpaceModel,
+    _check_dt,
+    _hold_gains,
+    check_hold,
+    hold_equivalent,
+    simulate_lower_triangular,
+)
 
-__all__ = ["VestibularModel", "CasadiModel", "deadzone", "otolith_reid_nahon",
+__all__ = ["VestibularModel", "CasadiModel", "DEFAULT_HOLD", "deadzone", "otolith_reid_nahon",
            "canal_reid_nahon", "otolith_telban_cardullo", "canal_telban_cardullo",
            "canal_telban_cardullo_simplified", "reid_nahon", "telban_cardullo",
            "telban_cardullo_simplified", "MODEL_BUILDERS"]
+
+
+#: The hold order of the discrete models unless one is asked for (cubic interpolation of the
+#: input: within 0.5 % of the transfer functions at the OMCT frequencies, 50 and 100 Hz).
+DEFAULT_HOLD = 3
 
 
 # ---------------------------------------------------------------------- dead zone
@@ -303,9 +327,15 @@ class VestibularModel(PerceptionModel):
     channel_names : sequence of str, optional
         Subset of ``CHANNELS`` in package order (default all six). A model of fewer channels
         (see :meth:`channels`) takes and returns only those.
+    hold : int, optional
+        Order of the input's interpolation between samples in the discrete model (0 zero-order,
+        1 first-order, 2 quadratic, 3 cubic hold; default :data:`DEFAULT_HOLD`), see
+        :func:`~mpc_cueing.perception.statespace.hold_equivalent`.
 
     Attributes
     ----------
+    hold : int
+        The discrete models' hold order.
     thresholds : ndarray, shape (k,)
         SI thresholds.
     peak_gain : ndarray, shape (k,)
@@ -317,7 +347,8 @@ class VestibularModel(PerceptionModel):
 
     def __init__(self, dynamics: Sequence[ChannelDynamics], *, name: str,
                  thresholds: np.ndarray | Sequence[float] | None = None,
-                 channel_names: Sequence[str] = CHANNELS) -> None:
+                 channel_names: Sequence[str] = CHANNELS, hold: int = DEFAULT_HOLD) -> None:
+        self.hold = check_hold(hold)
         channel_names = tuple(channel_names)
         unknown = [c for c in channel_names if c not in CHANNELS]
         if unknown or len(set(channel_names)) != len(channel_names) or not channel_names:
@@ -353,12 +384,12 @@ class VestibularModel(PerceptionModel):
         self.peak_gain = np.array([d.peak_gain() for d in dynamics])
         self.peak_gain.setflags(write=False)
         self._continuous = self._build_continuous()
-        self._discrete: dict[float, StateSpaceModel] = {}
+        self._discrete: dict[float, tuple[StateSpaceModel, np.ndarray]] = {}
 
     # ------------------------------------------------------------------ description
     def __repr__(self) -> str:
         return (f"VestibularModel({self.name!r}, channels={list(self.channel_names)}, "
-                f"states={self.n_states})")
+                f"states={self.n_states}, hold={self.hold})")
 
     def describe(self) -> str:
         """One line per channel: the transfer function and its threshold in SI."""
@@ -375,8 +406,14 @@ class VestibularModel(PerceptionModel):
 
     @property
     def n_states(self) -> int:
-        """Total number of states."""
+        """Total number of states of the continuous model (the discrete one of a hold of order
+        ``h >= 2`` has ``h - 1`` more per channel: :meth:`n_discrete_states`)."""
         return int(sum(d.order for d in self.dynamics))
+
+    @property
+    def n_discrete_states(self) -> int:
+        """Number of states of the discrete model (:meth:`state_space` ``"discrete"``)."""
+        return self.n_states + self.n_channels * max(self.hold - 1, 0)
 
     @property
     def dc_gain(self) -> np.ndarray:
@@ -419,7 +456,8 @@ class VestibularModel(PerceptionModel):
             raise ValueError("channels: select at least one channel")
         return VestibularModel([self.dynamics[i] for i in idx], name=self.name,
                                thresholds=self.thresholds[idx],
-                               channel_names=[self.channel_names[i] for i in idx])
+                               channel_names=[self.channel_names[i] for i in idx],
+                               hold=self.hold)
 
     def _local_index(self, s: int | str) -> int:
         if isinstance(s, str):
@@ -450,20 +488,44 @@ class VestibularModel(PerceptionModel):
                                tuple(f"perc_{c}" for c in self.channel_names), slices)
 
     def _discretised(self, dt: float) -> StateSpaceModel:
+        return self._discrete_entry(dt)[0]
+
+    def _discrete_entry(self, dt: float) -> tuple[StateSpaceModel, np.ndarray]:
+        """The discrete model at ``dt`` and the map (n_discrete_states, k) of a constant input
+        to its steady state (cached)."""
         dt = _check_dt(dt)
-        ss = self._discrete.get(dt)
-        if ss is None:
+        entry = self._discrete.get(dt)
+        if entry is None:
             c = self._continuous
-            Ad, Bd = np.zeros_like(c.A), np.zeros_like(c.B)
-            for j, sl in enumerate(c.channel_states.values()):  # per channel: exact zeros
-                a, b = zoh(c.A[sl, sl], c.B[sl, j:j + 1], dt)
-                Ad[sl, sl], Bd[sl, j] = a, b[:, 0]
-            ss = StateSpaceModel(Ad, Bd, c.C, c.D, dt, c.state_names, c.input_names,
-                                 c.output_names, dict(c.channel_states))
+            nl = max(self.hold - 1, 0)
+            blocks, names, slices = [], [], {}
+            ss_map = np.zeros((self.n_discrete_states, self.n_channels))
+            k = 0
+            # per channel: the zeros between channels stay exact, each block lower triangular
+            for j, (ch, sl) in enumerate(c.channel_states.items()):
+                a, b = c.A[sl, sl], c.B[sl, j:j + 1]
+                cc, dd = c.C[j:j + 1, sl], c.D[j:j + 1, j:j + 1]
+                blocks.append(hold_equivalent(a, b, cc, dd, dt, self.hold))
+                names += [f"{ch}.input_lag{i + 1}" for i in range(nl)] + list(
+                    c.state_names[sl])
+                size = nl + (sl.stop - sl.start)
+                slices[ch] = slice(k, k + size)
+                gamma0 = _hold_gains(a, b, dt, self.hold)[1][0][:, 0]
+                # steady state: the earlier samples equal u, xi = x_ss - Gamma_0 u
+                ss_map[k:k + nl, j] = 1.0
+                ss_map[k + nl:k + size, j] = self.dynamics[j].steady_state(1.0) - gamma0
+                k += size
+            n, m = k, self.n_channels
+            Ad, Bd, Cd, Dd = np.zeros((n, n)), np.zeros((n, m)), np.zeros((m, n)), np.zeros((m, m))
+            for j, (sl, (a, b, cc, dd)) in enumerate(zip(slices.values(), blocks, strict=True)):
+                Ad[sl, sl], Bd[sl, j], Cd[j, sl], Dd[j, j] = a, b[:, 0], cc[0], dd[0, 0]
+            ss = StateSpaceModel(Ad, Bd, Cd, Dd, dt, tuple(names), c.input_names,
+                                 c.output_names, slices)
+            ss_map.setflags(write=False)
             if len(self._discrete) > 16:
                 self._discrete.clear()
-            self._discrete[dt] = ss
-        return ss
+            entry = self._discrete[dt] = (ss, ss_map)
+        return entry
 
     def state_space(self, kind: str = "continuous", dt: float | None = None,
                     channels: Sequence[int | str] | None = None) -> StateSpaceModel:
@@ -472,7 +534,9 @@ class VestibularModel(PerceptionModel):
         Parameters
         ----------
         kind : {"continuous", "discrete"}
-            ``x' = A x + B u`` or the exact zero-order-hold ``x[k+1] = A x[k] + B u[k]``.
+            ``x' = A x + B u``, or ``x[k+1] = A x[k] + B u[k]``: the exact response to the
+            samples interpolated by the model's hold (:attr:`hold`; see
+            :func:`~mpc_cueing.perception.statespace.hold_equivalent`).
         dt : float, optional
             Sample time, s (required for ``"discrete"``).
         channels : sequence of int or str, optional
@@ -484,7 +548,11 @@ class VestibularModel(PerceptionModel):
             ``A, B, C, D``, ``state_names``, ``input_names`` (channel names),
             ``output_names`` (``perc_<channel>``), ``channel_states`` and ``dt``. Inputs are
             the deviation from rest (``f - (0, 0, g)``, ``omega``), outputs the perceived
-            deviation, SI. ``C`` and ``D`` are the same in both kinds.
+            deviation, SI. The discrete state of a block is the continuous one less the hold's
+            share of the current input (``xi = x - Gamma_0 u``), and a hold of order
+            ``h >= 2`` adds the ``h - 1`` earlier input samples of each channel
+            (``<channel>.input_lag<i>``, first in the channel's states); the discrete ``D``
+            holds the hold's feed-through.
         """
         if channels is not None:
             return self.channels(channels).state_space(kind, dt)
@@ -498,40 +566,50 @@ class VestibularModel(PerceptionModel):
             return self._discretised(dt)
         raise ValueError(f"state_space: kind must be 'continuous' or 'discrete', got {kind!r}")
 
-    def steady_state(self, u: np.ndarray | Sequence[float]) -> np.ndarray:
-        """The state in equilibrium with a constant input (continuous and discrete alike).
+    def steady_state(self, u: np.ndarray | Sequence[float], dt: float | None = None
+                     ) -> np.ndarray:
+        """The state in equilibrium with a constant input.
 
         Parameters
         ----------
         u : array_like, shape (k,)
             Constant input: deviation from rest (``f - (0, 0, g)`` in m/s^2, then rad/s).
+        dt : float, optional
+            Sample time, s: the state of the discrete model (:meth:`state_space`
+            ``"discrete"``); without it, the continuous model's.
 
         Returns
         -------
-        ndarray, shape (n_states,)
-            ``x`` with ``A x + B u = 0``; the output there is ``dc_gain * u``.
+        ndarray, shape (n_states,) or (n_discrete_states,)
+            ``x`` with ``A x + B u = 0`` (continuous) or ``x = A x + B u`` (discrete); the
+            output there is ``dc_gain * u``.
         """
         u = np.asarray(u, dtype=float)
         if u.shape != (self.n_channels,):
             raise ValueError(f"steady_state: u must have shape ({self.n_channels},), "
                              f"got {u.shape}")
+        if dt is not None:
+            return self._discrete_entry(dt)[1] @ u
         return np.concatenate([d.steady_state(v) for d, v in zip(self.dynamics, u, strict=True)])
 
     # ------------------------------------------------------------------ simulation
     def simulate(self, u: np.ndarray, dt: float, x0: np.ndarray | None = None,
                  return_states: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
-        """Run the exact ZOH discretisation on an input that is already a deviation from rest.
+        """Run the discrete model (:meth:`state_space` ``"discrete"``, the model's hold) on an
+        input that is already a deviation from rest.
 
         Parameters
         ----------
         u : ndarray, shape (N, k)
-            Input samples (``f - (0, 0, g)`` m/s^2, ``omega`` rad/s), held over each step.
+            Input samples (``f - (0, 0, g)`` m/s^2, ``omega`` rad/s), interpolated between the
+            samples by the hold.
         dt : float
             Sample time, s.
-        x0 : ndarray, shape (n_states,), optional
-            Initial state; default the steady state of ``u[0]``.
+        x0 : ndarray, shape (n_discrete_states,), optional
+            Initial state of the discrete model; default its steady state for ``u[0]`` (as if
+            ``u[0]`` had been applied forever).
         return_states : bool
-            Also return the states, shape (N, n_states).
+            Also return the discrete states, shape (N, n_discrete_states).
 
         Returns
         -------
@@ -546,12 +624,12 @@ class VestibularModel(PerceptionModel):
             raise ValueError("simulate: u has non-finite values")
         ss = self._discretised(dt)
         if x0 is None:
-            x0 = self.steady_state(u[0])
+            x0 = self.steady_state(u[0], dt)
         else:
             x0 = np.asarray(x0, dtype=float)
-            if x0.shape != (self.n_states,):
-                raise ValueError(f"simulate: x0 must have shape ({self.n_states},), "
-                                 f"got {x0.shape}")
+            if x0.shape != (ss.n_states,):
+                raise ValueError(f"simulate: x0 must have shape ({ss.n_states},) (the discrete "
+                                 f"model's states), got {x0.shape}")
         y, x = simulate_lower_triangular(ss.A, ss.B, ss.C, ss.D, u, x0)
         return (y, x) if return_states else y
 
@@ -630,7 +708,7 @@ class VestibularModel(PerceptionModel):
             names. ``"tf"``: a diagonal MIMO ``control.TransferFunction`` (per-channel
             polynomials of order <= 3, for display and design; the simulation never uses them).
         dt : float, optional
-            Sample time for the exact ZOH discrete version, s.
+            Sample time for the discrete version (the model's hold), s.
         """
         import control
 
@@ -660,7 +738,8 @@ class VestibularModel(PerceptionModel):
         Parameters
         ----------
         kind : {"continuous", "discrete"}
-            ``(x, u) -> (xdot, y)`` or, with ``dt``, the exact ZOH ``(x, u) -> (x_next, y)``.
+            ``(x, u) -> (xdot, y)`` or, with ``dt``, the discrete ``(x, u) -> (x_next, y)`` of
+            :meth:`state_space` (the model's hold).
         dt : float, optional
             Sample time, s (``"discrete"`` only).
 
@@ -709,7 +788,8 @@ def _per_axis(params: Mapping[str, Any] | None, allowed: Sequence[str], where: s
 
 
 def reid_nahon(otolith: Mapping[str, Any] | None = None, canal: Mapping[str, Any] | None = None,
-               thresholds: np.ndarray | Sequence[float] | None = None) -> VestibularModel:
+               thresholds: np.ndarray | Sequence[float] | None = None,
+               hold: int = DEFAULT_HOLD) -> VestibularModel:
     """The Reid & Nahon (1985) model (seeds/000 Table II), registered as ``reid-nahon``.
 
     Parameters
@@ -722,18 +802,21 @@ def reid_nahon(otolith: Mapping[str, Any] | None = None, canal: Mapping[str, Any
         ``T_L = (6.1, 5.3, 10.2)`` s for roll, pitch, yaw.
     thresholds : array_like, shape (6,), optional
         SI thresholds; default 0.17, 0.17, 0.28 m/s^2, 3.0, 3.6, 2.6 deg/s.
+    hold : int, optional
+        Hold order of the discrete model (:class:`VestibularModel`).
     """
     oto = _per_axis(otolith, ("K", "tau_a", "tau_L", "tau_s"), "reid-nahon otolith",
                     {"K": 0.4, "tau_a": 13.2, "tau_L": 5.33, "tau_s": 0.66})
     can = _per_axis(canal, ("T_L", "T_s", "T_a"), "reid-nahon canal",
                     {"T_L": (6.1, 5.3, 10.2), "T_s": 0.1, "T_a": 30.0})
     dyn = [otolith_reid_nahon(**p) for p in oto] + [canal_reid_nahon(**p) for p in can]
-    return VestibularModel(dyn, name="reid-nahon", thresholds=thresholds)
+    return VestibularModel(dyn, name="reid-nahon", thresholds=thresholds, hold=hold)
 
 
 def telban_cardullo(otolith: Mapping[str, Any] | None = None,
                     canal: Mapping[str, Any] | None = None,
-                    thresholds: np.ndarray | Sequence[float] | None = None) -> VestibularModel:
+                    thresholds: np.ndarray | Sequence[float] | None = None,
+                    hold: int = DEFAULT_HOLD) -> VestibularModel:
     """The Telban & Cardullo (2005) model, registered as ``telban-cardullo``.
 
     Parameters
@@ -744,6 +827,8 @@ def telban_cardullo(otolith: Mapping[str, Any] | None = None,
         Overrides of ``tau_1, tau_2, tau_a, tau_L`` (:func:`canal_telban_cardullo`).
     thresholds : array_like, shape (6,), optional
         SI thresholds.
+    hold : int, optional
+        Hold order of the discrete model (:class:`VestibularModel`).
     """
     oto = _per_axis(otolith, ("K", "tau_L", "tau_1", "tau_2"), "telban-cardullo otolith",
                     {"K": 0.4, "tau_L": 10.0, "tau_1": 5.0, "tau_2": 0.016})
@@ -751,13 +836,13 @@ def telban_cardullo(otolith: Mapping[str, Any] | None = None,
                     {"tau_1": 5.73, "tau_2": 0.005, "tau_a": 80.0, "tau_L": 0.06})
     dyn = [otolith_telban_cardullo(**p) for p in oto] + [canal_telban_cardullo(**p)
                                                           for p in can]
-    return VestibularModel(dyn, name="telban-cardullo", thresholds=thresholds)
+    return VestibularModel(dyn, name="telban-cardullo", thresholds=thresholds, hold=hold)
 
 
 def telban_cardullo_simplified(otolith: Mapping[str, Any] | None = None,
                                canal: Mapping[str, Any] | None = None,
-                               thresholds: np.ndarray | Sequence[float] | None = None
-                               ) -> VestibularModel:
+                               thresholds: np.ndarray | Sequence[float] | None = None,
+                               hold: int = DEFAULT_HOLD) -> VestibularModel:
     """Telban & Cardullo otolith with the seeds/003 simplified canal
     ``5.73 * 80 s^2 / ((1 + 80 s)(1 + 5.73 s))``, registered as
     ``telban-cardullo-simplified``.
@@ -770,6 +855,8 @@ def telban_cardullo_simplified(otolith: Mapping[str, Any] | None = None,
         Overrides of ``tau_1, tau_a`` (:func:`canal_telban_cardullo_simplified`).
     thresholds : array_like, shape (6,), optional
         SI thresholds.
+    hold : int, optional
+        Hold order of the discrete model (:class:`VestibularModel`).
     """
     oto = _per_axis(otolith, ("K", "tau_L", "tau_1", "tau_2"), "telban-cardullo otolith",
                     {"K": 0.4, "tau_L": 10.0, "tau_1": 5.0, "tau_2": 0.016})
@@ -777,10 +864,11 @@ def telban_cardullo_simplified(otolith: Mapping[str, Any] | None = None,
                     {"tau_1": 5.73, "tau_a": 80.0})
     dyn = [otolith_telban_cardullo(**p) for p in oto] + [
         canal_telban_cardullo_simplified(**p) for p in can]
-    return VestibularModel(dyn, name="telban-cardullo-simplified", thresholds=thresholds)
+    return VestibularModel(dyn, name="telban-cardullo-simplified", thresholds=thresholds, hold=hold)
 
 
-#: Registry name -> builder (keyword arguments ``otolith``, ``canal``, ``thresholds``).
+#: Registry name -> builder (keyword arguments ``otolith``, ``canal``, ``thresholds``,
+#: ``hold``).
 MODEL_BUILDERS = {
     "reid-nahon": reid_nahon,
     "telban-cardullo": telban_cardullo,
