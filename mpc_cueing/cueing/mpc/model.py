@@ -21,9 +21,13 @@ The chain, per control step ``dt`` (the harness's sample time)
    controller can relinearise about the current yaw without CasADi in the loop.
 3. The vestibular model (``PerceptionModel.casadi_model``; none for
    :class:`~mpc_cueing.perception.IdentityPerception`) fed the sensed deviation sampled at the
-   step instants and held over the step, exactly as the harness evaluates it
-   (:meth:`VestibularModel.perceive_array`: ``z[k+1] = Ad z[k] + Bd u[k]``, ``y[k] = C z[k] +
-   D u[k]``, ZOH of the samples).
+   step instants, exactly as the harness evaluates it (:meth:`VestibularModel.perceive_array`:
+   ``z[k+1] = Ad z[k] + Bd u[k]``, ``y[k] = Cd z[k] + Dd u[k]``): the perception model's
+   discrete form, the continuous model's response to the samples interpolated by its hold
+   (cubic by default; :func:`mpc_cueing.perception.statespace.hold_equivalent`), whose
+   ``Dd`` carries the hold's feed-through of the current sample and whose states include the
+   earlier samples the hold needs. Taken as built, so the prediction and the harness's
+   perception cannot drift apart.
 
 Timing, matching the harness: at control step ``k`` the algorithm picks ``a_k``; the platform
 reaches ``s_k = (p_k, v_k)`` at the step's instant and the simulator's sensed motion there is
@@ -157,9 +161,10 @@ class PredictionModel:
     Cs, Ds : ndarray, shapes (6, 2 nd), (6, nd)
         Linearised sensed deviation ``u_k = Cs s_k + Ds a_k`` (six channels).
     Az, Bz, Cz, Dz : ndarray
-        Discrete vestibular model (``nz`` states) on the perceived channels: ``z+ = Az z + Bz
-        u``, ``y = Cz z + Dz u`` with ``u`` the six channels and ``y`` the six channels
-        (channels the model lacks are passed through: perceived = physical).
+        Discrete vestibular model (``nz`` states, the perception model's
+        ``state_space("discrete", dt)``) on the perceived channels: ``z+ = Az z + Bz u``,
+        ``y = Cz z + Dz u`` with ``u`` the six channels and ``y`` the six channels (channels
+        the model lacks are passed through: perceived = physical).
     channel_index : ndarray of int
         The channels the perception model has.
     sensed : casadi.Function
