@@ -14,6 +14,11 @@ phase are those of the fitted output against the input. The surge run also gives
 cross-coupling surge -> pitch (pitch rate per unit surge specific force, the tilt coordination)
 and the sway run sway -> roll.
 
+The OMCT measures the motion the simulator produces, not what is perceived: the perception
+model (``perception``) enters only through the algorithms that use one (the MPC's prediction
+model, with the perception model's hold), so the discretisation of the vestibular models
+moves these curves only through the MPC's choice of motion.
+
 Amplitudes are not the ICAO tables' (not reproduced here): 1 m/s^2 of specific force and
 0.1 rad/s of rate, constant over frequency; they are settings of :class:`OmctConfig`. A fit
 residual above 10 % of the output amplitude is flagged: the response is not a sinusoid there
