@@ -164,7 +164,10 @@ def simulate_lower_triangular(Ad: np.ndarray, Bd: np.ndarray, C: np.ndarray, D: 
 
     ``Ad`` must be lower triangular: state ``i`` then obeys the scalar recursion
     ``x_i[k+1] = Ad[i, i] x_i[k] + w_i[k]`` with ``w_i`` known from the states before it, which
-    ``scipy.signal.lfilter`` runs in compiled code, one state at a time.
+    ``scipy.signal.lfilter`` runs in compiled code, one state at a time (a state with
+    ``Ad[i, i] = 0``, such as a hold's earlier input sample, is a plain shift of ``w_i``). Only
+    the nonzero entries of each row of ``Ad`` and ``Bd`` are used, so block-diagonal models
+    (one block per channel) cost what their blocks cost.
 
     Parameters
     ----------
@@ -186,15 +189,21 @@ def simulate_lower_triangular(Ad: np.ndarray, Bd: np.ndarray, C: np.ndarray, D: 
     N = u.shape[0]
     n = Ad.shape[0]
     X = np.empty((n, N))
+    uT = u.T
     for i in range(n):
-        w = Bd[i] @ u.T
-        if i:
-            w = w + Ad[i, :i] @ X[:i]
+        jb = np.flatnonzero(Bd[i])
+        w = Bd[i, jb] @ uT[jb] if jb.size else np.zeros(N)
+        ja = np.flatnonzero(Ad[i, :i])
+        if ja.size:
+            w = w + Ad[i, ja] @ X[ja]
         a = Ad[i, i]
         X[i, 0] = x0[i]
         if N > 1:
-            s, _ = signal.lfilter([1.0], [1.0, -a], w[:-1], zi=[a * x0[i]])
-            X[i, 1:] = s
+            if a == 0.0:
+                X[i, 1:] = w[:-1]
+            else:
+                s, _ = signal.lfilter([1.0], [1.0, -a], w[:-1], zi=[a * x0[i]])
+                X[i, 1:] = s
     y = (C @ X).T + u @ D.T
     return y, X.T
 
