@@ -2,9 +2,9 @@
 
 Runs the quick suite's scenarios (brake, lane-change, city, with the quick suite's windows) on
 the hexapod with the classical washout and the MPC (preview ``hold``), Reid & Nahon
-perception, 100 Hz, for pairs ``MPC:HARNESS`` of hold orders: the MPC's prediction model is
-built with the first, the harness perceives both the vehicle and the simulator with the second
-(0 zero-order hold, the former discretisation; 1 first-order; 3 cubic, the default). The
+perception, 100 Hz (``--dt``), for pairs ``MPC:HARNESS`` of hold orders: the MPC's prediction
+model is built with the first, the harness perceives both the vehicle and the simulator with
+the second (0 zero-order hold, the former discretisation; 1 first-order; 3 cubic, the default). The
 classical washout does not use the perception model, so only the harness's hold matters to it.
 
 Usage::
@@ -82,10 +82,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--pairs", nargs="+", default=["0:0", "0:3", "1:1", "3:3"],
                     help="MPC_HOLD:HARNESS_HOLD pairs (0, 1, 2, 3 or none)")
     ap.add_argument("--platform", default="hexapod")
+    ap.add_argument("--dt", type=float, default=0.01, help="control step, s")
     ap.add_argument("--json", help="write the records to this file")
     args = ap.parse_args(argv)
     pairs = [tuple(p.split(":")) for p in args.pairs]
-    recs = run(pairs, args.platform)  # type: ignore[arg-type]
+    recs = run(pairs, args.platform, args.dt)  # type: ignore[arg-type]
     base = {(r["scenario"], r["algorithm"]): r["score"] for r in recs
             if r["pair"] in ("0:0", "-:0")}
     print("\n| scenario | algorithm | MPC:harness hold | score | / ZOH |")

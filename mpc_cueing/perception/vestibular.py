@@ -37,13 +37,14 @@ Discrete time (``hold``): the harness's signals are samples of continuous motion
 discrete model is the continuous model's exact response to the samples *interpolated* by a
 polynomial (:func:`~mpc_cueing.perception.statespace.hold_equivalent`). The default,
 :data:`DEFAULT_HOLD` = 3, interpolates each step by the cubic through its two end samples and
-the two before; ``hold=1`` is the first-order (triangle) hold, linear between the samples; ``hold=0`` the
-zero-order hold, which lags the continuous response by half a sample. A sampled sinusoid's
-perceived response errs by about ``(omega dt)^2 / 12`` with the first-order hold; the lead of
-the Telban & Cardullo canal multiplies that by ``|H - H(inf)| / |H|`` (up to about 8 at the top
-of the OMCT band), and at 50 Hz only the cubic hold keeps every model within 0.5 % of its
-transfer function over the 12 OMCT frequencies (``tests/test_perception.py``). The cubic
-hold keeps the two earlier samples of each channel as states.
+the two before; ``hold=1`` is the first-order (triangle) hold, linear between the samples;
+``hold=0`` the zero-order hold, which lags the continuous response by half a sample. A
+sampled sinusoid's perceived response errs by about ``(omega dt)^2 / 12`` with the
+first-order hold; the lead of the Telban & Cardullo canal multiplies that by
+``|H - H(inf)| / |H|`` (up to about 8 at the top of the OMCT band), and at 50 Hz only the
+cubic hold keeps every model within 0.5 % of its transfer function over the 12 OMCT
+frequencies (``tests/test_perception.py``). The cubic hold keeps the two earlier samples of
+each channel as states.
 
 Thresholds (``thresholds``, SI): 0.17, 0.17, 0.28 m/s^2 (Reid & Nahon 1985) and 3.0, 3.6,
 2.6 deg/s for roll, pitch, yaw (seeds/001 Table 2, seeds/003), held in rad/s.
