@@ -1,4 +1,8 @@
-"""Test configuration: hypothesis runs derandomised under CI, so a CI run is reproducible."""
+"""Test configuration: hypothesis runs derandomised under CI, so a CI run is reproducible.
+
+The property tests must hold for every draw, not only for CI's: check a change with
+``python -m pytest --hypothesis-seed N`` for a few seeds, with and without ``CI`` set.
+"""
 
 from __future__ import annotations
 
