@@ -58,7 +58,9 @@ def run(pairs: list[tuple[str, str]], platform_name: str = "hexapod",
                 harness_p = _perception(harness_hold)
                 model_p = _perception(mpc_hold)
                 t0 = time.perf_counter()
-                alg = make_algorithm(alg_name, platform, dt, model_p, parameters={})
+                # the MPC's first block (0.01 s by default) must be a whole number of steps
+                params = {"first_block": dt} if alg_name == "mpc" and dt > 0.01 else {}
+                alg = make_algorithm(alg_name, platform, dt, model_p, parameters=params)
                 res = simulate(alg, platform, traj, harness_p, preview="hold", progress=False)
                 m = res.metrics()
                 rec = {"scenario": scenario, "algorithm": alg_name,
