@@ -211,10 +211,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _add_extra_commands(sub: Any) -> None:
-    """Commands defined beside the code they drive: bench, tune, export."""
+    """Commands defined beside the code they drive: bench, tune, export, run, replay."""
     from . import bench, export, tuning
+    from .runtime import cli as runtime_cli
 
-    for mod in (bench, tuning, export):
+    for mod in (bench, tuning, export, runtime_cli):
         mod.add_cli(sub)
 
 
