@@ -1,0 +1,464 @@
+"""The clocked loop of ``mpc-cueing run``: telemetry in, one harness step per tick of a
+monotonic clock at the platform's rate, a set-point out, a record row, and the safety states.
+
+States: ``parked`` (at neutral, sending neutral) -> ``engaging`` (the fade-in: the algorithm
+is fed ``REST + w (telemetry - REST)`` with a smoothstep weight ``w`` rising from 0 to 1) ->
+``running`` -> ``parking`` (the park path of :class:`~mpc_cueing.runtime.park.ParkPath`
+through the safety projection) -> ``parked``. The loop parks when no valid telemetry has
+arrived for ``timeout_s`` (the watchdog), when ``reject_limit`` samples in a row were
+rejected, on the ``park`` and ``stop`` commands (control socket, SIGINT, SIGTERM), at the end
+of ``--duration`` and when the algorithm raises. It engages again by itself after a
+watchdog or rejection park once valid telemetry is back; after a ``park`` command only on
+``engage``; ``stop`` exits once parked.
+
+Telemetry time is read at a playhead that moves by exactly ``dt`` per step, ``buffer_s``
+behind the newest sample when it engages (a jitter buffer): samples at the loop's rate are
+used one for one, late ones are held, off-rate ones interpolated. When the source's clock
+runs ahead of the loop's the playhead slips forward (an event).
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import selectors
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..cueing.base import CueingAlgorithm
+from ..harness import make_preview
+from ..perception.base import REST
+from ..platforms.base import Platform, PlatformCommand, PlatformState
+from .park import ParkPath, fade_weight
+from .record import Recorder
+from .setpoints import encode_setpoint
+from .telemetry import InputGate, Resampler, TelemetryFormatError, TelemetryParser, faded_sample
+from .transport import CONTROL_COMMANDS, SerialSender, UdpReceiver, UdpSender
+from .worker import Plan, StepWorker, platform_step
+
+__all__ = ["RuntimeOptions", "Runtime", "PARKED", "ENGAGING", "RUNNING", "PARKING"]
+
+PARKED, ENGAGING, RUNNING, PARKING = "parked", "engaging", "running", "parking"
+
+
+@dataclass
+class RuntimeOptions:
+    """Settings of the loop (SI).
+
+    Attributes
+    ----------
+    timeout_s : float
+        Watchdog: no valid telemetry for this long parks the rig.
+    buffer_s : float
+        How far the playhead stays behind the newest sample at engagement (jitter buffer).
+    fade_s : float
+        Length of the fade-in.
+    budget_s : float, optional
+        The algorithm step's budget from the tick (default 0.7 dt); past it the loop applies
+        the previous plan's next move (or holds the previous set-point) and counts an overrun.
+    reject_limit : int
+        Consecutive rejected samples that park the rig.
+    engage_after : int
+        Valid samples in a row before engaging.
+    park_fraction : float
+        Share of the velocity and acceleration limits the park path uses.
+    duration_s : float, optional
+        End the run (parked) after this long.
+    max_park_s : float
+        A stop exits after this long parking even if the rig is not at neutral yet.
+    status_interval_s : float, optional
+        Status line period on stderr; None for none.
+    """
+
+    timeout_s: float = 0.1
+    buffer_s: float = 0.01
+    fade_s: float = 1.0
+    budget_s: float | None = None
+    reject_limit: int = 10
+    engage_after: int = 5
+    park_fraction: float = 0.5
+    duration_s: float | None = None
+    max_park_s: float = 30.0
+    status_interval_s: float | None = 1.0
+    actuator: str = "ideal"
+    preview_mode: str = "hold"
+
+    def __post_init__(self) -> None:
+        for name in ("timeout_s", "fade_s", "buffer_s"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if self.timeout_s <= 0:
+            raise ValueError(f"--timeout-ms must be positive, got {self.timeout_s * 1e3}")
+        if self.reject_limit < 1 or self.engage_after < 1:
+            raise ValueError("reject_limit and engage_after must be >= 1")
+
+
+@dataclass
+class Counters:
+    cycles: int = 0
+    misses: int = 0
+    overruns: int = 0
+    parks: int = 0
+    engages: int = 0
+    slips: int = 0
+    held: int = 0
+    send_errors: int = 0
+    control: dict[str, int] = field(default_factory=dict)
+    latency_ms: list[float] = field(default_factory=list)
+    park_times_s: list[float] = field(default_factory=list)
+
+
+class Runtime:
+    """One live session: ``run()`` returns its summary when stopped.
+
+    Parameters
+    ----------
+    algorithm : CueingAlgorithm
+        Built for ``platform`` at the loop's step ``algorithm.dt``.
+    platform : Platform
+    receiver : UdpReceiver
+        Telemetry in.
+    parser : TelemetryParser
+    sender : UdpSender or SerialSender
+        Set-points out.
+    send_format : str
+        One of :data:`~mpc_cueing.runtime.setpoints.SETPOINT_FORMATS`.
+    recorder : Recorder, optional
+    control : UdpReceiver, optional
+        The local control socket.
+    options : RuntimeOptions
+    gate : InputGate, optional
+    """
+
+    def __init__(self, algorithm: CueingAlgorithm, platform: Platform, receiver: UdpReceiver,
+                 parser: TelemetryParser, sender: UdpSender | SerialSender, send_format: str,
+                 recorder: Recorder | None = None, control: UdpReceiver | None = None,
+                 options: RuntimeOptions | None = None, gate: InputGate | None = None) -> None:
+        self.algorithm, self.platform = algorithm, platform
+        self.dt = float(algorithm.dt)
+        self.receiver, self.parser, self.sender = receiver, parser, sender
+        self.send_format = send_format
+        encode_setpoint(send_format, 0, 0.0, np.zeros(6), np.zeros(platform.n_actuators))
+        self.recorder, self.control = recorder, control
+        self.opt = options or RuntimeOptions()
+        self.budget = self.opt.budget_s if self.opt.budget_s is not None else 0.7 * self.dt
+        self.gate = gate or InputGate()
+        self.buffer = Resampler()
+        self.park = ParkPath(platform, self.dt, self.opt.park_fraction)
+        self.model = platform.actuator_model(self.opt.actuator)
+        self.n_preview = int(algorithm.preview_samples)
+        self.requires = tuple(algorithm.requires)
+        self.count = Counters()
+        self.state_name = PARKED
+        self.error: BaseException | None = None
+        self._requests: list[str] = []
+        self._lock = threading.Lock()
+        self._hold_park = False
+        self._stopping = False
+
+    # ------------------------------------------------------------------ commands
+    def request(self, command: str) -> None:
+        """Ask for ``park``, ``engage`` or ``stop`` (thread- and signal-safe)."""
+        if command not in CONTROL_COMMANDS:
+            raise ValueError(f"unknown command {command!r}; expected one of "
+                             f"{', '.join(CONTROL_COMMANDS)}")
+        with self._lock:
+            self._requests.append(command)
+
+    def _take_requests(self) -> list[str]:
+        with self._lock:
+            out, self._requests = self._requests, []
+        return out
+
+    # ------------------------------------------------------------------ input
+    def _ingest(self, now: float) -> None:
+        for data in self.receiver.read_all():
+            try:
+                samples = self.parser.parse(data, now)
+            except TelemetryFormatError:
+                self.gate.reject("garbage")
+                continue
+            for s in samples:
+                if any(r not in s.extras for r in self.requires):
+                    self.gate.reject("missing")
+                    continue
+                if self.gate.check(s) is None:
+                    self.buffer.push(s)
+        if self.control is not None:
+            while True:
+                try:
+                    data, addr = self.control.sock.recvfrom(256)
+                except (BlockingIOError, InterruptedError):
+                    break
+                except ConnectionError:
+                    continue
+                word = data.decode("ascii", "replace").strip().lower()
+                if word in CONTROL_COMMANDS:
+                    self.request(word)
+                    reply = f"ok {word}\n"
+                else:
+                    reply = f"error: unknown command {word[:20]!r}; expected park, engage or stop\n"
+                self.count.control[word if word in CONTROL_COMMANDS else "unknown"] = (
+                    self.count.control.get(word if word in CONTROL_COMMANDS else "unknown", 0)
+                    + 1)
+                try:
+                    self.control.sock.sendto(reply.encode(), addr)
+                except OSError:
+                    pass
+
+    def _wait_until(self, deadline: float, sel: selectors.BaseSelector) -> None:
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                self._ingest(time.monotonic())
+                return
+            if sel.select(left):
+                self._ingest(time.monotonic())
+
+    # ------------------------------------------------------------------ the loop
+    def run(self) -> dict[str, Any]:
+        """Run until stopped; the rig ends parked. Returns the summary (:meth:`summary`)."""
+        in_main = threading.current_thread() is threading.main_thread()
+        old_handlers: dict[int, Any] = {}
+        if in_main:
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                old_handlers[sig] = signal.signal(sig, lambda *_: self.request("stop"))
+        switch = sys.getswitchinterval()
+        sys.setswitchinterval(0.0005)  # the loop takes the interpreter back from a long step
+        gc.collect()
+        gc.freeze()  # what exists now is never scanned again: short collections in the loop
+        sel = selectors.DefaultSelector()
+        sel.register(self.receiver.sock, selectors.EVENT_READ)
+        if self.control is not None:
+            sel.register(self.control.sock, selectors.EVENT_READ)
+        worker = StepWorker(self.algorithm)
+        try:
+            self._loop(sel, worker)
+        finally:
+            worker.close()
+            sel.close()
+            sys.setswitchinterval(switch)
+            gc.unfreeze()
+            for sig, h in old_handlers.items():
+                signal.signal(sig, h)
+            if self.recorder is not None:
+                self.recorder.close()
+            if self.opt.status_interval_s is not None:
+                print(file=sys.stderr)
+        return self.summary()
+
+    def _loop(self, sel: selectors.BaseSelector, worker: StepWorker) -> None:
+        dt, opt = self.dt, self.opt
+        state: PlatformState = self.platform.neutral_state()
+        self.model.reset(state)
+        start = time.monotonic()
+        self._start = start
+        k = 0
+        playhead = 0.0
+        k_engage = 0
+        plan: Plan | None = None
+        last_cmd = PlatformCommand.neutral()
+        accepted_at_park = self.gate.accepted
+        park_started = math.nan
+        last_valid_arrival = -math.inf
+        status_next = start + (opt.status_interval_s or 0.0)
+        status_from = (0, 0)
+        seq = 0
+        while True:
+            tick = start + k * dt
+            self._wait_until(tick, sel)
+            now = time.monotonic()
+            late = now - tick
+            if late > 5 * dt:
+                # a stall (the machine, a debugger): restart the schedule here, counted
+                skipped = int(late / dt)
+                start += skipped * dt
+                tick = start + k * dt
+                late = now - tick
+                self.count.misses += skipped
+            events: list[str] = []
+            newest = self.buffer.newest
+            if newest is not None:
+                last_valid_arrival = max(last_valid_arrival, newest.arrival)
+            for req in self._take_requests():
+                events.append(f"command:{req}")
+                if req == "stop":
+                    self._stopping = True
+                    self._hold_park = True
+                elif req == "park":
+                    self._hold_park = True
+                elif req == "engage":
+                    self._hold_park = False
+            if opt.duration_s is not None and now - self._start >= opt.duration_s \
+                    and not self._stopping:
+                self._stopping = self._hold_park = True
+                events.append("duration")
+            active = self.state_name in (ENGAGING, RUNNING)
+            reason = None
+            if active:
+                if self._hold_park:
+                    reason = "command"
+                elif now - last_valid_arrival > opt.timeout_s:
+                    reason = "timeout"
+                elif self.gate.consecutive >= opt.reject_limit:
+                    reason = "rejected"
+                elif self.error is not None:
+                    reason = "error"
+            if reason is not None:
+                self.state_name = PARKING
+                self.count.parks += 1
+                park_started = now
+                events.append(f"park:{reason}")
+                plan = None
+            if self.state_name == PARKED:
+                if self._stopping:
+                    break
+                if self.gate.consecutive >= opt.reject_limit:
+                    # a new time base (a restarted game): forget the old one
+                    self.gate.resync()
+                    self.buffer.clear()
+                    accepted_at_park = self.gate.accepted
+                fresh = (newest is not None and now - newest.arrival <= opt.timeout_s
+                         and self.gate.accepted - accepted_at_park >= opt.engage_after)
+                if fresh and not self._hold_park and self.error is None:
+                    assert newest is not None
+                    playhead = newest.t - opt.buffer_s - dt
+                    # the algorithm starts on the sample its first step gets, as in simulate
+                    first = faded_sample(0, k * dt, *self.buffer.at(playhead + dt)[:2],
+                                         fade_weight(0.0, opt.fade_s))
+                    if worker.reset(first, state):
+                        self.state_name = ENGAGING
+                        self.count.engages += 1
+                        k_engage = k
+                        events.append("engage")
+            if self.state_name == PARKING and self._stopping and \
+                    now - park_started > opt.max_park_s:
+                events.append("park:abandoned")
+                break
+
+            fed, extras, tel, how, tel_t = REST, {}, np.full(6, math.nan), "none", math.nan
+            solve_ms, latency = 0.0, math.nan
+            src_arrival = math.nan
+            if self.state_name in (ENGAGING, RUNNING):
+                playhead += dt
+                assert newest is not None
+                ahead = newest.t - playhead
+                if ahead > opt.buffer_s + 5 * dt:
+                    playhead = newest.t - opt.buffer_s
+                    self.count.slips += 1
+                    events.append("slip")
+                ref, ex, how, src = self.buffer.at(playhead)
+                if how == "held":
+                    self.count.held += 1
+                tel, tel_t, src_arrival = ref, playhead, src.arrival
+                w = fade_weight((k - k_engage) * dt, opt.fade_s)
+                if w >= 1.0 and self.state_name == ENGAGING:
+                    self.state_name = RUNNING
+                    events.append("running")
+                sample = faded_sample(k - k_engage, k * dt, ref, ex, w)
+                fed, extras = sample.reference, dict(sample.extras)
+                window = (make_preview(fed[None, :], 0, self.n_preview, opt.preview_mode, dt)
+                          if self.n_preview else None)
+                cmd = None
+                if worker.busy:
+                    events.append("overrun:busy")
+                else:
+                    worker.submit(sample, window, state)
+                    try:
+                        res = worker.wait(tick + self.budget)
+                    except Exception as exc:  # the algorithm failed: park, then stop
+                        self.error = exc
+                        self._stopping = self._hold_park = True
+                        events.append(f"error:{type(exc).__name__}")
+                        res = None
+                    if res is not None:
+                        cmd, solve_ms, plan = res
+                    elif self.error is None:
+                        events.append("overrun")
+                if cmd is None:
+                    self.count.overruns += 1
+                    cmd = plan.next_command(state, dt) if plan is not None else None
+                    if cmd is None:
+                        cmd = PlatformCommand(last_cmd.pose)
+            elif self.state_name == PARKING:
+                cmd = self.park.step(state)
+            else:
+                cmd = PlatformCommand.neutral()
+            safe, clamps, state = platform_step(self.platform, self.model, cmd, state, dt)
+            last_cmd = safe
+            if self.state_name == PARKING and self.park.parked(state):
+                self.state_name = PARKED
+                self.count.park_times_s.append(time.monotonic() - park_started)
+                events.append("parked")
+                accepted_at_park = self.gate.accepted
+                self.gate.resync()
+                self.buffer.clear()
+            lengths = (state.lengths if opt.actuator == "ideal"
+                       else self.platform.inverse_kinematics(safe.pose))
+            packet = encode_setpoint(self.send_format, seq, k * dt, safe.pose, lengths)
+            if not self.sender.send(packet):
+                self.count.send_errors += 1
+                events.append("send-error")
+            sent = time.monotonic()
+            seq += 1
+            if sent - tick > dt:
+                self.count.misses += 1
+                events.append("miss")
+            if not math.isnan(src_arrival):
+                latency = (sent - src_arrival) * 1e3
+                self.count.latency_ms.append(latency)
+            if clamps:
+                events.append(f"clamp:{len(clamps)}")
+            self.count.cycles += 1
+            if self.recorder is not None:
+                self.recorder.write(
+                    t=k * dt, fed=np.asarray(fed), extras=extras, state=self.state_name,
+                    tel_t=tel_t, tel_how=how, tel=np.asarray(tel), command=cmd.pose,
+                    pose=safe.pose, velocity=safe.velocity if safe.velocity is not None
+                    else state.velocity, lengths=lengths, seq=seq - 1, wall=now - self._start,
+                    late_ms=late * 1e3, solve_ms=solve_ms, cycle_ms=(sent - now) * 1e3,
+                    latency_ms=latency, rejected=self.gate.rejected,
+                    overruns=self.count.overruns, misses=self.count.misses, events=events)
+            if opt.status_interval_s is not None and sent >= status_next:
+                self._status(sent, status_from)
+                status_from = (self.count.cycles, len(self.count.latency_ms))
+                status_next = sent + opt.status_interval_s
+            k += 1
+
+    # ------------------------------------------------------------------ reporting
+    def _status(self, now: float, since: tuple[int, int]) -> None:
+        c = self.count
+        interval = self.opt.status_interval_s or 1.0
+        rate = (c.cycles - since[0]) / interval
+        lat = np.array(c.latency_ms[since[1]:])
+        lat_txt = (f"latency {np.median(lat):5.2f}/{np.percentile(lat, 99):5.2f} ms"
+                   if lat.size else "latency   -  ")
+        line = (f"[{self.state_name:8s}] {now - self._start:7.1f} s  {rate:6.1f} Hz  "
+                f"misses {c.misses}  overruns {c.overruns}  {lat_txt}  "
+                f"rejected {self.gate.rejected}")
+        end = "\r" if sys.stderr.isatty() else "\n"
+        print(line, end=end, file=sys.stderr, flush=True)
+
+    def summary(self) -> dict[str, Any]:
+        """Counters of the session: cycles, deadline misses, overruns, rejections by reason,
+        parks (and their times, s), latency (ms: median, p99, max)."""
+        c = self.count
+        lat = np.array(c.latency_ms)
+        return {
+            "cycles": c.cycles, "misses": c.misses, "overruns": c.overruns,
+            "rejected": dict(self.gate.counts), "accepted": self.gate.accepted,
+            "engages": c.engages, "parks": c.parks, "park_times_s": list(c.park_times_s),
+            "held": c.held, "slips": c.slips, "send_errors": c.send_errors,
+            "control": dict(c.control), "state": self.state_name,
+            "latency_ms": ({"median": float(np.median(lat)),
+                            "p99": float(np.percentile(lat, 99)), "max": float(lat.max())}
+                           if lat.size else None),
+            "error": None if self.error is None else f"{type(self.error).__name__}: "
+                                                     f"{self.error}",
+        }

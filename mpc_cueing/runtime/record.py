@@ -1,0 +1,85 @@
+"""The session record: one CSV row per control cycle.
+
+The first columns are a trajectory (``t,f_x,...,omega_z`` and the optional columns the
+telemetry carried): the reference the algorithm was fed (after the fade-in; the vehicle at
+rest while parked), on the loop's uniform time ``t = k dt``, so that
+:meth:`mpc_cueing.signals.Trajectory.from_csv` reads a session back and ``simulate`` or the
+benchmark replays it. Then, per cycle:
+
+``state``
+    ``parked``, ``engaging``, ``running`` or ``parking``.
+``tel_t``, ``tel_how``, ``tel_*``
+    The telemetry time read (the playhead), how it was read (``exact``, ``interp``,
+    ``held``, ``early``, ``none``) and the telemetry itself before the fade.
+``cmd_*``
+    The algorithm's pose command (or the park path's).
+``sp_*``, ``sp_d*``, ``act_1..act_n``
+    The set-point sent (the safe pose relative to neutral, its velocity) and its actuator
+    lengths.
+``seq``, ``wall``, ``late_ms``, ``solve_ms``, ``cycle_ms``, ``latency_ms``
+    Packet number; monotonic time of the cycle's start (s from the run's start); how late
+    the cycle started; the algorithm's step; the whole cycle; from the arrival of the newest
+    telemetry packet used to the set-point leaving.
+``rejected``, ``overruns``, ``misses``, ``events``
+    Running totals and this cycle's events (``;``-separated).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from ..constants import CHANNELS, OPTIONAL_COLUMNS, POSE_NAMES
+
+__all__ = ["Recorder"]
+
+
+class Recorder:
+    """Writes the record CSV, a row per cycle; flushed about once a second."""
+
+    def __init__(self, path: str | os.PathLike[str], n_actuators: int,
+                 extras: tuple[str, ...] = ()) -> None:
+        path = Path(path)
+        if not path.parent.exists():
+            raise ValueError(f"--record: the folder {path.parent} does not exist")
+        self.path = path
+        self.extras = tuple(k for k in OPTIONAL_COLUMNS if k in extras)
+        self._fh: IO[str] = path.open("w", buffering=1 << 16)
+        names = ["t", *CHANNELS]
+        for k in self.extras:
+            names += list(OPTIONAL_COLUMNS[k])
+        names += ["state", "tel_t", "tel_how", *(f"tel_{c}" for c in CHANNELS)]
+        names += [f"cmd_{n}" for n in POSE_NAMES]
+        names += [f"sp_{n}" for n in POSE_NAMES] + [f"sp_d{n}" for n in POSE_NAMES]
+        names += [f"act_{i + 1}" for i in range(n_actuators)]
+        names += ["seq", "wall", "late_ms", "solve_ms", "cycle_ms", "latency_ms",
+                  "rejected", "overruns", "misses", "events"]
+        self._fh.write(",".join(names) + "\n")
+        self._rows = 0
+
+    def write(self, *, t: float, fed: np.ndarray, extras: dict[str, Any], state: str,
+              tel_t: float, tel_how: str, tel: np.ndarray, command: np.ndarray,
+              pose: np.ndarray, velocity: np.ndarray, lengths: np.ndarray, seq: int,
+              wall: float, late_ms: float, solve_ms: float, cycle_ms: float,
+              latency_ms: float, rejected: int, overruns: int, misses: int,
+              events: list[str]) -> None:
+        vals: list[float] = [t, *fed.tolist()]
+        for k in self.extras:
+            width = len(OPTIONAL_COLUMNS[k])
+            v = extras.get(k)
+            vals += (np.zeros(width) if v is None else np.atleast_1d(v)).tolist()
+        head = ",".join(f"{v:.17g}" for v in vals)
+        mid = ",".join(f"{v:.17g}" for v in (*tel.tolist(), *command.tolist(), *pose.tolist(),
+                                             *velocity.tolist(), *lengths.tolist()))
+        tail = (f"{seq},{wall:.6f},{late_ms:.4f},{solve_ms:.4f},{cycle_ms:.4f},"
+                f"{latency_ms:.4f},{rejected},{overruns},{misses},{';'.join(events)}")
+        self._fh.write(f"{head},{state},{tel_t:.17g},{tel_how},{mid},{tail}\n")
+        self._rows += 1
+        if self._rows % 100 == 0:
+            self._fh.flush()
+
+    def close(self) -> None:
+        self._fh.close()
