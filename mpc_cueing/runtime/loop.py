@@ -260,7 +260,7 @@ class Runtime:
         start = time.monotonic()
         self._start = start
         k = 0
-        playhead = 0.0
+        ph_base, ph_n = 0.0, 0  # playhead = ph_base + ph_n dt (no accumulated rounding)
         k_engage = 0
         plan: Plan | None = None
         last_cmd = PlatformCommand.neutral()
@@ -328,9 +328,9 @@ class Runtime:
                          and self.gate.accepted - accepted_at_park >= opt.engage_after)
                 if fresh and not self._hold_park and self.error is None:
                     assert newest is not None
-                    playhead = newest.t - opt.buffer_s - dt
+                    ph_base, ph_n = newest.t - opt.buffer_s, -1
                     # the algorithm starts on the sample its first step gets, as in simulate
-                    first = faded_sample(0, k * dt, *self.buffer.at(playhead + dt)[:2],
+                    first = faded_sample(0, k * dt, *self.buffer.at(ph_base)[:2],
                                          fade_weight(0.0, opt.fade_s))
                     if worker.reset(first, state):
                         self.state_name = ENGAGING
@@ -346,11 +346,13 @@ class Runtime:
             solve_ms, latency = 0.0, math.nan
             src_arrival = math.nan
             if self.state_name in (ENGAGING, RUNNING):
-                playhead += dt
+                ph_n += 1
+                playhead = ph_base + ph_n * dt
                 assert newest is not None
                 ahead = newest.t - playhead
                 if ahead > opt.buffer_s + 5 * dt:
-                    playhead = newest.t - opt.buffer_s
+                    ph_base, ph_n = newest.t - opt.buffer_s, 0
+                    playhead = ph_base
                     self.count.slips += 1
                     events.append("slip")
                 ref, ex, how, src = self.buffer.at(playhead)
@@ -385,7 +387,10 @@ class Runtime:
                     self.count.overruns += 1
                     cmd = plan.next_command(state, dt) if plan is not None else None
                     if cmd is None:
-                        cmd = PlatformCommand(last_cmd.pose)
+                        # no plan: the previous set-point's motion, one more step
+                        v = (last_cmd.velocity if last_cmd.velocity is not None
+                             else np.zeros(6))
+                        cmd = PlatformCommand(last_cmd.pose + v * dt, v, np.zeros(6))
             elif self.state_name == PARKING:
                 cmd = self.park.step(state)
             else:
@@ -420,8 +425,9 @@ class Runtime:
                 self.recorder.write(
                     t=k * dt, fed=np.asarray(fed), extras=extras, state=self.state_name,
                     tel_t=tel_t, tel_how=how, tel=np.asarray(tel), command=cmd.pose,
-                    pose=safe.pose, velocity=safe.velocity if safe.velocity is not None
-                    else state.velocity, lengths=lengths, seq=seq - 1, wall=now - self._start,
+                    pose=safe.pose, velocity=_or(safe.velocity, state.velocity),
+                    acceleration=_or(safe.acceleration, state.acceleration), lengths=lengths,
+                    seq=seq - 1, wall=now - self._start,
                     late_ms=late * 1e3, solve_ms=solve_ms, cycle_ms=(sent - now) * 1e3,
                     latency_ms=latency, rejected=self.gate.rejected,
                     overruns=self.count.overruns, misses=self.count.misses, events=events)
@@ -462,3 +468,7 @@ class Runtime:
             "error": None if self.error is None else f"{type(self.error).__name__}: "
                                                      f"{self.error}",
         }
+
+
+def _or(a: np.ndarray | None, b: np.ndarray) -> np.ndarray:
+    return b if a is None else a

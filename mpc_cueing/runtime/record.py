@@ -13,9 +13,9 @@ benchmark replays it. Then, per cycle:
     ``held``, ``early``, ``none``) and the telemetry itself before the fade.
 ``cmd_*``
     The algorithm's pose command (or the park path's).
-``sp_*``, ``sp_d*``, ``act_1..act_n``
-    The set-point sent (the safe pose relative to neutral, its velocity) and its actuator
-    lengths.
+``sp_*``, ``sp_d*``, ``sp_dd*``, ``act_1..act_n``
+    The set-point sent (the safe pose relative to neutral, its velocity and acceleration) and
+    its actuator lengths.
 ``seq``, ``wall``, ``late_ms``, ``solve_ms``, ``cycle_ms``, ``latency_ms``
     Packet number; monotonic time of the cycle's start (s from the run's start); how late
     the cycle started; the algorithm's step; the whole cycle; from the arrival of the newest
@@ -54,6 +54,7 @@ class Recorder:
         names += ["state", "tel_t", "tel_how", *(f"tel_{c}" for c in CHANNELS)]
         names += [f"cmd_{n}" for n in POSE_NAMES]
         names += [f"sp_{n}" for n in POSE_NAMES] + [f"sp_d{n}" for n in POSE_NAMES]
+        names += [f"sp_dd{n}" for n in POSE_NAMES]
         names += [f"act_{i + 1}" for i in range(n_actuators)]
         names += ["seq", "wall", "late_ms", "solve_ms", "cycle_ms", "latency_ms",
                   "rejected", "overruns", "misses", "events"]
@@ -62,7 +63,8 @@ class Recorder:
 
     def write(self, *, t: float, fed: np.ndarray, extras: dict[str, Any], state: str,
               tel_t: float, tel_how: str, tel: np.ndarray, command: np.ndarray,
-              pose: np.ndarray, velocity: np.ndarray, lengths: np.ndarray, seq: int,
+              pose: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
+              lengths: np.ndarray, seq: int,
               wall: float, late_ms: float, solve_ms: float, cycle_ms: float,
               latency_ms: float, rejected: int, overruns: int, misses: int,
               events: list[str]) -> None:
@@ -73,7 +75,8 @@ class Recorder:
             vals += (np.zeros(width) if v is None else np.atleast_1d(v)).tolist()
         head = ",".join(f"{v:.17g}" for v in vals)
         mid = ",".join(f"{v:.17g}" for v in (*tel.tolist(), *command.tolist(), *pose.tolist(),
-                                             *velocity.tolist(), *lengths.tolist()))
+                                             *velocity.tolist(), *acceleration.tolist(),
+                                             *lengths.tolist()))
         tail = (f"{seq},{wall:.6f},{late_ms:.4f},{solve_ms:.4f},{cycle_ms:.4f},"
                 f"{latency_ms:.4f},{rejected},{overruns},{misses},{';'.join(events)}")
         self._fh.write(f"{head},{state},{tel_t:.17g},{tel_how},{mid},{tail}\n")

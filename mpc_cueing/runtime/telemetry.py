@@ -379,10 +379,16 @@ class Resampler:
     def at(self, t: float) -> tuple[np.ndarray, dict[str, Any], str, Telemetry]:
         """``(reference, extras, how, source)`` at time ``t``: ``how`` is ``exact``,
         ``interp``, ``held`` (past the newest) or ``early`` (before the oldest: the oldest);
-        ``source`` is the newest sample the value depends on."""
+        ``source`` is the newest sample held (its arrival dates the value for the latency)."""
         buf = self._buf
         if not buf:
             raise LookupError("no telemetry")
+        # a playhead within a nanosecond of a sample reads that sample (t0 + n dt and the
+        # source's own k dt differ by rounding)
+        for i in range(len(buf) - 1, max(len(buf) - 8, -1), -1):
+            s = buf[i]
+            if abs(s.t - t) <= 1e-9:
+                return s.reference.copy(), dict(s.extras), "exact", buf[-1]
         newest = buf[-1]
         if t >= newest.t:
             return newest.reference.copy(), dict(newest.extras), (
