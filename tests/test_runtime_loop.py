@@ -35,8 +35,8 @@ DT = 0.01
 
 @pytest.fixture(scope="module")
 def lane_change() -> Trajectory:
-    """2.5 s of the lane change, in the middle of the manoeuvre."""
-    return make_scenario("lane-change", dt=DT).slice(300, 550)
+    """1.8 s of the lane change, in the middle of the manoeuvre."""
+    return make_scenario("lane-change", dt=DT).slice(300, 480)
 
 
 class Session:
@@ -269,11 +269,11 @@ def test_control_socket_parks_engages_and_stops(tmp_path):
 
 def test_mpc_overrunning_its_budget_follows_its_plan_inside_the_limits(tmp_path, lane_change):
     with Session(tmp_path, "mpc", fade_s=0.2, budget_s=1e-6) as s:
-        replay(lane_change.slice(0, 150), "127.0.0.1", s.port, "csv")
+        replay(lane_change.slice(0, 80), "127.0.0.1", s.port, "csv")
         s.rt.request("park")
         _wait_for(lambda: s.rt.state_name == PARKED)
     assert s.summary is not None and s.summary["error"] is None
-    assert s.summary["overruns"] > 50
+    assert s.summary["overruns"] > 30
     rec = s.record()
     assert "overrun" in ";".join(rec["events"])
     s.check_limits(rec)

@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 from typing import Any
 
 from .setpoints import SETPOINT_FORMATS
@@ -99,6 +100,11 @@ def build_runtime(args: argparse.Namespace) -> Any:
         duration_s=args.duration, actuator=args.actuator,
         status_interval_s=None if args.quiet else 1.0)
     parser = TelemetryParser(args.format, args.outsim_angvel)
+    if args.record and not Path(args.record).parent.exists():
+        raise ValueError(f"--record: the folder {Path(args.record).parent} does not exist")
+    if control_ep is not None and control_ep.host not in ("127.0.0.1", "localhost", "::1"):
+        raise ValueError(f"--control: the control socket must be on loopback (127.0.0.1), "
+                         f"got {control_ep.host!r}")
     sender = open_sender(args.send)
     receiver = UdpReceiver(listen.host, listen.port)
     control = (UdpReceiver(control_ep.host, control_ep.port, loopback_only=True,
