@@ -3,10 +3,12 @@ engages from park.
 
 The park path brings every DOF to rest at neutral with a time-optimal profile (accelerate,
 cruise, brake) at a fraction of the platform's velocity and acceleration limits, from
-whatever pose and velocity the rig has when the park starts (mid-manoeuvre). The braking law
-plans with a smaller deceleration than it may use, so the discrete steps never overshoot. The
-loop passes every park step through the platform's safety projection too, which keeps the
-actuator lengths and speeds inside their limits whatever the DOF profile asks.
+whatever pose and velocity the rig has when the park starts (mid-manoeuvre); a DOF moving
+away from neutral (toward its limit) is first stopped with the whole acceleration limit. The
+braking law plans with a smaller deceleration than it may use, so the discrete steps never
+overshoot. The loop passes every park step through the platform's safety projection too,
+which keeps the actuator lengths and speeds inside their limits whatever the DOF profile
+asks.
 """
 
 from __future__ import annotations
@@ -46,8 +48,9 @@ class ParkPath:
         mask = platform.dof_mask
         self.vmax = np.where(np.isfinite(lim.velocity), lim.velocity,
                              _FALLBACK_VELOCITY) * fraction * mask
-        self.amax = np.where(np.isfinite(lim.acceleration), lim.acceleration,
-                             _FALLBACK_ACCELERATION) * fraction * mask
+        self.brake = np.where(np.isfinite(lim.acceleration), lim.acceleration,
+                              _FALLBACK_ACCELERATION) * mask
+        self.amax = self.brake * fraction
         self.dt = dt
         self.tolerance = tolerance
 
@@ -72,7 +75,12 @@ class ParkPath:
             # brake with 80 % of the deceleration; cap so one step cannot pass neutral
             v_goal = math.copysign(min(vmax, math.sqrt(2 * 0.8 * amax * abs(e)),
                                        abs(e) / dt), e)
-            v1 = min(max(v_goal, v0[j] - amax * dt), v0[j] + amax * dt)
+            # speeding up uses the fraction; slowing down (a rig caught moving toward a
+            # limit at the cut) may use the whole acceleration limit
+            brake = float(self.brake[j])
+            up = amax if v0[j] >= 0 else brake  # raising v: faster if v >= 0, slower if not
+            down = amax if v0[j] <= 0 else brake
+            v1 = min(max(v_goal, v0[j] - down * dt), v0[j] + up * dt)
             vel[j] = v1
             acc[j] = (v1 - v0[j]) / dt
             pose[j] = p0[j] + v1 * dt
