@@ -147,10 +147,12 @@ def test_gate_rejects_each_kind_of_bad_sample_and_counts_it():
     assert g.check(_tel(math.inf)) == "nonfinite"
     assert g.check(_tel(0.01, (0, 0, 500, 0, 0, 0))) == "implausible"
     assert g.check(_tel(0.0)) == "duplicate"
-    assert g.check(_tel(-0.01)) == "backwards"
+    assert g.check(_tel(-0.5)) == "backwards"
+    assert g.check(_tel(-0.01)) == "reordered" and g.consecutive == 5
     assert g.check(_tel(0.01, (70, 0, G, 0, 0, 0))) == "jump"
     assert g.consecutive == 6
     assert g.check(_tel(0.01)) is None and g.consecutive == 0
+    assert g.last is not None and g.last.t == 0.01
     p0, v = np.zeros(3), np.array([10.0, 0, 0])
     g2 = InputGate()
     assert g2.check(_tel(0.0, position=p0, velocity=v)) is None
@@ -171,6 +173,14 @@ def test_resampler_reads_exact_interpolated_and_held_samples():
     assert how == "interp" and ref[0] == pytest.approx(1.5)
     ref, _, how, _ = r.at(0.05)
     assert how == "held" and ref[0] == 2
+    # an overtaken sample is slotted in ahead of the playhead, never behind it
+    r2 = Resampler()
+    for k in (0, 1, 3):
+        r2.push(_tel(0.01 * k, (k, 0, G, 0, 0, 0)))
+    assert not r2.insert(_tel(0.02, (2, 0, G, 0, 0, 0)), after=0.025)
+    assert r2.insert(_tel(0.02, (2, 0, G, 0, 0, 0)), after=0.01)
+    assert not r2.insert(_tel(0.02, (2, 0, G, 0, 0, 0)), after=0.01)  # held already
+    assert [r2.at(0.01 * k)[0][0] for k in range(4)] == [0, 1, 2, 3]
 
 
 # ---------------------------------------------------------------------- set-points

@@ -40,7 +40,7 @@ from .record import Recorder
 from .setpoints import encode_setpoint
 from .telemetry import InputGate, Resampler, TelemetryFormatError, TelemetryParser, faded_sample
 from .transport import CONTROL_COMMANDS, SerialSender, UdpReceiver, UdpSender
-from .worker import Plan, StepWorker, platform_step
+from .worker import Plan, StepWorker, fallback_command, platform_step
 
 __all__ = ["RuntimeOptions", "Runtime", "PARKED", "ENGAGING", "RUNNING", "PARKING"]
 
@@ -61,7 +61,10 @@ class RuntimeOptions:
         Length of the fade-in.
     budget_s : float, optional
         The algorithm step's budget from the tick (default 0.7 dt); past it the loop applies
-        the previous plan's next move (or holds the previous set-point) and counts an overrun.
+        the previous plan's next move (for an algorithm without a plan, the present motion
+        one more step), or a brake if the platform could not stop inside its limits from
+        that move (:func:`~mpc_cueing.runtime.worker.fallback_command`), and counts an
+        overrun.
     reject_limit : int
         Consecutive rejected samples that park the rig.
     engage_after : int
@@ -107,6 +110,7 @@ class Counters:
     parks: int = 0
     engages: int = 0
     slips: int = 0
+    reordered: int = 0
     held: int = 0
     send_errors: int = 0
     control: dict[str, int] = field(default_factory=dict)
@@ -161,6 +165,7 @@ class Runtime:
         self._lock = threading.Lock()
         self._hold_park = False
         self._stopping = False
+        self._playhead = math.inf  # the telemetry time last read; inf while parked
 
     # ------------------------------------------------------------------ commands
     def request(self, command: str) -> None:
@@ -188,8 +193,14 @@ class Runtime:
                 if any(r not in s.extras for r in self.requires):
                     self.gate.reject("missing")
                     continue
-                if self.gate.check(s) is None:
+                why = self.gate.check(s)
+                if why is None:
                     self.buffer.push(s)
+                elif why == "reordered":
+                    if self.buffer.insert(s, self._playhead):
+                        self.count.reordered += 1
+                    else:
+                        self.gate.reject("late")
         if self.control is not None:
             while True:
                 try:
@@ -263,7 +274,6 @@ class Runtime:
         ph_base, ph_n = 0.0, 0  # playhead = ph_base + ph_n dt (no accumulated rounding)
         k_engage = 0
         plan: Plan | None = None
-        last_cmd = PlatformCommand.neutral()
         accepted_at_park = self.gate.accepted
         park_started = math.nan
         last_valid_arrival = -math.inf
@@ -356,6 +366,7 @@ class Runtime:
                     self.count.slips += 1
                     events.append("slip")
                 ref, ex, how, src = self.buffer.at(playhead)
+                self._playhead = playhead
                 if how == "held":
                     self.count.held += 1
                 tel, tel_t, src_arrival = ref, playhead, src.arrival
@@ -385,20 +396,16 @@ class Runtime:
                         events.append("overrun")
                 if cmd is None:
                     self.count.overruns += 1
-                    cmd = plan.next_command(state, dt) if plan is not None else None
-                    if cmd is None:
-                        # no plan: the previous set-point's motion, one more step
-                        v = (last_cmd.velocity if last_cmd.velocity is not None
-                             else np.zeros(6))
-                        cmd = PlatformCommand(last_cmd.pose + v * dt, v, np.zeros(6))
+                    cmd, kind, plan = fallback_command(self.platform, plan, state, dt)
+                    events.append(f"fallback:{kind}")
             elif self.state_name == PARKING:
                 cmd = self.park.step(state)
             else:
                 cmd = PlatformCommand.neutral()
             safe, clamps, state = platform_step(self.platform, self.model, cmd, state, dt)
-            last_cmd = safe
             if self.state_name == PARKING and self.park.parked(state):
                 self.state_name = PARKED
+                self._playhead = math.inf
                 self.count.park_times_s.append(time.monotonic() - park_started)
                 events.append("parked")
                 accepted_at_park = self.gate.accepted
@@ -460,7 +467,8 @@ class Runtime:
             "cycles": c.cycles, "misses": c.misses, "overruns": c.overruns,
             "rejected": dict(self.gate.counts), "accepted": self.gate.accepted,
             "engages": c.engages, "parks": c.parks, "park_times_s": list(c.park_times_s),
-            "held": c.held, "slips": c.slips, "send_errors": c.send_errors,
+            "held": c.held, "slips": c.slips, "reordered": c.reordered,
+            "send_errors": c.send_errors,
             "control": dict(c.control), "state": self.state_name,
             "latency_ms": ({"median": float(np.median(lat)),
                             "p99": float(np.percentile(lat, 99)), "max": float(lat.max())}

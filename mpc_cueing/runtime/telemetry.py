@@ -272,11 +272,13 @@ class InputGate:
 
     A sample is rejected when a value is NaN or infinite, when it is physically implausible
     (above ``MAX_SPECIFIC_FORCE`` / ``MAX_ANGULAR_VELOCITY`` of :mod:`mpc_cueing.signals`,
-    an attitude beyond pi), when its time is not after the last accepted sample's (duplicate,
-    out of order, or a clock that went backwards), when it jumps from the last accepted one
-    (a change of specific force above ``max_force_jump`` or of angular velocity above
-    ``max_rate_jump``, a time gap of more than ``max_gap`` with a changed motion, a position
-    that moved more than its velocity allows: a reset or a teleport of the game).
+    an attitude beyond pi), when its time is not after the last accepted sample's (a
+    duplicate, or a clock that went backwards by more than ``reorder_window``), when it jumps
+    from the last accepted one (a change of specific force above ``max_force_jump`` or of
+    angular velocity above ``max_rate_jump``, a position that moved more than its velocity
+    allows: a reset or a teleport of the game). A valid sample at most ``reorder_window``
+    older than the last is ``"reordered"``: not a rejection; the loop slots it into the
+    resampler if the playhead has not passed it yet, else counts it ``late``.
 
     Attributes
     ----------
@@ -287,7 +289,9 @@ class InputGate:
     """
 
     def __init__(self, allow_large: bool = False, max_force_jump: float = 60.0,
-                 max_rate_jump: float = 8.0, max_teleport: float = 5.0) -> None:
+                 max_rate_jump: float = 8.0, max_teleport: float = 5.0,
+                 reorder_window: float = 0.1) -> None:
+        self.reorder_window = reorder_window
         self.allow_large = allow_large
         self.max_force_jump = max_force_jump
         self.max_rate_jump = max_rate_jump
@@ -331,7 +335,7 @@ class InputGate:
         if last is not None:
             if s.t == last.t:
                 return self.reject("duplicate")
-            if s.t < last.t:
+            if s.t < last.t - self.reorder_window:
                 return self.reject("backwards")
             if (float(np.max(np.abs(f - last.reference[:3]))) > self.max_force_jump
                     or float(np.max(np.abs(w - last.reference[3:]))) > self.max_rate_jump):
@@ -341,8 +345,10 @@ class InputGate:
                            float(np.linalg.norm(last.velocity
                                                 if last.velocity is not None else 0)))
                 moved = float(np.linalg.norm(s.position - last.position))
-                if moved > vmax * (s.t - last.t) * 2.0 + self.max_teleport:
+                if moved > vmax * abs(s.t - last.t) * 2.0 + self.max_teleport:
                     return self.reject("teleport")
+            if s.t < last.t:
+                return "reordered"
         self.last = s
         self.accepted += 1
         self.consecutive = 0
@@ -368,6 +374,25 @@ class Resampler:
     def push(self, s: Telemetry) -> None:
         """Add an accepted sample (its time is after every sample held)."""
         self._buf.append(s)
+
+    def insert(self, s: Telemetry, after: float) -> bool:
+        """Slot in a sample that arrived out of order, if its time is after ``after`` (the
+        playhead: what was read is never rewritten) and not already held; False if not."""
+        buf = self._buf
+        if s.t <= after or not buf or s.t >= buf[-1].t:
+            return False
+        i = len(buf) - 1
+        while i > 0 and buf[i - 1].t > s.t:
+            i -= 1
+        if i > 0 and buf[i - 1].t == s.t:
+            return False
+        if buf.maxlen is not None and len(buf) == buf.maxlen:
+            buf.popleft()
+            i -= 1
+            if i < 0:
+                return False
+        buf.insert(i, s)
+        return True
 
     @property
     def newest(self) -> Telemetry | None:

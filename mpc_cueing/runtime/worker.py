@@ -17,7 +17,8 @@ from ..cueing.base import CueingAlgorithm
 from ..platforms.base import ActuatorModel, Clamp, Platform, PlatformCommand, PlatformState
 from ..signals import Sample
 
-__all__ = ["cueing_step", "platform_step", "StepWorker", "Plan"]
+__all__ = ["cueing_step", "platform_step", "StepWorker", "Plan", "fallback_command",
+           "stoppable", "brake_command"]
 
 
 def cueing_step(algorithm: CueingAlgorithm, sample: Sample, preview: np.ndarray | None,
@@ -55,6 +56,51 @@ class Plan:
         v = state.velocity + a * dt
         pose = state.pose + state.velocity * dt + 0.5 * a * dt * dt
         return PlatformCommand(pose, v, a)
+
+
+def stoppable(platform: Platform, command: PlatformCommand, samples: int = 8) -> bool:
+    """Whether braking from ``command`` (all DOFs decelerating together, at the acceleration
+    limit of the slowest to stop) keeps the platform inside its DOF limits and actuator
+    strokes: the test a move must pass before it is applied blind, on an overrun."""
+    v = np.zeros(6) if command.velocity is None else np.asarray(command.velocity, float)
+    amax = platform.limits.acceleration
+    with np.errstate(divide="ignore", invalid="ignore"):
+        times = np.where((amax > 0) & np.isfinite(amax), np.abs(v) / amax, 0.0)
+    stop = float(times.max())
+    if stop <= 0:
+        return bool(platform.in_workspace(command.pose))
+    t = np.linspace(0.0, stop, samples)[:, None]
+    poses = command.pose + v * t - 0.5 * (v / stop) * t * t
+    return bool(np.all(platform.in_workspace(poses)))
+
+
+def brake_command(platform: Platform, state: PlatformState, dt: float) -> PlatformCommand:
+    """Slow every DOF toward rest at its acceleration limit, from ``state``."""
+    amax = platform.limits.acceleration
+    v0 = state.velocity
+    dv = np.where(np.isfinite(amax), np.minimum(np.abs(v0), amax * dt), np.abs(v0))
+    v1 = v0 - np.sign(v0) * dv
+    return PlatformCommand(state.pose + v1 * dt, v1, (v1 - v0) / dt)
+
+
+def fallback_command(platform: Platform, plan: Plan | None, state: PlatformState,
+                     dt: float) -> tuple[PlatformCommand, str, Plan | None]:
+    """The move for a step whose algorithm result is not there in time: the previous plan's
+    next move, or for an algorithm without a plan the present motion for one more step;
+    either only if the platform can still brake inside its limits from it (:func:`stoppable`),
+    else a brake. Returns ``(command, kind, plan)``: ``kind`` is ``plan``, ``coast`` or
+    ``brake``; the plan is dropped once a move of it fails the test."""
+    if plan is not None:
+        cmd = plan.next_command(state, dt)
+        if cmd is not None and stoppable(platform, cmd):
+            return cmd, "plan", plan
+        plan = None
+    else:
+        v = state.velocity
+        cmd = PlatformCommand(state.pose + v * dt, v.copy(), np.zeros(6))
+        if stoppable(platform, cmd):
+            return cmd, "coast", None
+    return brake_command(platform, state, dt), "brake", plan
 
 
 def _plan_of(algorithm: CueingAlgorithm) -> Plan | None:
