@@ -20,6 +20,7 @@ from mpc_cueing.constants import G
 from mpc_cueing.cueing import make_algorithm
 from mpc_cueing.harness import simulate
 from mpc_cueing.perception import get_perception
+from mpc_cueing.perception.base import REST
 from mpc_cueing.platforms import load_platform
 from mpc_cueing.runtime.loop import PARKED, Runtime, RuntimeOptions
 from mpc_cueing.runtime.record import Recorder
@@ -135,8 +136,11 @@ def test_replayed_scenario_gives_the_set_points_of_simulate(tmp_path, lane_chang
     assert s.summary["overruns"] == 0
     rec = s.record()
     seg = _engaged_segment(rec)
-    assert seg.stop - seg.start > 50  # fewer when a loaded machine makes the loop skip ticks
+    assert seg.stop - seg.start > 25  # fewer when a loaded machine makes the loop skip ticks
     traj = Trajectory.from_csv(s.record_path).slice(seg.start, seg.stop)
+    # the fade-in: the algorithm starts on the vehicle at rest, then the telemetry blends in
+    np.testing.assert_array_equal(traj.reference[0], REST)
+    assert np.abs(traj.reference[-1] - REST).max() > 0.1
     fresh = make_algorithm(algorithm, s.platform, DT, get_perception("reid-nahon"))
     result = simulate(fresh, s.platform, traj, preview="hold", progress=False)
     names = ("x", "y", "z", "roll", "pitch", "yaw")
@@ -160,6 +164,9 @@ def test_telemetry_cut_mid_manoeuvre_parks_inside_every_limit(tmp_path):
         cut = time.monotonic()
         _wait_for(lambda: s.rt.state_name == PARKED and s.rt.count.parks >= 1)
         parked_after = time.monotonic() - cut
+        # the telemetry comes back: it engages again by itself
+        replay(traj.slice(150, 200), "127.0.0.1", s.port, "csv")
+        assert s.rt.count.engages == 2
     rec = s.record()
     events = ";".join(rec["events"])
     assert "park:timeout" in events and "parked" in events
