@@ -165,6 +165,7 @@ class Runtime:
         self._lock = threading.Lock()
         self._hold_park = False
         self._stopping = False
+        self._signalled = False
         self._playhead = math.inf  # the telemetry time last read; inf while parked
 
     # ------------------------------------------------------------------ commands
@@ -176,9 +177,17 @@ class Runtime:
         with self._lock:
             self._requests.append(command)
 
+    def _on_signal(self, signum: int, frame: Any) -> None:
+        # a handler runs between two bytecodes of the main thread, maybe while it holds
+        # the request lock: set a flag, take no lock
+        self._signalled = True
+
     def _take_requests(self) -> list[str]:
         with self._lock:
             out, self._requests = self._requests, []
+        if self._signalled:
+            self._signalled = False
+            out.append("stop")
         return out
 
     # ------------------------------------------------------------------ input
@@ -239,7 +248,7 @@ class Runtime:
         old_handlers: dict[int, Any] = {}
         if in_main:
             for sig in (signal.SIGINT, signal.SIGTERM):
-                old_handlers[sig] = signal.signal(sig, lambda *_: self.request("stop"))
+                old_handlers[sig] = signal.signal(sig, self._on_signal)
         switch = sys.getswitchinterval()
         sys.setswitchinterval(0.0005)  # the loop takes the interpreter back from a long step
         gc.collect()
