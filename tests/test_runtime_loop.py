@@ -277,7 +277,7 @@ def test_control_socket_parks_engages_and_stops(tmp_path):
     s.check_limits(s.record())
 
 
-def test_mpc_overrunning_its_budget_follows_its_plan_inside_the_limits(tmp_path, lane_change):
+def test_mpc_overrunning_its_budget_falls_back_inside_the_limits(tmp_path, lane_change):
     with Session(tmp_path, "mpc", fade_s=0.2, budget_s=1e-6) as s:
         replay(lane_change.slice(0, 80), "127.0.0.1", s.port, "csv")
         s.rt.request("park")

@@ -248,3 +248,44 @@ def test_fade_weight_is_a_smoothstep():
     assert w[0] == 0 and w[-1] == 1 and all(b >= a for a, b in zip(w, w[1:], strict=False))
     assert fade_weight(0.5, 1.0) == pytest.approx(0.5)
     assert fade_weight(0.0, 0.0) == 1.0
+
+
+# ---------------------------------------------------------------------- overrun fallback
+def test_overrun_fallback_is_the_mpc_plans_next_move():
+    """The fallback follows the MPC's last plan exactly as the MPC itself would (its model's
+    step of the planned acceleration), and brakes instead when braking from the move would
+    leave the workspace."""
+    from mpc_cueing.cueing import make_algorithm
+    from mpc_cueing.perception import get_perception
+    from mpc_cueing.runtime.worker import _plan_of, fallback_command
+    from mpc_cueing.vehicle import make_scenario
+
+    plat = load_platform("hexapod")
+    dt = 0.01
+    alg = make_algorithm("mpc", plat, dt, get_perception("reid-nahon"))
+    traj = make_scenario("lane-change", dt=dt).slice(300, 310)
+    model = plat.actuator_model("ideal")
+    state = plat.neutral_state()
+    model.reset(state)
+    alg.reset(traj.sample(0), state)
+    for k in range(traj.n):
+        cmd = alg.step(traj.sample(k), np.repeat(traj.reference[k][None], alg.preview_samples,
+                                                 axis=0), state)
+        _, _, state = platform_step(plat, model, cmd, state, dt)
+    plan = _plan_of(alg)
+    assert plan is not None
+    expected = alg._command(state, alg._plan[alg._plan_pos])
+    got, kind, plan2 = fallback_command(plat, plan, state, dt)
+    assert kind == "plan" and plan2 is plan and plan.position == alg._plan_pos + 1
+    np.testing.assert_allclose(got.pose, expected.pose, atol=1e-12)
+    np.testing.assert_allclose(got.velocity, expected.velocity, atol=1e-12)
+    # at the edge of the workspace and moving out, the plan's move is refused: a brake
+    from mpc_cueing.platforms.base import PlatformState
+
+    edge = plat.limits.position[1, 1] * 0.999
+    v = np.array([0.0, plat.limits.velocity[1], 0, 0, 0, 0])
+    moving = PlatformState(np.array([0, edge, 0, 0, 0, 0.0]), v, np.zeros(6),
+                           plat.inverse_kinematics(np.array([0, edge, 0, 0, 0, 0.0])))
+    got, kind, plan3 = fallback_command(plat, None, moving, dt)
+    assert kind == "brake" and plan3 is None
+    assert abs(got.velocity[1]) < v[1]
