@@ -58,12 +58,18 @@ class Plan:
         return PlatformCommand(pose, v, a)
 
 
-def stoppable(platform: Platform, command: PlatformCommand, samples: int = 8) -> bool:
-    """Whether braking from ``command`` (all DOFs decelerating together, at the acceleration
-    limit of the slowest to stop) keeps the platform inside its DOF limits and actuator
-    strokes: the test a move must pass before it is applied blind, on an overrun."""
+def stoppable(platform: Platform, command: PlatformCommand, state: PlatformState, dt: float,
+              fraction: float = 0.5, samples: int = 8) -> bool:
+    """Whether ``command`` may be applied blind, on an overrun: the safety projection from
+    ``state`` leaves it unchanged, and braking from it (all DOFs decelerating together at
+    ``fraction`` of the acceleration limit of the slowest to stop: a margin, since the
+    actuators' own braking bounds may ask for more) keeps the platform inside its DOF limits
+    and actuator strokes."""
+    _, clamps = platform.project(command, state, dt)
+    if clamps:
+        return False
     v = np.zeros(6) if command.velocity is None else np.asarray(command.velocity, float)
-    amax = platform.limits.acceleration
+    amax = platform.limits.acceleration * fraction
     with np.errstate(divide="ignore", invalid="ignore"):
         times = np.where((amax > 0) & np.isfinite(amax), np.abs(v) / amax, 0.0)
     stop = float(times.max())
@@ -92,13 +98,13 @@ def fallback_command(platform: Platform, plan: Plan | None, state: PlatformState
     ``brake``; the plan is dropped once a move of it fails the test."""
     if plan is not None:
         cmd = plan.next_command(state, dt)
-        if cmd is not None and stoppable(platform, cmd):
+        if cmd is not None and stoppable(platform, cmd, state, dt):
             return cmd, "plan", plan
         plan = None
     else:
         v = state.velocity
         cmd = PlatformCommand(state.pose + v * dt, v.copy(), np.zeros(6))
-        if stoppable(platform, cmd):
+        if stoppable(platform, cmd, state, dt):
             return cmd, "coast", None
     return brake_command(platform, state, dt), "brake", plan
 
