@@ -137,6 +137,10 @@ def latency_run(algorithm: str, platform_name: str, scenario: str, duration: flo
         "solve": (np.median(solve), np.percentile(solve, 99), solve.max()),
         "send_after_tick": (np.median(late), np.percentile(late, 99), late.max()),
         "held": summary["held"], "slips": summary["slips"], "violations": len(violations),
+        "violation_kinds": sorted({f"{v.target} {v.quantity} (up to "
+                                   f"{max(abs(w.value) / w.limit for w in violations if (w.target, w.quantity) == (v.target, v.quantity)):.2f} x the limit)"  # noqa: E501
+                                   for v in violations}),
+        "overrun_share": summary["overruns"] / max(1, summary["cycles"]),
     }
 
 
@@ -190,7 +194,9 @@ def write_markdown(path: Path, runs: list[dict[str, Any]], parks: list[dict[str,
         "packet's arrival to the set-point computed from it leaving, jitter buffer "
         f"{args.buffer_ms:g} ms included. A deadline miss is a set-point that left more than "
         "one step after its tick; an overrun, a step past its budget (70 % of the step), "
-        "replaced by the previous plan's next move.",
+        "replaced by the previous plan's next move where the platform can still brake from "
+        "it, else by a brake. Violations: limits exceeded by the set-points (position, "
+        "velocity, acceleration, actuator length and speed).",
         "",
         "| algorithm | engaged, s | latency median, ms | p99 | max | misses | overruns | "
         "solve median, ms | p99 | max | sent after tick median, ms | p99 | max | held | "
@@ -201,6 +207,10 @@ def write_markdown(path: Path, runs: list[dict[str, Any]], parks: list[dict[str,
         lines.append(f"| {r['algorithm']} | {r['engaged_s']:.1f} | {_fmt3(r['latency'])} | "
                      f"{r['misses']} | {r['overruns']} | {_fmt3(r['solve'])} | "
                      f"{_fmt3(r['send_after_tick'])} | {r['held']} | {r['violations']} |")
+    for r in runs:
+        if r["violations"]:
+            lines += ["", f"{r['algorithm']}: {r['overrun_share']:.0%} of the cycles overran; "
+                      f"the limits exceeded: {', '.join(r['violation_kinds'])}."]
     lines += [
         "",
         "## Park after a telemetry cut",
