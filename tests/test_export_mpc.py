@@ -9,12 +9,12 @@ import subprocess
 import numpy as np
 import pytest
 
+from mpc_cueing.cueing.mpc import controller as mpc_controller
 from mpc_cueing.harness import simulate
 from mpc_cueing.perception import get_perception
 from mpc_cueing.platforms import load_platform
 from mpc_cueing.signals import Trajectory
 
-mpc_controller = pytest.importorskip("mpc_cueing.cueing.mpc.controller")
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("make") is None,
                                 reason="gcc/make not installed")
 
@@ -35,20 +35,19 @@ def _reference(n: int) -> np.ndarray:
     return ref
 
 
-@pytest.mark.parametrize("name,actuators,mode,two_stage", [
-    ("rpz-3dof", False, "preview", True), ("hexapod", True, "hold", True),
-    ("hexapod", True, "hold", False)])
-def test_generated_mpc_reproduces_the_first_moves(tmp_path, name, actuators, mode, two_stage):
-    """The same statuses, OSQP iterations, certified solves and first moves (to 1e-8) as the
-    Python controller, with the two-stage solve and its polish (the default) and without
-    (``coarse_eps = 0``: one stage at the tight tolerance)."""
+@pytest.mark.parametrize("name,actuators,mode", [
+    ("rpz-3dof", False, "preview"), ("hexapod", True, "hold")])
+def test_generated_mpc_reproduces_the_first_moves(tmp_path, name, actuators, mode):
+    """The same statuses, OSQP iterations and first moves (to 1e-8) as the Python controller
+    on the OSQP backend in one stage at the tight tolerance (what the generated OSQP
+    solves)."""
+    two_stage = False
     from mpc_cueing.export.mpc_codegen import MPC_TEST_PROGRAM, export_mpc_c
 
     plat = load_platform(name)
     per = get_perception("reid-nahon")
     params = {**PARAMS, "constraints": {**PARAMS["constraints"], "actuators": actuators}}
-    if not two_stage:
-        params["solver"] = {"osqp": {"coarse_eps": 0.0}}
+    params["solver"] = {"backend": "osqp", "max_time_ms": 0.0, "osqp": {"finish": "none"}}
     out = export_mpc_c(mpc_controller.MPCCueing(plat, 0.01, per, params), tmp_path / "gen",
                        score=0.5, scenarios=["x"], mode=mode)
     header = (out / "mc_mpc.h").read_text()
@@ -87,7 +86,7 @@ def test_generated_mpc_reproduces_the_first_moves(tmp_path, name, actuators, mod
             xs.append(res.x)
             used.append(tag)
             core = alg._cores.get(tag)  # (the two-stage solvers only)
-            certified.append(int(core.polished) if core else 0)
+            certified.append(int(core.finished) if core else 0)
             stages.append(core.stages if core else 1)
             return res
 

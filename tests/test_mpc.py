@@ -214,17 +214,20 @@ def test_injected_solver_failure_falls_back_and_stays_feasible(count):
     assert plat.check(res.command, res.velocity, res.acceleration) == []
 
 
-def test_piqp_and_osqp_agree_on_the_first_move():
+def test_the_backends_agree_on_the_first_move():
+    """DAQP, OSQP finished by DAQP and PIQP in closed loop: the same moves (without a time
+    budget, which a busy machine could hit)."""
     plat = load_platform("hexapod")
     perc = get_perception("reid-nahon")
     traj = _busy_reference(120)
     out = {}
-    for backend in ("osqp", "piqp"):
-        alg = MPCCueing(plat, DT, perc, {"solver": {"backend": backend}})
+    for backend in ("daqp", "osqp", "piqp"):
+        alg = MPCCueing(plat, DT, perc, {"solver": {"backend": backend, "max_time_ms": 0.0}})
         res = simulate(alg, plat, traj, perc, preview="oracle")
         out[backend] = res.acceleration
-    err = np.abs(out["osqp"] - out["piqp"]) / plat.limits.acceleration
-    assert err.max() < 0.02
+    for backend in ("daqp", "osqp"):
+        err = np.abs(out[backend] - out["piqp"]) / plat.limits.acceleration
+        assert err.max() < 1e-3, backend
 
 
 @pytest.mark.parametrize("name", ["rpz-3dof", "rail-yaw-2dof", "vehicle-4post", "hexapod-scale",

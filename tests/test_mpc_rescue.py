@@ -40,7 +40,8 @@ def _exact(P, q, A, l, u):
 
 def test_a_capped_solve_is_rescued_exactly_and_warm_starts_the_next():
     P, q, A, l, u = _qp(1)
-    s = make_solver("osqp", {"max_iter": 10, "eps_abs": 1e-6, "eps_rel": 1e-6}, rescue={})
+    s = make_solver("osqp", {"max_iter": 10, "eps_abs": 1e-6, "eps_rel": 1e-6, "finish": "none"},
+                    rescue={})
     assert isinstance(s, RescuedSolver)
     s.setup(P, q, A, l, u)
     r = s.solve()
@@ -54,7 +55,8 @@ def test_a_capped_solve_is_rescued_exactly_and_warm_starts_the_next():
 
 def test_the_rescue_follows_every_update_it_was_not_told_of():
     P, q, A, l, u = _qp(2)
-    s = make_solver("osqp", {"max_iter": 4000, "eps_abs": 1e-7, "eps_rel": 1e-7}, rescue={})
+    s = make_solver("osqp", {"max_iter": 4000, "eps_abs": 1e-7, "eps_rel": 1e-7, "finish": "none"},
+                    rescue={})
     s.setup(P, q, A, l, u)
     rng = np.random.default_rng(5)
     A_caller = A.copy()
@@ -76,7 +78,7 @@ def test_the_rescue_follows_every_update_it_was_not_told_of():
 
 def test_a_failed_rescue_returns_the_first_solvers_result():
     P, q, A, l, u = _qp(3)
-    s = make_solver("osqp", {"max_iter": 5}, rescue={"max_iter": 1})
+    s = make_solver("osqp", {"max_iter": 5, "finish": "none"}, rescue={"max_iter": 1})
     s.setup(P, q, A, l, u)
     r = s.solve()
     assert r.status in ("solved_inaccurate", "max_iter")
@@ -97,9 +99,10 @@ def _busy(n: int = 400) -> Trajectory:
 def test_the_controller_applies_rescued_moves_within_the_limits():
     plat = load_platform("hexapod")
     per = get_perception("reid-nahon")
-    # a cap this low leaves most solves to the rescue (in one stage: the two-stage solve's
-    # certified polish would save most of them)
-    alg = MPCCueing(plat, 0.01, per, {"solver": {"rescue": "piqp",
+    # a cap this low leaves most solves to the rescue (in one stage: the DAQP finish would
+    # save most of them); no time budget, so that a busy machine cannot change the count
+    alg = MPCCueing(plat, 0.01, per, {"solver": {"backend": "osqp", "rescue": "piqp",
+                                                 "max_time_ms": 0.0,
                                                  "osqp": {"max_iter": 10, "coarse_eps": 0.0}}})
     res = simulate(alg, plat, _busy(), per, preview="oracle")
     d = res.diagnostics

@@ -70,14 +70,14 @@ def _random_qp(seed: int, n_u: int = 12, n_s: int = 4):
     return P, q, A, lo, hi
 
 
-@pytest.mark.parametrize("backend", ["osqp", "piqp"])
+@pytest.mark.parametrize("backend", ["daqp", "osqp", "piqp"])
 def test_whitened_solver_solves_the_original_problem(backend):
     P, q, A, lo, hi = _random_qp(7)
     ref = PIQPSolver(TIGHT)
     ref.setup(P, q, A, lo, hi)
     x_ref = ref.solve().x
-    settings_ = {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 20000} if backend == "osqp" \
-        else TIGHT
+    settings_ = {"osqp": {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 20000},
+                 "daqp": {}, "piqp": TIGHT}[backend]
     s = make_solver(backend, settings_, whiten=12)
     assert isinstance(s, WhitenedSolver)
     s.setup(P, q, A, lo, hi)
@@ -96,7 +96,7 @@ def test_whitened_solver_solves_the_original_problem(backend):
 
 def test_warm_start_maps_between_the_coordinates():
     P, q, A, lo, hi = _random_qp(11)
-    st_ = {"max_iter": 4000}
+    st_ = {"max_iter": 4000, "finish": "none"}
     s = make_solver("osqp", st_, whiten=12)
     s.setup(P, q, A, lo, hi)
     x = np.random.default_rng(1).standard_normal(16)
@@ -113,7 +113,7 @@ def test_whitening_helps_osqp_on_an_ill_conditioned_qp():
     P, q, A, lo, hi = _random_qp(11)
     its = {}
     for w in (0, 12):
-        s = make_solver("osqp", {"max_iter": 4000}, whiten=w)
+        s = make_solver("osqp", {"max_iter": 4000, "finish": "none"}, whiten=w)
         s.setup(P, q, A, lo, hi)
         r = s.solve()
         its[w] = r.iterations if r.status == "solved" else 4000  # (plain: not in 4000)
@@ -143,11 +143,10 @@ def _first_move_errors(plat, perc, traj, params) -> tuple[list[float], dict]:
 
 def test_first_moves_match_the_exact_solution_of_the_same_qp():
     """Hexapod, Reid & Nahon, in closed loop on a lane change: the applied first move of the
-    default two-stage solve on the default QP is within 0.1 % of a_max of PIQP's at 1e-9
-    (certified). On the QP of the earlier defaults (2 s of 12 blocks from 0.1 s), OSQP alone
-    at eps 1e-4 on the whitened inputs is within 1 % of it, and the plain formulation
-    several times further off (on the QP with a 0.02 s first block, the one-stage whitened
-    solve was 3.3 % off: the polish is what makes short first blocks usable)."""
+    default DAQP solve and of OSQP finished by DAQP on the default QP are within 1e-6 of
+    a_max of PIQP's at 1e-9. On the QP of the earlier defaults (2 s of 12 blocks from 0.1
+    s), OSQP alone at eps 1e-4 on the whitened inputs is within 1 % of it, and the plain
+    formulation several times further off."""
     from mpc_cueing.bench.runner import load_trajectory
     from mpc_cueing.perception import get_perception
     from mpc_cueing.platforms import load_platform
@@ -156,10 +155,14 @@ def test_first_moves_match_the_exact_solution_of_the_same_qp():
     traj = load_trajectory("lane-change", 0.01).slice(300, 700)
     worst = {}
     one_stage = {"coarse_eps": 0.0, "max_iter": 200}  # (the defaults before the two stages)
-    earlier = {"horizon": 2.0, "n_blocks": 12, "first_block": 0.1}
-    for name, params in (("two-stage", {}),
-                         ("whitened", {**earlier, "solver": {"osqp": one_stage}}),
-                         ("plain", {**earlier, "solver": {"whiten": False, "osqp": one_stage}})):
+    earlier = {"horizon": 2.0, "n_blocks": 12, "first_block": 0.1,
+               "solver": {"backend": "osqp", "max_time_ms": 0.0}}
+    for name, params in (("daqp", {}),
+                         ("two-stage", {"solver": {"backend": "osqp", "max_time_ms": 0.0}}),
+                         ("whitened", {**earlier, "solver": {**earlier["solver"],
+                                                             "osqp": one_stage}}),
+                         ("plain", {**earlier, "solver": {**earlier["solver"], "whiten": False,
+                                                          "osqp": one_stage}})):
         errors, d = _first_move_errors(plat, perc, traj, params)
         assert len(errors) >= 398  # (PIQP, the reference, solves every one of them)
         worst[name] = max(errors)
@@ -167,6 +170,7 @@ def test_first_moves_match_the_exact_solution_of_the_same_qp():
             assert d["certified"] >= 0.97 * d["solves"]
         else:
             assert d["certified"] == 0 and d["second_stages"] == 0
-    assert worst["two-stage"] < 1e-3  # (the certificate holds to 1e-7 in whitened units)
+    assert worst["daqp"] < 1e-6
+    assert worst["two-stage"] < 1e-6
     assert worst["whitened"] < 0.01
     assert worst["plain"] > 2 * worst["whitened"]

@@ -8,16 +8,16 @@ from typing import Any
 
 import numpy as np
 
-from ..cueing.mpc.qp import PIQPSolver
+from ..qp import PIQPSolver
 
 __all__ = ["FirstMoveCheck", "REFERENCE_SETTINGS"]
 
-#: PIQP settings of the reference. PIQP stops on its residuals *and* its duality gap, whose
-#: default tolerance (1e-8 absolute) let it stop 0.75 % of a_max off in the first move of a
-#: lane-change QP (3 s horizon) where OSQP at 1e-12 and the certified polish agreed to 1.5e-8;
-#: with the gap at 1e-12 it was 9e-6 off.
-REFERENCE_SETTINGS = {"eps_abs": 1e-9, "eps_rel": 1e-10, "eps_duality_gap_abs": 1e-12,
-                      "eps_duality_gap_rel": 1e-13, "max_iter": 400}
+#: PIQP settings of the reference. PIQP stops on its residuals *and* its duality gap; with the
+#: soft rows' large penalties next to the inputs' unit weights, a gap of 1e-12 still left
+#: the reference's first move 1e-5 of a_max from the exact active-set solution on a few
+#: lane-change QPs, where these settings agree with it to 1e-6 (``benchmarks/README.md``).
+REFERENCE_SETTINGS = {"eps_abs": 1e-11, "eps_rel": 1e-12, "eps_duality_gap_abs": 1e-13,
+                      "eps_duality_gap_rel": 1e-14, "max_iter": 400}
 
 
 class FirstMoveCheck:

@@ -305,10 +305,12 @@ def _first_move(alg: Any, x: np.ndarray) -> np.ndarray:
 
 def _osqp_route(alg: Any, P: np.ndarray, first: dict[str, Any],
                 settings: dict[str, Any]) -> Callable[..., Any]:
-    from ..cueing.mpc.qp import make_solver
+    from ..cueing.mpc.qp import OSQP_DEFAULTS, make_solver
 
-    # the controller's formulation: whitened inputs when it solves with them
-    s = make_solver("osqp", dict(settings), getattr(alg, "_whiten", 0))
+    # the controller's formulation: whitened inputs when it solves with them (the settings
+    # this interface has: the yardsticks' tables carry other solvers' keys too)
+    own = {k: v for k, v in settings.items() if k in OSQP_DEFAULTS}
+    s = make_solver("osqp", own, getattr(alg, "_whiten", 0))
     s.setup(P, first["q"], first["A"], first["l"], first["u"], A_mask=alg.qp.A_mask)
 
     def solve(r: dict[str, Any]) -> np.ndarray | None:

@@ -691,8 +691,13 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
 
     import casadi as ca
 
-    if alg.qp is None or getattr(alg, "_backend", "osqp") != "osqp":
-        raise ValueError("the MPC C export needs the OSQP backend (solver.backend = 'osqp')")
+    if alg.qp is None:
+        raise ValueError("the MPC C export needs a configured MPC controller")
+    if getattr(alg, "_backend", "osqp") != "osqp":
+        # the generated solver is OSQP's: the same controller on the OSQP backend
+        params = alg.parameters
+        params["solver"]["backend"] = "osqp"
+        alg = type(alg)(alg.platform, alg.dt, alg.perception, params)
     if getattr(alg, "_predictor", "preview") != "preview":
         raise ValueError(f"the MPC C export covers the 'preview' predictor (the caller passes "
                          f"the preview, or NULL to hold the sample); got "

@@ -37,10 +37,12 @@ import numpy as np
 
 from ...perception.base import REST, IdentityPerception, PerceptionModel
 from ...platforms.base import Platform, PlatformCommand, PlatformState
+from ...qp import BACKENDS, DEFAULTS, OSQPSolver, QPResult, QPSolver
+from ...qp.piqp_qpif import PIQPSettings
 from ...signals import Sample, Trajectory
 from ..base import ConfigError, CueingAlgorithm
 from .model import LiftedModel, PredictionModel, make_blocks
-from .qp import OSQP_DEFAULTS, PIQP_DEFAULTS, CondensedQP, OSQPSolver, QPResult, make_solver
+from .qp import CondensedQP, make_solver
 from .rescue import RESCUE_DEFAULTS
 
 __all__ = ["MPCCueing", "solve_offline", "OfflinePlan"]
@@ -117,35 +119,31 @@ class MPCCueing(CueingAlgorithm):
         ``soft_penalty`` and ``terminal_penalty`` (weights of the squared slacks, in limit
         units).
     solver : table
-        ``backend`` (``"osqp"`` or ``"piqp"``), ``max_time_ms`` (a solve longer than this is
-        treated as a failure, as a time overrun; default 0 = none: the OSQP iteration cap bounds
-        the work instead, because a wall-clock limit also fires when the process is
-        preempted), ``whiten`` (bool, default true: the solver works in inputs whose Hessian
-        block is the identity, :mod:`~mpc_cueing.cueing.mpc.whiten`; on the hexapod this took
-        the worst first-move error of OSQP at eps 1e-4 from 5-10 % of ``a_max`` to about 1 %
-        and halved the iterations where the legs work near their limits), ``accept_inaccurate``
-        (bool, default true: a solve that stops at the iteration cap within OSQP's inaccurate
-        tolerance, "solved inaccurate", is applied; false: it falls back to the shifted plan.
-        Such a first move was up to 10 % of ``a_max`` off the exact one on the lap (oracle),
-        but falling back cost as much: slalom oracle 182 fallbacks against 6 and 5 commands
-        clamped by the safety layer against none, for a score of 3.043 against 3.047),
-        ``rescue`` (``"none"``, the default, or ``"piqp"``: a solve OSQP stops short on is
-        solved again by PIQP, :mod:`~mpc_cueing.cueing.mpc.rescue`, with
-        ``rescue_settings``; measured on the hexapod with the one-stage solve
-        (``osqp.coarse_eps = 0``), ``benchmarks/mpc_speed.py``: the worst first move 11.0 ->
-        1.2 % of ``a_max`` on the lap in oracle, fallbacks 13 -> 2 on the slalom in oracle,
-        but a rescued step costs OSQP's capped iterations plus 2.5-5 ms of PIQP, and the
-        worst steps rose to 10-15 ms; behind the default two-stage solve, whose uncertified
-        solves are rare, it has little left to do), ``osqp``, ``piqp`` and
-        ``rescue_settings`` (backend settings, see
-        :data:`~mpc_cueing.cueing.mpc.qp.OSQP_DEFAULTS` and
-        :data:`~mpc_cueing.cueing.mpc.rescue.RESCUE_DEFAULTS`). With OSQP on whitened
-        inputs a solve has two stages (``osqp.coarse_eps``, default 5e-3; 0 = one stage):
-        OSQP runs to the coarse tolerance, and the active set it found gives the exact
-        solution, certified by the optimality conditions
-        (:meth:`~mpc_cueing.cueing.mpc.whiten.WhitenedSolver.polish`); only an uncertified
-        solve goes on to ``eps_abs`` / ``eps_rel``. ``diagnostics()["certified"]`` counts
-        the certified solves, ``["second_stages"]`` the ones that went on.
+        ``backend``: ``"daqp"`` (the default: DAQP, a dual active-set method, exact and warm
+        started from the last working set; the faster of the two real-time backends on the
+        default problem, see ``benchmarks/README.md``), ``"osqp"`` (OSQP, ADMM on the sparse
+        problem, finished exactly by DAQP from its active set with ``osqp.finish = "daqp"``,
+        the default; the one for long horizons and many blocks, where the dense active-set
+        factorisation grows) or ``"piqp"`` (interior point; the reference).
+        ``max_time_ms``: the time budget of a solve, enforced inside it by the backend's own
+        time limit (its iteration cap bounds it too); a solve that runs out falls back
+        (default 5 ms, half the 100 Hz deadline; 0 = none). Not for ``piqp``, which is not a
+        real-time backend (its own ``time_limit`` setting rejects a late answer).
+        ``whiten`` (bool, default true: the solver works in inputs whose Hessian block is the
+        identity,
+        :mod:`~mpc_cueing.cueing.mpc.whiten`: OSQP converges where it would not, and DAQP's
+        own factorisation of the Hessian becomes a division). ``accept_inaccurate`` (bool,
+        default true: a solve that stops at OSQP's inaccurate tolerance is applied; false:
+        it falls back). ``rescue`` (``"none"``, the default, or ``"piqp"``: a solve OSQP stops
+        short on is solved again by PIQP, :mod:`~mpc_cueing.cueing.mpc.rescue`, with
+        ``rescue_settings``). ``daqp``, ``osqp``, ``piqp``, ``rescue_settings``: backend
+        settings (:mod:`mpc_cueing.qp`; unknown keys and bad values are refused by name).
+        Every answer is checked before anything keeps it (finite, inside its rows to
+        :attr:`MPCCueing.ANSWER_TOL`); a failure of any kind, an exception of the backend
+        included, falls back, is counted (``diagnostics()["solver_failures"]``,
+        ``["solver_exceptions"]``, ``["rejected_answers"]``) and resets the solver, so the
+        next step starts clean. ``diagnostics()["certified"]`` counts the solves OSQP's DAQP
+        finish made exact, ``["second_stages"]`` the ones where OSQP went on.
     predictor : table
         How the reference over the horizon is predicted: ``kind = "preview"`` uses the
         harness's preview window as given (oracle, hold or decay); ``kind = "decay"`` ignores
@@ -253,14 +251,15 @@ class MPCCueing(CueingAlgorithm):
                 "model_tilt_limit": 0.3,
             },
             "solver": {
-                "backend": "osqp",
-                "max_time_ms": 0.0,
+                "backend": "daqp",
+                "max_time_ms": 5.0,
                 "whiten": True,
                 "accept_inaccurate": True,
                 "rescue": "none",
                 "rescue_settings": dict(RESCUE_DEFAULTS),
-                "osqp": {k: v for k, v in OSQP_DEFAULTS.items()},
-                "piqp": dict(PIQP_DEFAULTS),
+                "daqp": dict(DEFAULTS["daqp"]),
+                "osqp": dict(DEFAULTS["osqp"]),
+                "piqp": dict(DEFAULTS["piqp"]),
             },
             "fallback": {"washout_frequency": 0.3},
             "linearisation": {"yaw_step": 0.05},
@@ -325,26 +324,27 @@ class MPCCueing(CueingAlgorithm):
         if tilt < 0 or not math.isfinite(tilt):
             raise ConfigError("mpc: constraints.tilt_rate_limit must be >= 0 rad/s (0 = none)")
         s = p["solver"]
-        if s["backend"] not in ("osqp", "piqp"):
-            raise ConfigError(f"mpc: solver.backend must be 'osqp' or 'piqp', got "
+        if s["backend"] not in BACKENDS:
+            raise ConfigError(f"mpc: solver.backend must be one of {', '.join(BACKENDS)}, got "
                               f"{s['backend']!r}")
-        if float(s["max_time_ms"]) < 0:
-            raise ConfigError("mpc: solver.max_time_ms must be >= 0 (0 = no limit)")
+        mt = s["max_time_ms"]
+        if isinstance(mt, bool) or not isinstance(mt, (int, float)) or not 0 <= mt < math.inf:
+            raise ConfigError(f"mpc: solver.max_time_ms must be a number >= 0 (0 = no limit), "
+                              f"got {mt!r}")
         for key in ("whiten", "accept_inaccurate"):
             if not isinstance(s[key], bool):
                 raise ConfigError(f"mpc: solver.{key} must be true or false, got {s[key]!r}")
         if s["rescue"] not in ("piqp", "none"):
             raise ConfigError(f"mpc: solver.rescue must be 'piqp' or 'none', got "
                               f"{s['rescue']!r}")
-        ce = s["osqp"].get("coarse_eps", 0.0)
-        if isinstance(ce, bool) or not isinstance(ce, (int, float)) or not ce >= 0:
-            raise ConfigError(f"mpc: solver.osqp.coarse_eps must be a number >= 0 (0 = one "
-                              f"stage), got {ce!r}")
-        for key, defaults in (("osqp", OSQP_DEFAULTS), ("piqp", PIQP_DEFAULTS),
-                              ("rescue_settings", RESCUE_DEFAULTS)):
-            bad = sorted(set(s[key]) - set(defaults))
-            if bad:
-                raise ConfigError(f"mpc: unknown solver.{key} setting(s) {', '.join(bad)}")
+        for key, cls in [(b, BACKENDS[b][0]) for b in BACKENDS] + [("rescue_settings", None)]:
+            try:
+                if cls is None:
+                    PIQPSettings.from_mapping({**RESCUE_DEFAULTS, **s[key]})
+                else:
+                    cls(s[key])
+            except ValueError as exc:
+                raise ConfigError(f"mpc: solver.{key}: {exc}") from None
         pr = p["predictor"]
         if pr["kind"] not in ("preview", "decay", "blend"):
             raise ConfigError(f"mpc: predictor.kind must be 'preview', 'decay' or 'blend', "
@@ -413,9 +413,13 @@ class MPCCueing(CueingAlgorithm):
             self._solver_hold.setup(self.qp_hold.P, np.zeros(self.qp.n), self._A, _finite(l),
                                     _finite(u), A_mask=self.qp.A_mask,
                                     P_mask=self.qp_hold.P_mask)
+        for solver in (self._solver, self._solver_hold):
+            if solver is not None and self._backend != "piqp":
+                solver.set_time_limit(self._max_time)
         # the two-stage OSQP inside each solver's wrappers, for the diagnostics' counts
         cores = {"preview": _osqp_of(self._solver), "hold": _osqp_of(self._solver_hold)}
         self._cores = {k: c for k, c in cores.items() if c is not None and c.two_stage}
+        self._z_buf = np.empty(self.qp.m)
         self._amax = self.platform.limits.acceleration[self.model.dofs]
         lim = self.platform.limits
         self._pos_lo = lim.position[self.model.dofs, 0]
@@ -470,7 +474,10 @@ class MPCCueing(CueingAlgorithm):
                                        "hold_predictions": 0, "status": {},
                                        "fallback_shifted_plan": 0, "fallback_washout": 0,
                                        "rejected_by_check": 0, "yaw_relinearisations": 0,
-                                       "certified": 0, "second_stages": 0}
+                                       "certified": 0, "second_stages": 0,
+                                       "solver_failures": 0, "solver_exceptions": 0,
+                                       "rejected_answers": 0, "time_limit_hits": 0}
+        self.last_exception: str | None = None
         self._iters: list[int] = []
         self._solve_ms: list[float] = []
         self._cpu_ms: list[float] = []
@@ -547,23 +554,32 @@ class MPCCueing(CueingAlgorithm):
         if active != self._active and self._x is not None:
             solver.warm_start(self._x)
         self._active = active
+        np.clip(l, -1e30, 1e30, out=l)
+        np.clip(u, -1e30, 1e30, out=u)
         t0, c0 = time.perf_counter(), time.thread_time()
-        solver.update(q=q, l=_finite(l), u=_finite(u), A=A, P=Pnew)
-        res = solver.solve()
+        try:
+            solver.update(q=q, l=l, u=u, A=A, P=Pnew)
+            res = solver.solve()
+        except Exception as exc:  # noqa: BLE001 - a backend's failure must not end the run
+            self._stats["solver_exceptions"] += 1
+            self.last_exception = f"{type(exc).__name__}: {exc}"
+            res = QPResult(None, "failed", 0, 0.0)
         if hold:
             self._stats["hold_solves"] += 1
         core = self._cores.get(active)
         if core is not None:
-            self._stats["certified"] += core.polished
+            self._stats["certified"] += core.finished
             self._stats["second_stages"] += core.stages >= 2
-        elapsed = time.perf_counter() - t0
-        self._cpu_ms.append((time.thread_time() - c0) * 1e3)
-        self._stats["solves"] += 1
         if self.fail_next > 0:
             self.fail_next -= 1
             res = QPResult(None, "failed", res.iterations, res.solve_time)
-        elif self._max_time and elapsed > self._max_time and res.ok:
-            res = QPResult(res.x, "time_limit", res.iterations, res.solve_time)
+        if res.ok and not self._valid_answer(res.x, l, u):
+            self._stats["rejected_answers"] += 1
+            res = QPResult(None, "failed", res.iterations, res.solve_time)
+        elapsed = time.perf_counter() - t0
+        self._cpu_ms.append((time.thread_time() - c0) * 1e3)
+        self._stats["solves"] += 1
+        self._stats["time_limit_hits"] += res.status == "time_limit"
         self.last_result = res
         st = self._stats["status"]
         st[res.status] = st.get(res.status, 0) + 1
@@ -593,6 +609,10 @@ class MPCCueing(CueingAlgorithm):
             else:
                 self._stats["rejected_by_check"] += 1
                 cmd = None
+        if not usable:
+            # whatever the solver holds (an iterate, a working set) must not seed the next
+            self._stats["solver_failures"] += 1
+            self._reset_solver(solver)
         if cmd is None:
             cmd = self._fallback(state)
         elif self._k == 0 and res.ok:
@@ -603,6 +623,31 @@ class MPCCueing(CueingAlgorithm):
         self._k += 1
         self._stats["steps"] += 1
         return cmd
+
+    #: Tolerance of :meth:`_valid_answer`, in row units (the rows are scaled to their limits):
+    #: far above any backend's own (OSQP's inaccurate answers are within 1e-3), far below
+    #: what a wrong answer does.
+    ANSWER_TOL = 1e-2
+
+    def _valid_answer(self, x: np.ndarray | None, l: np.ndarray, u: np.ndarray) -> bool:
+        """Whether a solver's answer may be kept: the right size, finite and inside every row
+        to :attr:`ANSWER_TOL` (the input box included). Cheap next to a solve (one product
+        with ``A``), and it runs before the answer reaches the move, the warm start or the
+        linearisations."""
+        if x is None or x.shape != (self.qp.n,) or not np.all(np.isfinite(x)):
+            return False
+        z = np.dot(self._A, x, out=self._z_buf)
+        tol = self.ANSWER_TOL
+        return bool(np.all(z >= l - tol) and np.all(z <= u + tol))
+
+    def _reset_solver(self, solver: QPSolver) -> None:
+        """Reset ``solver`` after a failure (an exception in the reset is counted, the solver
+        is rebuilt on the next failure's reset at the latest)."""
+        try:
+            solver.reset()
+        except Exception as exc:  # noqa: BLE001 - counted; the fallback is already applied
+            self._stats["solver_exceptions"] += 1
+            self.last_exception = f"{type(exc).__name__}: {exc}"
 
     def _blend(self, ref_dev: np.ndarray) -> np.ndarray:
         """The blend prediction (H * 6): the low-passed reference held, the rest decaying."""
@@ -849,6 +894,7 @@ def _per_channel(value: Any, key: str, positive: bool = False) -> np.ndarray:
 
 
 def _finite(v: np.ndarray) -> np.ndarray:
+    """``v`` with infinite bounds at the backends' common stand-in for them."""
     return np.clip(v, -1e30, 1e30)
 
 

@@ -1,452 +1,57 @@
-"""The MPC's quadratic program and the solvers behind one small interface.
+"""The MPC's condensed quadratic program (:class:`CondensedQP`) and the solver the controller
+builds for it (:func:`make_solver`).
 
-Problem form (every backend)::
-
-    minimise    1/2 x' P x + q' x
-    subject to  l <= A x <= u
-
-built once (``setup``); per step only ``q``, ``l``, ``u`` and the values of ``A`` (same
-sparsity) change (``update``). Backends:
-
-``osqp``
-    OSQP 1.x (ADMM, the toolkit's primary solver): vector updates keep the factorisation;
-    ``Ax`` updates refactor numerically with the symbolic factorisation kept. Warm started
-    from the previous solution. Behind the whitened solver
-    (:class:`~mpc_cueing.cueing.mpc.whiten.WhitenedSolver`) a solve has two stages: a coarse
-    tolerance, then the exact solution on OSQP's active set, certified by the optimality
-    conditions, or the tight tolerance where that fails (:class:`OSQPSolver`).
-``piqp``
-    PIQP (proximal interior point; sparse KKT by default, ``dense = true`` for the dense
-    one): the second backend and, at tight tolerances, the exact reference the tests and the
-    benchmark compare against.
-
-Both return a :class:`QPResult` with a normalised status string (``solved``,
-``solved_inaccurate``, ``max_iter``, ``time_limit``, ``infeasible``, ``failed``).
+The backends themselves (DAQP, OSQP, PIQP) live in :mod:`mpc_cueing.qp`, one module each;
+here they are composed for the cueing problem: in whitened inputs
+(:class:`~mpc_cueing.cueing.mpc.whiten.WhitenedSolver`) and, optionally, with a PIQP rescue
+of the solves OSQP stops short on (:class:`~mpc_cueing.cueing.mpc.rescue.RescuedSolver`).
 """
 
 from __future__ import annotations
 
 import math
-import time
-from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
 
+from ...qp import (
+    BACKENDS,
+    DAQP_DEFAULTS,
+    OSQP_DEFAULTS,
+    PIQP_DEFAULTS,
+    DAQPSolver,
+    OSQPSolver,
+    PIQPSolver,
+    QPResult,
+    QPSolver,
+    SparsePattern,
+    make_backend,
+)
 from .model import at_yaw
+from .rescue import RESCUE_DEFAULTS, RescuedSolver
+from .whiten import WhitenedSolver
 
-__all__ = ["QPResult", "QPSolver", "OSQPSolver", "PIQPSolver", "make_solver", "SparsePattern",
-           "OSQP_DEFAULTS", "PIQP_DEFAULTS"]
-
-#: OSQP settings chosen by measurement on the hexapod / Reid & Nahon problem (replayed QP
-#: sequences of the lane-change, the slalom and the lap, against a PIQP reference at 1e-9).
-#:
-#: ``coarse_eps`` (not an OSQP setting; 0 turns it off): the two-stage solve of
-#: :class:`OSQPSolver` behind a solver that can certify a solution (the whitened one,
-#: :meth:`~mpc_cueing.cueing.mpc.whiten.WhitenedSolver.polish`). Each solve first runs to
-#: this looser tolerance; the active set OSQP has found, corrected by a few dual active-set
-#: steps where it is wrong, then gives the exact solution by small linear solves, checked
-#: against every constraint and the signs of the multipliers.
-#: Only when that check fails does OSQP go on, warm, to ``eps_abs`` / ``eps_rel``, within
-#: the same ``max_iter`` in all. Closed loop on the hexapod (lap ``hold``, slalom
-#: ``oracle``, city ``hold``, bumpy road ``oracle``): the check passed on 99.6-100 % of the
-#: solves at 3e-3, 5e-3 and 1e-2 alike, with the same scores to four digits; 5e-3 took the
-#: median iterations from 60 / 80 (one stage at 1e-4) to 15 / 20 and the first moves to
-#: within 0.3 % of a_max of PIQP at 1e-9 (the worst had been 2.0 / 0.7 %). Per-step CPU,
-#: minimum of three interleaved runs: slalom ``oracle`` median 1.75 ms (one stage at 1e-4)
-#: -> 1.41 (3e-3) -> 1.23 (5e-3) -> 1.09 (1e-2); 1e-2 sent twice as many solves to the
-#: second stage and raised the 99th percentile (4.4 -> 5.8 ms). OSQP's own polishing
-#: (``polishing``) succeeded on only 3 solves in 4 at 1e-3 (its criterion is smaller
-#: residuals, not the optimality conditions), and the ones it failed were up to 5 % of a_max
-#: off in a closed-loop lap.
-#:
-#: eps 1e-4 keeps an unpolished first move within about 1 % of a_max at the median and p99
-#: (1e-5 doubled the iterations for little gain; 5e-4 without polishing halved them on the
-#: lap, but a closed-loop lap then had first moves 11 % off); adaptive rho re-estimated every
-#: 10 iterations (fewer tail iterations than 25 or OSQP's time-based default); OSQP's scaling
-#: 10 (4 saved 10-25 % of the iterations but doubled the lap's worst first-move error). The
-#: iteration cap bounds the worst step (about 27 us per iteration on the default
-#: 270-variable whitened problem): 200, against 300 before, took the worst CPU step over the
-#: lap and slalom runs from 12.7 to 10.8 ms for the same scores (one stage). With the two
-#: stages the worst step is a solve whose polish fails at ``coarse_eps`` and which goes on
-#: to the cap: the slalom ``oracle``'s, per-step minimum of three interleaved runs, was 9.2 /
-#: 7.6 / 6.5 ms at a cap of 200 / 180 / 160, with the same scores and every solve still
-#: ``solved`` at 160 (lap, slalom, city, step steer). With the dual active-set polish (which
-#: certifies from a worse guess) and the 3 s, 16-block horizon: 100, with the same scores,
-#: first moves (lap and slalom, both modes) and every solve ``solved``; slalom ``oracle``
-#: worst step 9.7 ms at 160, 7.7 at 120 and 7.0 at 90 (per-step minimum of three runs).
-#: Since the polish may take 60 steps at the first chance
-#: (:attr:`~mpc_cueing.cueing.mpc.whiten.WhitenedSolver.POLISH_STEPS_FIRST`), the second
-#: stage is rare (none in the fourteen runs of ``benchmarks/results/mpc_speed.md``) and the
-#: cap is a backstop. A capped solve reports ``max_iter`` or ``solved_inaccurate``; the
-#: controller falls back or applies it (``solver.accept_inaccurate``), or has PIQP solve it
-#: (``solver.rescue``).
-OSQP_DEFAULTS: dict[str, Any] = {
-    "eps_abs": 1e-4, "eps_rel": 1e-4, "max_iter": 100, "polishing": False, "coarse_eps": 5e-3,
-    "adaptive_rho": True, "adaptive_rho_interval": 10, "check_termination": 5,
-    "scaling": 10, "rho": 0.1, "sigma": 1e-6, "alpha": 1.6, "time_limit": 0.0,
-    "warm_starting": True,
-}
-#: PIQP settings (tight: the reference). The infeasibility tolerances: at PIQP 0.7's default
-#: of 1e-4 it declared primal infeasible, after about 9 iterations, 63 of the 400 closed-loop
-#: QPs of a lane change (3 s horizon; the soft rows' slack penalty puts 2e6 on the Hessian's
-#: diagonal next to 1), every one of them feasible (OSQP at 1e-9; HiGHS); at 1e-10 it solved
-#: all 400 (its cost scaling, ``preconditioner_scale_cost``, moved the failures to others).
-PIQP_DEFAULTS: dict[str, Any] = {"eps_abs": 1e-8, "eps_rel": 1e-9, "max_iter": 250,
-                                 "dense": False, "eps_primal_inf": 1e-10,
-                                 "eps_dual_inf": 1e-10}
-
-
-@dataclass
-class QPResult:
-    """Outcome of one solve.
-
-    Attributes
-    ----------
-    x : ndarray or None
-        Primal solution (None when the solver returned nothing usable).
-    status : str
-        ``solved``, ``solved_inaccurate``, ``max_iter``, ``time_limit``, ``infeasible``,
-        ``failed``, or ``rescued`` (stopped short and solved again by a second solver,
-        :mod:`~mpc_cueing.cueing.mpc.rescue`).
-    iterations : int
-    solve_time : float
-        Solver-reported time, s.
-    """
-
-    x: np.ndarray | None
-    status: str
-    iterations: int
-    solve_time: float
-
-    @property
-    def ok(self) -> bool:
-        """Whether the solution may be applied (solved, or solved to the inaccurate
-        tolerance)."""
-        return self.x is not None and self.status in ("solved", "solved_inaccurate",
-                                                      "rescued")
-
-
-class SparsePattern:
-    """A fixed CSC sparsity pattern over a dense matrix: ``values(dense)`` gives the CSC data
-    vector in the pattern's order, so updated values keep the structure (explicit zeros
-    included).
-
-    Parameters
-    ----------
-    mask : ndarray of bool, shape (m, n)
-        Structural nonzeros.
-    """
-
-    def __init__(self, mask: np.ndarray) -> None:
-        mask = np.asarray(mask, dtype=bool)
-        self.shape = mask.shape
-        cols, rows = np.nonzero(mask.T)  # column-major order
-        self.rows, self.cols = rows, cols
-        counts = np.bincount(cols, minlength=mask.shape[1])
-        self.indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-
-    def values(self, dense: np.ndarray) -> np.ndarray:
-        """The CSC data of ``dense`` on the pattern."""
-        return np.ascontiguousarray(dense[self.rows, self.cols])
-
-    def matrix(self, dense: np.ndarray) -> sp.csc_matrix:
-        """``dense`` as a CSC matrix with exactly this pattern."""
-        return sp.csc_matrix((self.values(dense), self.rows.astype(np.int64), self.indptr),
-                             shape=self.shape)
-
-
-class QPSolver(ABC):
-    """The small interface the controller talks to.
-
-    Parameters
-    ----------
-    settings : dict
-        Backend settings (merged over the backend's defaults).
-    """
-
-    name: str = ""
-
-    def __init__(self, settings: dict[str, Any] | None = None) -> None:
-        self.settings = dict(settings or {})
-
-    @abstractmethod
-    def setup(self, P: np.ndarray, q: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray,
-              A_mask: np.ndarray | None = None, P_mask: np.ndarray | None = None) -> None:
-        """Build the solver for dense ``P`` (symmetric), ``A`` with the structure ``A_mask``
-        (default: the nonzeros of ``A``) and ``P`` with the upper-triangular structure
-        ``P_mask`` (default: the nonzeros of ``P``'s upper triangle)."""
-
-    @abstractmethod
-    def update(self, q: np.ndarray | None = None, l: np.ndarray | None = None,
-               u: np.ndarray | None = None, A: np.ndarray | None = None,
-               P: np.ndarray | None = None) -> None:
-        """Change the vectors, and the values of ``A`` and ``P`` (dense, on the setup's
-        structures)."""
-
-    @abstractmethod
-    def solve(self) -> QPResult:
-        """Solve the current problem (warm started where the backend can)."""
-
-    def warm_start(self, x: np.ndarray, y: np.ndarray | None = None) -> None:  # noqa: B027
-        """Start the next solve from ``x`` (and duals ``y``) where supported."""
-
-
-class OSQPSolver(QPSolver):
-    """OSQP 1.x behind :class:`QPSolver` (see the module docstring).
-
-    Two-stage solves: when ``coarse_eps`` (:data:`OSQP_DEFAULTS`) is looser than ``eps_abs``
-    / ``eps_rel`` and a ``polisher`` is set (a callable ``(x, y, last) -> x or None`` that
-    returns the exact solution of the current problem from an approximate primal-dual pair,
-    or None when it cannot certify one; ``last``: OSQP will not go on), OSQP first runs to
-    ``coarse_eps`` and the polisher is tried. When it fails, OSQP goes on from where it
-    stopped to the tight tolerance, with the iterations left of ``max_iter``, and the
-    polisher is tried again. A certified solution is ``solved``, whatever OSQP's
-    status; otherwise the status is the tight tolerance's: OSQP's own at the tight
-    tolerance, or, when the iterations ran out at a looser one, ``solved_inaccurate`` if that
-    was within ten times the tight tolerance (OSQP's own meaning of the word) and
-    ``max_iter`` if not. Without a polisher the solve is OSQP's, at the tight tolerance.
-    """
-
-    name = "osqp"
-    #: fewest iterations worth starting the second stage with
-    MIN_SECOND_STAGE = 10
-
-    def __init__(self, settings: dict[str, Any] | None = None) -> None:
-        super().__init__(settings)
-        #: see the class docstring; set before ``setup``
-        self.polisher: Any = None
-        #: the stages of the last solve (1 or 2) and whether its answer was certified
-        self.stages, self.polished = 0, False
-
-    def setup(self, P: np.ndarray, q: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray,
-              A_mask: np.ndarray | None = None, P_mask: np.ndarray | None = None) -> None:
-        import osqp
-
-        self._osqp = osqp
-        st = {**OSQP_DEFAULTS, **self.settings}
-        coarse = st.pop("coarse_eps")
-        if not isinstance(coarse, (int, float)) or not (math.isfinite(coarse) and coarse >= 0):
-            raise ValueError(f"osqp: coarse_eps must be a number >= 0 (0 = one stage), got "
-                             f"{coarse!r}")
-        self._max_iter = int(st["max_iter"])
-        self._tight = {"eps_abs": st["eps_abs"], "eps_rel": st["eps_rel"]}
-        self._two_stage = (self.polisher is not None
-                           and coarse > max(st["eps_abs"], st["eps_rel"]))
-        self._coarse = {"eps_abs": float(coarse), "eps_rel": float(coarse)}
-        self._tight_max = max(st["eps_abs"], st["eps_rel"])
-        if self._two_stage:
-            st.update(self._coarse)
-        self._pattern = SparsePattern(A != 0 if A_mask is None else A_mask)
-        self._P_pattern = _upper_pattern(P, P_mask)
-        self._solver = osqp.OSQP()
-        kw = {k: v for k, v in st.items() if not (k == "time_limit" and not v)}
-        self._solver.setup(self._P_pattern.matrix(P), np.asarray(q, float),
-                           self._pattern.matrix(A),
-                           np.asarray(l, float), np.asarray(u, float), verbose=False, **kw)
-        S = osqp.SolverStatus
-        self._status = {
-            S.OSQP_SOLVED: "solved", S.OSQP_SOLVED_INACCURATE: "solved_inaccurate",
-            S.OSQP_MAX_ITER_REACHED: "max_iter", S.OSQP_TIME_LIMIT_REACHED: "time_limit",
-            S.OSQP_PRIMAL_INFEASIBLE: "infeasible",
-            S.OSQP_PRIMAL_INFEASIBLE_INACCURATE: "infeasible",
-            S.OSQP_DUAL_INFEASIBLE: "infeasible", S.OSQP_DUAL_INFEASIBLE_INACCURATE: "infeasible",
-        }
-
-    @property
-    def two_stage(self) -> bool:
-        """Whether solves run in two stages (see the class docstring)."""
-        return self._two_stage
-
-    def update(self, q: np.ndarray | None = None, l: np.ndarray | None = None,
-               u: np.ndarray | None = None, A: np.ndarray | None = None,
-               P: np.ndarray | None = None) -> None:
-        kw: dict[str, Any] = {}
-        if q is not None:
-            kw["q"] = q
-        if l is not None:
-            kw["l"] = l
-        if u is not None:
-            kw["u"] = u
-        if A is not None:
-            kw["Ax"] = self._pattern.values(A)
-        if P is not None:
-            kw["Px"] = self._P_pattern.values(P)
-        if kw:
-            self._solver.update(**kw)
-
-    def warm_start(self, x: np.ndarray, y: np.ndarray | None = None) -> None:
-        if y is None:
-            self._solver.warm_start(x=x)
-        else:
-            self._solver.warm_start(x=x, y=y)
-
-    def tight_settings(self) -> dict[str, Any]:
-        """Put the solver at its tight tolerance, one stage (for the C export, which has no
-        polisher), and return what :meth:`restore_settings` needs to undo it."""
-        if not self._two_stage:
-            return {}
-        self._solver.update_settings(**self._tight)
-        return dict(self._coarse)
-
-    def restore_settings(self, saved: dict[str, Any]) -> None:
-        """Undo :meth:`tight_settings`."""
-        if saved:
-            self._solver.update_settings(**saved)
-
-    def _one(self) -> tuple[Any, str]:
-        r = self._solver.solve(raise_error=False)
-        return r, self._status.get(r.info.status_val, "failed")
-
-    def _polish(self, r: Any, last: bool) -> np.ndarray | None:
-        if r.x is None or r.y is None or not (np.all(np.isfinite(r.x))
-                                              and np.all(np.isfinite(r.y))):
-            return None
-        return self.polisher(np.asarray(r.x), np.asarray(r.y), last)
-
-    def _short(self, status: str) -> str:
-        """The status, at the tight tolerance, of an uncertified first stage that has no
-        iterations left to go on with."""
-        if status == "solved" and self._coarse["eps_abs"] <= 10 * self._tight_max:
-            return "solved_inaccurate"  # OSQP's meaning: within ten times the tolerance
-        return "max_iter" if status in ("solved", "solved_inaccurate") else status
-
-    def solve(self) -> QPResult:
-        r, status = self._one()
-        iters, t = int(r.info.iter), float(r.info.solve_time)
-        self.stages, self.polished = 1, False
-        x_pol = None
-        if self._two_stage and status != "infeasible":
-            left = self._max_iter - iters
-            go_on = left >= self.MIN_SECOND_STAGE
-            x_pol = self._polish(r, last=not go_on)
-            if x_pol is None and not go_on:
-                status = self._short(status)
-            elif x_pol is None:
-                # a tolerance between the coarse and the tight one changed nothing measurable:
-                # the solves whose polish fails at 5e-3 take OSQP 130-190 iterations to 7e-4
-                self._solver.update_settings(**self._tight, max_iter=left)
-                try:
-                    r, status = self._one()
-                finally:
-                    self._solver.update_settings(**self._coarse, max_iter=self._max_iter)
-                iters += int(r.info.iter)
-                t += float(r.info.solve_time)
-                self.stages = 2
-                if status != "infeasible":
-                    x_pol = self._polish(r, last=True)
-        #: OSQP's info of the last solve (of its last stage: iterations, rho updates, times)
-        self.info = r.info
-        if x_pol is not None:
-            self.polished = True
-            return QPResult(np.array(x_pol), "solved", iters, t)
-        x = None
-        if r.x is not None and np.all(np.isfinite(r.x)):
-            x = np.array(r.x)
-        return QPResult(x, status, iters, t)
-
-
-class PIQPSolver(QPSolver):
-    """PIQP (proximal interior point; sparse KKT, or dense with ``dense = true``) behind
-    :class:`QPSolver`."""
-
-    name = "piqp"
-
-    def setup(self, P: np.ndarray, q: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray,
-              A_mask: np.ndarray | None = None, P_mask: np.ndarray | None = None) -> None:
-        import piqp
-
-        self._piqp = piqp
-        st = {**PIQP_DEFAULTS, **self.settings}
-        self._dense = bool(st.pop("dense"))
-        self._solver = piqp.DenseSolver() if self._dense else piqp.SparseSolver()
-        self._solver.settings.verbose = False
-        for k, v in st.items():
-            setattr(self._solver.settings, k, v)
-        if self._dense:
-            self._solver.setup(np.asfortranarray(P), np.asarray(q, float), None, None,
-                               np.asfortranarray(A), self._inf(l), self._inf(u))
-        else:
-            self._pattern = SparsePattern(A != 0 if A_mask is None else A_mask)
-            self._P_pattern = _upper_pattern(P, P_mask)
-            self._solver.setup(self._P_pattern.matrix(P), np.asarray(q, float), None, None,
-                               self._pattern.matrix(A),
-                               self._inf(l), self._inf(u))
-
-    @staticmethod
-    def _inf(v: np.ndarray) -> np.ndarray:
-        v = np.asarray(v, float).copy()
-        v[v > 1e19] = np.inf
-        v[v < -1e19] = -np.inf
-        return v
-
-    def update(self, q: np.ndarray | None = None, l: np.ndarray | None = None,
-               u: np.ndarray | None = None, A: np.ndarray | None = None,
-               P: np.ndarray | None = None) -> None:
-        kw: dict[str, Any] = {}
-        if P is not None:
-            kw["P"] = (np.asfortranarray(P) if self._dense else self._P_pattern.matrix(P))
-        if q is not None:
-            kw["c"] = np.asarray(q, float)
-        if l is not None:
-            kw["h_l"] = self._inf(l)
-        if u is not None:
-            kw["h_u"] = self._inf(u)
-        if A is not None:
-            kw["G"] = (np.asfortranarray(A) if self._dense else self._pattern.matrix(A))
-        if kw:
-            self._solver.update(**kw)
-
-    def solve(self) -> QPResult:
-        t0 = time.perf_counter()
-        st = self._solver.solve()
-        dt = time.perf_counter() - t0
-        piqp = self._piqp
-        status = {piqp.PIQP_SOLVED: "solved", piqp.PIQP_MAX_ITER_REACHED: "max_iter",
-                  piqp.PIQP_PRIMAL_INFEASIBLE: "infeasible",
-                  piqp.PIQP_DUAL_INFEASIBLE: "infeasible"}.get(st, "failed")
-        res = self._solver.result
-        x = np.array(res.x)
-        if not np.all(np.isfinite(x)):
-            x = None
-        # the row duals in OSQP's sign convention (positive on an active upper bound), for
-        # warm starting a first-order solver from this solution
-        self.y = np.array(res.z_u) - np.array(res.z_l)
-        return QPResult(x, status, int(res.info.iter), dt)
-
-
-def _upper_pattern(P: np.ndarray, P_mask: np.ndarray | None) -> SparsePattern:
-    """The upper-triangular structure of ``P``: ``P_mask``'s, else ``P``'s nonzeros (the
-    diagonal always: a proximal or ADMM solver may add to it)."""
-    mask = (np.asarray(P) != 0) if P_mask is None else np.asarray(P_mask, dtype=bool)
-    mask = np.triu(mask) | np.eye(mask.shape[0], dtype=bool)
-    return SparsePattern(mask)
-
-
-_BACKENDS: dict[str, type[QPSolver]] = {"osqp": OSQPSolver, "piqp": PIQPSolver}
+__all__ = ["QPResult", "QPSolver", "OSQPSolver", "PIQPSolver", "DAQPSolver", "make_solver",
+           "SparsePattern", "OSQP_DEFAULTS", "PIQP_DEFAULTS", "DAQP_DEFAULTS", "CondensedQP",
+           "perceived_discount"]
 
 
 def make_solver(backend: str, settings: dict[str, Any] | None = None,
                 whiten: int = 0, rescue: dict[str, Any] | None = None) -> QPSolver:
-    """A solver by name (``osqp`` or ``piqp``); with ``whiten > 0``, one that solves the
-    problem with its first ``whiten`` variables whitened
-    (:class:`~mpc_cueing.cueing.mpc.whiten.WhitenedSolver`); with ``rescue`` (PIQP settings
-    over :data:`~mpc_cueing.cueing.mpc.rescue.RESCUE_DEFAULTS`), one whose solves that stop
-    short are solved again by PIQP (:class:`~mpc_cueing.cueing.mpc.rescue.RescuedSolver`)."""
-    try:
-        solver = _BACKENDS[backend](settings)
-    except KeyError:
+    """A solver by name (``daqp``, ``osqp`` or ``piqp``, :data:`mpc_cueing.qp.BACKENDS`);
+    with ``whiten > 0``, one that solves the problem with its first ``whiten`` variables
+    whitened (:class:`~mpc_cueing.cueing.mpc.whiten.WhitenedSolver`); with ``rescue`` (PIQP
+    settings over :data:`~mpc_cueing.cueing.mpc.rescue.RESCUE_DEFAULTS`), one whose solves
+    that stop short are solved again by PIQP
+    (:class:`~mpc_cueing.cueing.mpc.rescue.RescuedSolver`)."""
+    if backend not in BACKENDS:
         raise ValueError(f"unknown QP backend {backend!r}; expected one of "
-                         f"{', '.join(_BACKENDS)}") from None
+                         f"{', '.join(BACKENDS)}")
+    solver = make_backend(backend, settings)
     if whiten:
-        from .whiten import WhitenedSolver
-
         solver = WhitenedSolver(solver, whiten)
     if rescue is not None:
-        from .rescue import RESCUE_DEFAULTS, RescuedSolver
-
         solver = RescuedSolver(solver, PIQPSolver({**RESCUE_DEFAULTS, **rescue}))
     return solver
 

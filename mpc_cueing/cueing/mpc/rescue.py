@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from .qp import QPResult, QPSolver
+from ...qp import QPResult, QPSolver
 
 __all__ = ["RescuedSolver", "RESCUE_DEFAULTS"]
 
@@ -78,6 +78,13 @@ class RescuedSolver(QPSolver):
 
     def warm_start(self, x: np.ndarray, y: np.ndarray | None = None) -> None:
         self.first.warm_start(x, y)
+
+    def reset(self) -> None:
+        self.first.reset()
+
+    def set_time_limit(self, seconds: float) -> None:
+        self.first.set_time_limit(seconds)
+        self.rescue.set_time_limit(seconds)
 
     def solve(self) -> QPResult:
         r = self.first.solve()
