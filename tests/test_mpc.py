@@ -429,3 +429,25 @@ def test_an_inaccurate_solve_falls_back_unless_accepted():
     assert out[False]["status"]["solved_inaccurate"] == out[True]["status"]["solved_inaccurate"]
     assert out[False]["fallbacks"] >= out[False]["status"]["solved_inaccurate"] - 1
     assert out[True]["fallbacks"] == 0
+
+
+def test_the_real_time_path_runs_on_one_blas_thread():
+    """The controller pins the process's BLAS to one thread when a run starts, and the
+    harness keeps one thread inside its loop."""
+    from threadpoolctl import threadpool_limits
+
+    from mpc_cueing._threads import blas_threads
+
+    plat = load_platform("rpz-3dof")
+    seen = []
+    alg = MPCCueing(plat, DT, None, {"horizon": 0.5, "n_blocks": 5, "first_block": 0.05})
+    step = alg.step
+
+    def watching_step(*args):
+        seen.append(max(blas_threads(), default=1))
+        return step(*args)
+
+    alg.step = watching_step
+    with threadpool_limits(limits=2, user_api="blas"):
+        simulate(alg, plat, _busy_reference(20), None, preview="hold")
+    assert seen and max(seen) == 1

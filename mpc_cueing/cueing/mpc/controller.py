@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from ..._threads import pin_blas_threads
 from ...perception.base import REST, IdentityPerception, PerceptionModel
 from ...platforms.base import Platform, PlatformCommand, PlatformState
 from ...qp import BACKENDS, DEFAULTS, OSQPSolver, QPResult, QPSolver
@@ -484,6 +485,10 @@ class MPCCueing(CueingAlgorithm):
         self.last_result: QPResult | None = None
 
     def reset(self, initial: Sample, state: PlatformState) -> None:
+        """Start a run from ``initial`` and ``state``; pins the process's BLAS to one thread
+        (:func:`mpc_cueing._threads.pin_blas_threads`): the step's products are small, and a
+        woken BLAS thread that is not scheduled stalls the step past its deadline."""
+        pin_blas_threads()
         self._reset_internal(initial, state)
 
     # ------------------------------------------------------------------ step
