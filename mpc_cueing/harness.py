@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from ._threads import single_threaded_blas
 from ._version import __version__
 from .constants import CHANNELS, POSE_NAMES
 from .cueing.base import ConfigError, CueingAlgorithm
@@ -258,6 +259,10 @@ def simulate(algorithm: CueingAlgorithm, platform: Platform, trajectory: Traject
     gc_was_on = gc.isenabled()
     if hold_gc:
         gc.disable()
+    # one BLAS thread in the loop, as on a real-time rig (a woken BLAS thread that is not
+    # scheduled stalls the step); the previous counts come back after
+    blas = single_threaded_blas()
+    blas.__enter__()
     try:
         for k in range(n):
             sample = trajectory.sample(k)
@@ -274,6 +279,7 @@ def simulate(algorithm: CueingAlgorithm, platform: Platform, trajectory: Traject
             if bar is not None and k % 100 == 0:
                 bar.update(min(100, n - k))
     finally:
+        blas.__exit__(None, None, None)
         if gc_was_on:
             gc.enable()
     if bar is not None:
