@@ -100,6 +100,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     platform = load_platform(args.platform)
     perception = get_perception(args.perception)
     alg = make_algorithm(args.algorithm, platform, traj.dt, perception, config=args.config)
+    if args.solver is not None:
+        if "solver" not in alg.parameters or "backend" not in alg.parameters["solver"]:
+            raise UserError(f"--solver: the {args.algorithm} algorithm has no QP solver "
+                            f"(it is an option of --algorithm mpc)")
+        params = alg.parameters
+        params["solver"]["backend"] = args.solver
+        alg = make_algorithm(args.algorithm, platform, traj.dt, perception, parameters=params)
     for out in (args.output, args.metrics, args.plot):
         if out and not Path(out).parent.exists():
             raise UserError(f"{out}: the folder {Path(out).parent} does not exist")
@@ -180,6 +187,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--config", metavar="FILE.toml", help="algorithm parameters (TOML or export)")
     s.add_argument("--preview", choices=["oracle", "hold", "decay"], default="hold",
                    help="how the future reference is predicted (default hold: real time)")
+    s.add_argument("--solver", choices=["daqp", "osqp", "piqp"], default=None,
+                   help="the MPC's QP backend (default: the configuration's, daqp)")
     s.add_argument("--perception", default="reid-nahon", help="perception model")
     s.add_argument("--actuator", default="ideal", help="actuator model of the platform")
     s.add_argument("--output", required=True, metavar="out.csv")
@@ -220,12 +229,14 @@ def _add_extra_commands(sub: Any) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``mpc-cueing`` console script."""
+    from ._threads import pin_blas_threads
     from .cueing.base import ConfigError
     from .platforms.base import PlatformError
     from .signals import TrajectoryError
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    pin_blas_threads()  # one BLAS thread: the real-time path's (see mpc_cueing._threads)
     try:
         return int(args.func(args) or 0)
     except (UserError, TrajectoryError, ConfigError, PlatformError, ValueError,
