@@ -10,7 +10,11 @@ Method
    default horizon on platforms of different DOF counts. Per run: the step time (the
    harness's wall time of ``step``: update + solve), its median, p99 and max; the QP time
    alone; OSQP iterations; the real-time factor of the whole run (simulated time / wall time,
-   perception and metrics included).
+   perception and metrics included). Every run is a plain single run, exactly as a user's:
+   per step the median, p99, p99.9 and max and the counts of steps over 5 ms and 10 ms, wall
+   and CPU (no minimum over repeated runs, which would remove what a user sees). At the
+   default horizon the other real-time backend and the classical washout (the noise floor
+   of the machine's timing) run on the same input in the same process.
 2. *Yardsticks.* During the reference run a recorder wrapped around the controller's solver
    keeps a contiguous window of the QPs it solved (``P`` is constant; ``q``, ``l``, ``u`` and
    the actuator rows of ``A`` change per step) with the in-run OSQP time of each. The same QPs
@@ -98,7 +102,7 @@ class SpeedConfig:
         if suite.platforms:
             cfg.platform = suite.platforms[0]
         if not full:
-            cfg.horizons = [1.0, 2.0, 4.0]
+            cfg.horizons = [1.0, 3.0]  # (3 s: the default, whose run carries the targets)
             cfg.n_record = 80
             cfg.max_duration = 10.0
         return cfg
@@ -285,7 +289,8 @@ def _run_mpc(cfg: SpeedConfig, platform_name: str, parameters: dict[str, Any] | 
     d = m.get("diagnostics", {})
     out = {"status": "ok", "platform": platform_name, "dofs": len(platform.dofs),
            "n_variables": d.get("n_variables"), "n_constraints": d.get("n_constraints"),
-           "step_ms": m["solve_ms"], "step_cpu_ms": _stats(cpu_ms), "qp_ms": d.get("qp_ms"),
+           "step_ms": _stats(res.solve_ms, steps=True), "step_cpu_ms": _stats(cpu_ms, steps=True),
+           "qp_ms": d.get("qp_ms"), "backend": d.get("backend"),
            "iterations": d.get("iterations"),
            "fallbacks": d.get("fallbacks"), "status_counts": d.get("status"),
            "real_time_factor": m["real_time_factor"], "build_s": build_s,
@@ -653,14 +658,21 @@ def _move_err(alg: Any, x: np.ndarray | None, x_ref: np.ndarray | None,
     return float(np.max(d / scale))
 
 
-def _stats(v: Any, nan_ok: bool = False) -> dict[str, float | None]:
+def _stats(v: Any, nan_ok: bool = False, steps: bool = False) -> dict[str, Any]:
+    """Median, p99 and max of ``v``; with ``steps`` (per-step times, ms) also p99.9 and the
+    counts of steps over 5 ms and 10 ms (the 100 Hz deadline)."""
     a = np.asarray(v, float)
     if nan_ok:
         a = a[np.isfinite(a)]
     if a.size == 0:
         return {"median": None, "p99": None, "max": None}
-    return {"median": float(np.median(a)), "p99": float(np.percentile(a, 99)),
-            "max": float(a.max())}
+    out: dict[str, Any] = {"median": float(np.median(a)), "p99": float(np.percentile(a, 99)),
+                           "max": float(a.max())}
+    if steps:
+        out["p99.9"] = float(np.percentile(a, 99.9))
+        out["over_5ms"] = int(np.count_nonzero(a > 5.0))
+        out["over_10ms"] = int(np.count_nonzero(a > 10.0))
+    return out
 
 
 # ---------------------------------------------------------------------- the suite
@@ -676,7 +688,7 @@ def run_speed(cfg: SpeedConfig, progress: bool | None = None) -> dict[str, Any]:
         progress = sys.stderr.isatty()
     t0 = time.perf_counter()
     doc: dict[str, Any] = {"config": cfg, "machine": machine_description(), "horizon": [],
-                           "dofs": [], "yardsticks": None, "skipped": [],
+                           "dofs": [], "backends": [], "yardsticks": None, "skipped": [],
                            "load_start": _load()}
     if "mpc" not in algorithm_names():
         doc["skipped"].append("the mpc algorithm is not registered: nothing to time")
@@ -709,15 +721,16 @@ def run_speed(cfg: SpeedConfig, progress: bool | None = None) -> dict[str, Any]:
             continue
         r = _run_mpc(cfg, plat, params, record=record)
         rec, alg = r.pop("_recorder", None), r.pop("_alg", None)
-        cpu = r.pop("_cpu", None)
-        if (kind == "horizon" and plat == cfg.platform and cpu and r.get("status") == "ok"
+        r.pop("_cpu", None)
+        if (kind == "horizon" and plat == cfg.platform and r.get("status") == "ok"
                 and abs((params or {}).get("horizon", -1.0) - h0) < 1e-9):
-            # the targets' run again: a step's minimum over two identical runs is its own
-            # cost, without this shared machine's random spikes on single steps
-            again = _run_mpc(cfg, plat, params)
-            cpu2 = again.pop("_cpu", None)
-            if again.get("status") == "ok" and cpu2 and len(cpu2) == len(cpu):
-                r["step_cpu_ms_min_of_2_runs"] = _stats(np.minimum(cpu, cpu2))
+            # in the same run, one after the other: the other real-time backend on the same
+            # problem, and the classical washout, the noise floor of this machine's timing
+            r["classical"] = _run_classical(cfg, plat)
+            other = _run_mpc(cfg, plat, _other_backend(params))
+            other.pop("_cpu", None)
+            other["horizon_s"] = h0
+            doc["backends"].append(other)
         if kind != "yardstick":
             r["horizon_s"] = (params or {}).get("horizon", 2.0)
             doc[kind].append(r)
@@ -733,6 +746,42 @@ def run_speed(cfg: SpeedConfig, progress: bool | None = None) -> dict[str, Any]:
     return doc
 
 
+def _other_backend(params: dict[str, Any] | None) -> dict[str, Any]:
+    """``params`` on the real-time backend that is not the default one."""
+    default = _mpc_defaults().get("solver", {}).get("backend", "daqp")
+    other = "osqp" if default != "osqp" else "daqp"
+    p = dict(params or {})
+    p["solver"] = {**p.get("solver", {}), "backend": other}
+    return p
+
+
+def _run_classical(cfg: SpeedConfig, platform_name: str) -> dict[str, Any]:
+    """The classical washout's per-step wall and CPU times on the same input (the noise
+    floor of the MPC's times: it does next to nothing per step)."""
+    from ..cueing.registry import make_algorithm
+    from ..harness import simulate
+    from ..perception import get_perception
+    from ..platforms import load_platform
+    from .runner import load_trajectory
+
+    traj = load_trajectory(cfg.scenario, cfg.dt, cfg.input_path, cfg.max_duration)
+    platform, perception = load_platform(platform_name), get_perception(cfg.perception)
+    alg = make_algorithm("classical", platform, traj.dt, perception)
+    cpu_ms: list[float] = []
+    step = alg.step
+
+    def timed_step(sample: Any, preview: Any, state: Any) -> Any:
+        c0 = time.thread_time()
+        out = step(sample, preview, state)
+        cpu_ms.append((time.thread_time() - c0) * 1e3)
+        return out
+
+    alg.step = timed_step
+    res = simulate(alg, platform, traj, perception, preview="hold", progress=False)
+    return {"step_ms": _stats(res.solve_ms, steps=True), "step_cpu_ms": _stats(cpu_ms,
+                                                                               steps=True)}
+
+
 def _load() -> float | None:
     """The 1-minute load average (None where the OS has none)."""
     try:
@@ -742,42 +791,43 @@ def _load() -> float | None:
 
 
 def speed_targets(doc: dict[str, Any]) -> str | None:
-    """Issue 7's timing targets on the reference platform at the default horizon: step median
-    <= 2 ms, worst <= 10 ms; the first applied input within 2 % of its limit of a tight
-    solution. The step times of a single run include the machine's random spikes (on the
-    shared 2-core machine of the committed results, single steps are sometimes several ms
-    slower, in CPU time too, than the same step of an identical run); the per-step minimum
-    over two identical runs of the default is each step's own cost, as
-    ``benchmarks/mpc_speed.py`` measures it."""
+    """The real-time targets on the reference platform at the default horizon, measured in
+    plain single runs (what a user's run sees, the machine's spikes included; the
+    classical's times in the same run are the noise floor): default backend median <= 0.5
+    ms, p99.9 <= 2 ms, no step over 5 ms; OSQP median <= 1 ms, no step over 5 ms; the first
+    applied input within 1e-6 of its limit of a tight solution."""
     cfg: SpeedConfig = doc["config"]
     h0 = float(_mpc_defaults().get("horizon", 2.0))
     run = next((r for r in doc["horizon"] if r.get("status") == "ok"
                 and abs(r.get("horizon_s", -1) - h0) < 1e-9), None)
     if run is None:
-        run = next((r for r in doc["dofs"] if r.get("status") == "ok"
-                    and r.get("platform") == cfg.platform), None)
-    if run is None:
         return None
     body = []
-    cpu = run.get("step_cpu_ms") or {}
-    cpu2 = run.get("step_cpu_ms_min_of_2_runs") or {}
-    for what, v, lim in (("step time median (ms, wall)", run["step_ms"]["median"], 2.0),
-                         ("step time worst (ms, wall)", run["step_ms"]["max"], 10.0),
-                         ("step time median (ms, CPU)", cpu.get("median"), 2.0),
-                         ("step time worst (ms, CPU)", cpu.get("max"), 10.0),
-                         ("step time median (ms, CPU, per-step minimum of 2 runs)",
-                          cpu2.get("median"), 2.0),
-                         ("step time worst (ms, CPU, per-step minimum of 2 runs)",
-                          cpu2.get("max"), 10.0)):
-        if v is not None:
-            body.append([what, fmt(v), fmt(lim), "yes" if v <= lim else "no"])
+    runs = [run] + [r for r in doc.get("backends", []) if r.get("status") == "ok"]
+    for r in runs:
+        b = r.get("backend", "?")
+        med_lim = 0.5 if b == "daqp" else 1.0
+        for clock in ("step_ms", "step_cpu_ms"):
+            st = r.get(clock) or {}
+            what = "wall" if clock == "step_ms" else "CPU"
+            checks = [(f"{b}: step median (ms, {what})", st.get("median"), med_lim),
+                      (f"{b}: steps over 5 ms ({what})", st.get("over_5ms"), 0)]
+            if b == "daqp":
+                checks.insert(1, (f"{b}: step p99.9 (ms, {what})", st.get("p99.9"), 2.0))
+            for what_, v, lim in checks:
+                if v is not None:
+                    body.append([what_, fmt(v), fmt(lim), "yes" if v <= lim else "no"])
+    c = (run.get("classical") or {}).get("step_ms") or {}
+    if c:
+        body.append(["classical (noise floor): step median / p99.9 / max (ms, wall)",
+                     f"{fmt(c['median'])} / {fmt(c['p99.9'])} / {fmt(c['max'])}", "", ""])
     y = doc.get("yardsticks") or {}
     fe = ((y.get("routes") or {}).get("osqp (in-run)") or {}).get("first_move_error") or {}
     if fe.get("max") is not None:
-        body.append(["first move vs tight PIQP, worst (% of the acceleration limit)",
-                     f"{100 * fe['max']:.3g}", "2", "yes" if fe["max"] <= 0.02 else "no"])
-    return (f"## MPC timing targets (issue 7) on {cfg.platform}, horizon {h0:g} s\n\n"
-            + markdown_table(["target", "measured", "limit", "met"], body))
+        body.append(["first move vs tight PIQP, worst (fraction of the acceleration limit)",
+                     f"{fe['max']:.3g}", "1e-6", "yes" if fe["max"] <= 1e-6 else "no"])
+    return (f"## MPC real-time targets on {cfg.platform}, horizon {h0:g} s (plain single "
+            f"runs)\n\n" + markdown_table(["target", "measured", "limit", "met"], body))
 
 
 def speed_markdown(doc: dict[str, Any]) -> str:
@@ -796,20 +846,23 @@ def speed_markdown(doc: dict[str, Any]) -> str:
 
     def sweep(rows: list[dict[str, Any]], first: str, key: Callable[[dict[str, Any]], Any]
               ) -> str:
-        head = [first, "QP vars x rows", "step ms median", "p99", "max",
-                "step CPU ms median / p99 / max", "QP ms median", "QP ms max",
-                "OSQP iter median / max", "fallbacks", "real-time x", "score"]
+        head = [first, "backend", "QP vars x rows", "step ms median", "p99", "p99.9", "max",
+                "steps > 5 / > 10 ms", "step CPU ms median / p99 / p99.9 / max",
+                "QP ms median", "QP ms max", "iter median / max", "fallbacks", "real-time x",
+                "score"]
         body = []
         for r in rows:
             if r.get("status") != "ok":
-                body.append([key(r)] + ["—"] * 10 + [r.get("reason", "")[:60]])
+                body.append([key(r)] + ["—"] * 13 + [r.get("reason", "")[:60]])
                 continue
             it, qp = r.get("iterations") or {}, r.get("qp_ms") or {}
-            c = r.get("step_cpu_ms") or {}
-            body.append([key(r), f"{r['n_variables']} x {r['n_constraints']}",
-                         fmt(r["step_ms"]["median"]), fmt(r["step_ms"]["p99"]),
-                         fmt(r["step_ms"]["max"]),
-                         f"{fmt(c.get('median'))} / {fmt(c.get('p99'))} / {fmt(c.get('max'))}",
+            c, w = r.get("step_cpu_ms") or {}, r["step_ms"]
+            body.append([key(r), r.get("backend", "?"),
+                         f"{r['n_variables']} x {r['n_constraints']}",
+                         fmt(w["median"]), fmt(w["p99"]), fmt(w.get("p99.9")), fmt(w["max"]),
+                         f"{w.get('over_5ms', '?')} / {w.get('over_10ms', '?')}",
+                         f"{fmt(c.get('median'))} / {fmt(c.get('p99'))} / "
+                         f"{fmt(c.get('p99.9'))} / {fmt(c.get('max'))}",
                          fmt(qp.get("median")), fmt(qp.get("max")),
                          f"{fmt(it.get('median'))} / {fmt(it.get('max'))}", r["fallbacks"],
                          fmt(r["real_time_factor"]), fmt(r["score"])])
@@ -821,6 +874,18 @@ def speed_markdown(doc: dict[str, Any]) -> str:
                   sweep(doc["horizon"], "horizon (s)",
                         lambda r: f"{r.get('horizon_s', '?'):g} "
                                   f"({(r.get('parameters') or {}).get('n_blocks', '?')} blocks)")]
+    if doc.get("backends"):
+        lines += ["## The other real-time backend on the default problem (same run)\n",
+                  sweep(doc["backends"], "horizon (s)", lambda r: f"{r.get('horizon_s', '?'):g}")]
+        c = next((r.get("classical") for r in doc["horizon"] if r.get("classical")), None)
+        if c:
+            w, cp = c["step_ms"], c["step_cpu_ms"]
+            lines.append("Classical washout on the same input, same run (the noise floor): "
+                         f"step wall median / p99 / p99.9 / max {fmt(w['median'])} / "
+                         f"{fmt(w['p99'])} / {fmt(w['p99.9'])} / {fmt(w['max'])} ms, "
+                         f"{w['over_5ms']} / {w['over_10ms']} steps over 5 / 10 ms; CPU "
+                         f"{fmt(cp['median'])} / {fmt(cp['p99'])} / {fmt(cp['p99.9'])} / "
+                         f"{fmt(cp['max'])} ms.\n")
     if doc["dofs"]:
         lines += ["## Step time against DOF count (default horizon)\n",
                   sweep(doc["dofs"], "platform (DOFs)",
