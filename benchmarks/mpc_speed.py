@@ -13,7 +13,8 @@ For each scenario, on a platform and perception model (default: the full-size ``
   perceived specific-force RMS ratios, violations and clamps, fallbacks, solver statuses and
   iterations;
 * per-step time (the harness's wall time of ``step``, and the CPU time of the step measured
-  with ``time.thread_time``): median, p99, max, and the ratio to the classical's step time;
+  with ``time.thread_time``) of one plain run: median, p99, p99.9, max, the steps over 5 ms
+  and 10 ms, and the ratio to the classical's step time (the noise floor, same process);
 * first-move accuracy: every ``--check-every`` steps the same QP is solved by PIQP at a tight
   tolerance, and the error of the first acceleration is reported as a fraction of each
   DOF's acceleration limit (median, p99, max), over the solves the controller may apply
@@ -59,19 +60,23 @@ HOLD_PREDICTOR = {"predictor": {"kind": "decay", "decay_time": 0.5}}
 PREVIOUS_DEFAULTS = {"horizon": 2.0, "n_blocks": 12, "first_block": 0.1,
                      "solver": {"osqp": {"max_iter": 160}}}
 #: The PIQP rescue of the solves OSQP stops short on (``solver.rescue``): the rescue rows.
-RESCUE = {"solver": {"rescue": "piqp"}}
+RESCUE = {"solver": {"backend": "osqp", "rescue": "piqp"}}
+#: The OSQP backend (finished by DAQP from its active set): the osqp rows.
+OSQP = {"solver": {"backend": "osqp"}}
 #: label -> (preview mode, parameters, harness options)
 RUNS: dict[str, tuple[str, dict[str, Any], dict[str, Any]]] = {
     "hold": ("hold", {}, {}),
     "oracle": ("oracle", {}, {}),
     "hold-previous": ("hold", PREVIOUS_DEFAULTS, {}),
     "oracle-previous": ("oracle", PREVIOUS_DEFAULTS, {}),
+    "hold-osqp": ("hold", OSQP, {}),
+    "oracle-osqp": ("oracle", OSQP, {}),
     "hold-rescue": ("hold", RESCUE, {}),
     "oracle-rescue": ("oracle", RESCUE, {}),
     "hold-predictor": ("hold", HOLD_PREDICTOR, {}),
 }
 #: The rows whose first moves are checked against the exact solution.
-CHECKED = ("hold", "oracle", "hold-rescue", "oracle-rescue")
+CHECKED = ("hold", "oracle", "hold-osqp", "oracle-osqp", "hold-rescue", "oracle-rescue")
 
 
 class _Timed:
@@ -92,33 +97,21 @@ class _Timed:
 
 
 def _stats(x: Any) -> dict[str, float]:
+    """Per-step times (ms) of one plain run: median, p99, p99.9, max and the counts of steps
+    over 5 ms and 10 ms."""
     a = np.asarray(x, dtype=float)
     if a.size == 0:
-        return {"median": float("nan"), "p99": float("nan"), "max": float("nan")}
+        return {"median": float("nan"), "p99": float("nan"), "p99.9": float("nan"),
+                "max": float("nan"), "over_5ms": 0, "over_10ms": 0}
     return {"median": float(np.median(a)), "p99": float(np.percentile(a, 99)),
-            "max": float(a.max())}
-
-
-def _repeat_min(plat: Any, perc: Any, dt: float, traj: Any, mode: str, params: dict[str, Any],
-                options: dict[str, Any], first: list[float], score: float,
-                repeats: int) -> list[float]:
-    """Per-step minimum of the CPU times of ``repeats`` runs (``first`` is the first's): the
-    runs are identical, so a step's minimum is its own cost without the machine's random
-    spikes (up to +5 ms on single steps of this shared machine)."""
-    best = np.asarray(first, dtype=float)
-    for _ in range(repeats - 1):
-        alg = MPCCueing(plat, dt, perc, params)
-        tm = _Timed(alg)
-        res = simulate(alg, plat, traj, perc, preview=mode, **options)
-        if res.score != score:
-            raise RuntimeError(f"a repeated run differs (score {res.score} against {score})")
-        best = np.minimum(best, np.asarray(tm.cpu_ms, dtype=float))
-    return list(best)
+            "p99.9": float(np.percentile(a, 99.9)), "max": float(a.max()),
+            "over_5ms": int(np.count_nonzero(a > 5.0)),
+            "over_10ms": int(np.count_nonzero(a > 10.0))}
 
 
 def run(scenarios: list[str], platform_name: str, perception_name: str, check_every: int,
         offline_interval: float, quick: bool,
-        labels: list[str] | None = None, repeats: int = 2) -> dict[str, Any]:
+        labels: list[str] | None = None) -> dict[str, Any]:
     plat = load_platform(platform_name)
     perc = get_perception(perception_name)
     dt = 0.01
@@ -136,7 +129,7 @@ def run(scenarios: list[str], platform_name: str, perception_name: str, check_ev
         cl = simulate(cl_alg, plat, traj, perc)
         mc = cl.metrics()
         row["classical"] = {"score": mc["score"], "violations": mc["violations"],
-                            "step_ms": mc["solve_ms"], "step_cpu_ms": _stats(tc.cpu_ms),
+                            "step_ms": _stats(cl.solve_ms), "step_cpu_ms": _stats(tc.cpu_ms),
                             "f_rms": [mc["channels"][c]["rms_error"]
                                       for c in ("f_x", "f_y", "f_z")]}
         cl_med = max(mc["solve_ms"]["median"], 1e-6)
@@ -153,10 +146,8 @@ def run(scenarios: list[str], platform_name: str, perception_name: str, check_ev
                 wall = np.asarray(res.solve_ms, float) - np.asarray(check.wall_ms, float)
                 m["solve_ms"] = _stats(wall)
                 tm.cpu_ms = list(np.asarray(tm.cpu_ms, float) - np.asarray(check.cpu_ms, float))
-            cpu_min = None
-            if label in ("hold", "oracle") and repeats > 1:
-                cpu_min = _repeat_min(plat, perc, dt, traj, mode, params, options, tm.cpu_ms,
-                                      m["score"], repeats)
+            else:
+                m["solve_ms"] = _stats(res.solve_ms)
             f_rms = [m["channels"][c]["rms_error"] for c in ("f_x", "f_y", "f_z")]
             f_ratio = float(np.sqrt(np.sum(np.square(f_rms)))
                             / max(np.sqrt(np.sum(np.square(row["classical"]["f_rms"]))), 1e-12))
@@ -164,9 +155,8 @@ def run(scenarios: list[str], platform_name: str, perception_name: str, check_ev
                      "specific_force_rms_ratio": f_ratio, "violations": m["violations"],
                      "clamps": m["clamps"], "step_ms": m["solve_ms"],
                      "step_cpu_ms": _stats(tm.cpu_ms),
-                     "step_cpu_ms_min_of_runs": None if cpu_min is None else _stats(cpu_min),
-                     "runs_timed": 1 if cpu_min is None else repeats,
-                     "step_ms_over_classical": {k: v / cl_med for k, v in m["solve_ms"].items()},
+                     "step_ms_over_classical": {k: m["solve_ms"][k] / cl_med
+                                                for k in ("median", "p99", "max")},
                      "fallbacks": d["fallbacks"], "status": d["status"],
                      "rescues": d.get("rescues", 0),
                      "certified": d.get("certified", 0),
@@ -261,12 +251,12 @@ def write(out: dict[str, Any], directory: Path) -> None:
     lines += ["", "## Against the targets", "",
               "Ratios to the tuned classical; targets: hold score <= 0.8, hold f RMS <= 0.6 on "
               "brake, lane-change, city, oracle score <= 0.55, oracle / offline <= 1.15; step "
-              "CPU time median <= 2 ms, max <= 10 ms. The runs are deterministic: the per-step "
-              "minimum over the timed runs of `hold` and `oracle` is each step's own cost, "
-              "without the machine's random spikes.", "",
+              "median <= 0.5 ms, no step over 5 ms. Every run is a plain single run (the "
+              "machine's spikes included, as a user sees them); the classical's times in the "
+              "same run are the noise floor.", "",
               "| scenario | hold | hold f RMS | oracle | oracle/offline | hold-previous | "
               "oracle-previous | hold CPU ms med/max | oracle CPU ms med/max | "
-              "CPU ms med/max, per-step min of the timed runs (hold, oracle) | "
+              "steps > 5 / > 10 ms, wall (hold, oracle) | "
               "previous CPU ms med/max (hold, oracle) | "
               "first move err / a_max max (hold, oracle) | with the rescue | "
               "rescue CPU ms max (hold, oracle) |",
@@ -284,8 +274,8 @@ def write(out: dict[str, Any], directory: Path) -> None:
     def min_max(row: dict[str, Any]) -> str:
         vals = []
         for label in ("hold", "oracle"):
-            c = row.get(label, {}).get("step_cpu_ms_min_of_runs")
-            vals.append(f"{c['median']:.2f}/{c['max']:.2f}" if c else "-")
+            c = row.get(label, {}).get("step_ms")
+            vals.append(f"{c.get('over_5ms', '-')}/{c.get('over_10ms', '-')}" if c else "-")
         return ", ".join(vals)
 
     def cpu_max(row: dict[str, Any], labels: tuple[str, str]) -> str:
@@ -339,8 +329,6 @@ def main() -> None:
     ap.add_argument("--check-every", type=int, default=10)
     ap.add_argument("--offline-interval", type=float, default=0.02)
     ap.add_argument("--quick", action="store_true", help="first 15 s of each scenario")
-    ap.add_argument("--repeats", type=int, default=2,
-                    help="timed runs of the hold and oracle rows (per-step minimum reported)")
     ap.add_argument("--runs", default=",".join(RUNS),
                     help=f"MPC rows to run, of {', '.join(RUNS)}")
     ap.add_argument("--output-dir", default=str(Path(__file__).parent / "results"))
@@ -356,7 +344,7 @@ def main() -> None:
         write(out, Path(a.output_dir))
         return
     out = run(a.scenarios.split(","), a.platform, a.perception, a.check_every,
-              a.offline_interval, a.quick, a.runs.split(","), a.repeats)
+              a.offline_interval, a.quick, a.runs.split(","))
     write(out, Path(a.output_dir))
 
 
