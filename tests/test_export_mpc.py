@@ -52,8 +52,7 @@ def test_generated_mpc_reproduces_the_first_moves(tmp_path, name, actuators, mod
                        score=0.5, scenarios=["x"], mode=mode)
     header = (out / "mc_mpc.h").read_text()
     assert f'#define MC_MPC_MODE "{mode}"' in header
-    assert f"#define MC_MPC_POLISH {int(two_stage)}" in header
-    assert (out / "mc_mpc_polish_data.h").exists() == two_stage
+    assert "MC_MPC_POLISH" not in header and not (out / "mc_mpc_polish_data.h").exists()
     assert (out / "mc_mpc_act_data.h").exists() == actuators
     assert (out / "osqp" / "mc_mpc_workspace.c").exists()
     assert (out / "mc_mpc_functions.c").exists()

@@ -53,14 +53,11 @@ problem as the Python solver, in the inputs ``v`` with ``x[:nu] = T v``
 actuator rows ``A T``, the predictions and the first move from ``v``, so ``mc_mpc_step``'s
 interface does not change.
 
-Two-stage solve (``solver.osqp.coarse_eps > 0`` with whitened inputs, the default):
-``mc_mpc.c`` carries the certified polish and the two stages of the Python solver
-(:mod:`~mpc_cueing.export.polish_c`, its data in ``mc_mpc_polish_data.h``): OSQP runs to
-``coarse_eps``, the dual active-set polish certifies the exact solution or OSQP goes on to
-the tight tolerance, as :meth:`OSQPSolver.solve` does, with the same active sets, iterations
-and certified first moves. ``mc_mpc_t`` reports each solve's iterations, stages and whether it
-was certified. Without it (``coarse_eps = 0``), OSQP solves in one stage at ``eps_abs`` /
-``eps_rel``.
+One stage: the generated OSQP solves at the tight tolerance ``eps_abs`` / ``eps_rel``; the
+Python controller's exact finish (DAQP from OSQP's active set) and its DAQP backend are not
+generated yet, so the C controller's first moves are OSQP's at that tolerance and equal to
+those of the Python controller on ``solver.backend = "osqp"`` with ``osqp.finish = "none"``.
+``mc_mpc_t`` reports each solve's iterations.
 
 Not generated: the controller's safety check of each first move (``Platform.project``) and
 its fallbacks (shifted plan, washout), and its solve-time budget: ``mc_mpc_step`` returns the
@@ -78,7 +75,6 @@ from typing import Any
 import numpy as np
 
 from .._version import __version__
-from .polish_c import POLISH_C, polish_data, polish_header
 
 __all__ = ["export_mpc_c", "mpc_functions", "MPC_C_FILES"]
 
@@ -345,7 +341,7 @@ typedef struct {{
     double lp[6];  /* the low-passed reference deviation of the blend prediction */
     long k;
     long iterations;  /* the last solve's OSQP iterations (both stages) */
-    int stages, certified;  /* its stages (1 or 2) and whether the polish certified it */
+    int stages, certified;  /* 1 and 0: one OSQP stage, no exact finish */
 #if MC_MPC_ACT_GENERATED
     double x_prev[MC_MPC_NX], x_backup[MC_MPC_NX];  /* last accepted solution, and the one
                                                        before (for mc_mpc_reject) */
@@ -419,9 +415,6 @@ static double mc_mpc_Ax[MC_MPC_AX_NNZ];
 #if MC_MPC_HOLD_BLEND
 #include "mc_mpc_predictor.h"
 #endif
-#if MC_MPC_POLISH
-__POLISH__
-#endif
 
 void mc_mpc_reject(mc_mpc_t *s, int washout)
 {
@@ -442,9 +435,6 @@ void mc_mpc_reset(mc_mpc_t *s, const double ref0[6])
 #if MC_MPC_ACT_GENERATED
     s->has_prev = 0; s->had_backup = 0; s->last_updated = 0; s->since_relin = -1;
     memcpy(mc_mpc_Ax, MC_MPC_AX0, sizeof mc_mpc_Ax);
-#endif
-#if MC_MPC_POLISH
-    pa_set_A(MC_MPC_A_X0);
 #endif
     s->iterations = 0; s->stages = 0; s->certified = 0;
     double dev[6], zero[6] = {0, 0, 0, 0, 0, 0}, u[6];
@@ -568,9 +558,6 @@ int mc_mpc_step(mc_mpc_t *s, const double ref[6], const double *preview,
     if (Ax) {
         osqp_update_data_mat(&mc_mpc_solver, OSQP_NULL, OSQP_NULL, 0, Ax, OSQP_NULL,
                              mc_mpc_solver.work->data->A->nzmax);
-#if MC_MPC_POLISH
-        pa_set_A(Ax);
-#endif
     }
 #else
     (void)Ax; (void)l_act; (void)u_act;
@@ -580,20 +567,12 @@ int mc_mpc_step(mc_mpc_t *s, const double ref[6], const double *preview,
     if (relin) {
         osqp_update_data_mat(&mc_mpc_solver, OSQP_NULL, OSQP_NULL, 0, mc_mpc_Ax, OSQP_NULL,
                              MC_MPC_AX_NNZ);
-#if MC_MPC_POLISH
-        pa_set_A(mc_mpc_Ax);
-#endif
     }
 #endif
-#if MC_MPC_POLISH
-    static double xsol[MC_MPC_NX];
-    int status = pa_two_stage(q, l, u, xsol, &s->iterations, &s->stages, &s->certified);
-#else
     osqp_solve(&mc_mpc_solver);
     int status = (int)mc_mpc_solver.info->status_val;
     const double *xsol = mc_mpc_solver.solution->x;
     s->iterations = (long)mc_mpc_solver.info->iter; s->stages = 1; s->certified = 0;
-#endif
 #if MC_MPC_ACT_GENERATED
     if (status == OSQP_SOLVED || status == OSQP_SOLVED_INACCURATE) {
         memcpy(s->x_backup, s->x_prev, sizeof s->x_prev);
@@ -681,11 +660,8 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
     degrees keep the difference small (cos 20 deg = 0.94); an unlimited yaw needs the Python
     controller. Nor does it carry the Python controller's PIQP rescue (``solver.rescue``): a
     solve that stops short returns OSQP's status (solved inaccurate or the iteration cap) and
-    the caller's own policy decides, as with any other status. It does carry the two-stage
-    solve with its certified polish (see the module docstring). An export with ``coarse_eps
-    = 0`` solves in one stage: on the hexapod QP with a 0.02 s first block such a first
-    move was up to 3.3 % of ``a_max`` off the exact one at 1e-4 on a closed-loop lane change,
-    against 0.01 % for the certified two-stage solve.
+    the caller's own policy decides, as with any other status. It solves in one stage at
+    OSQP's tight tolerance (see the module docstring), whatever the controller's backend.
     """
     import warnings
 
@@ -716,10 +692,8 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
     if osqp_dir.exists():
         shutil.rmtree(osqp_dir)
     inner = _inner_solver(alg, mode)
-    polish = polish_data(_solver_of(alg, mode), inner)
-    # without the polish (a one-stage solver, or one that cannot certify) the target solves
-    # in one stage, to the tight tolerance; with it, OSQP starts at the coarse one
-    saved = inner.tight_settings() if polish is None else {}
+    # the target solves in one stage, to the tight tolerance (the DAQP finish is Python's)
+    saved = inner.tight_settings()
     try:
         inner._solver.codegen(str(osqp_dir), parameters="matrices", prefix="mc_mpc_",
                               force_rewrite=True, compile=False)
@@ -760,13 +734,6 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
             f"static const OSQPInt MC_MPC_AX_ACT_IDX[MC_MPC_AX_NACT] = {{{idx}}};\n")
     blend = bool(getattr(alg, "_hold_blend", False)) and mode == "hold"
     h = h.replace("#define MC_MPC_DT", f"#define MC_MPC_HOLD_BLEND {int(blend)}\n#define MC_MPC_DT")
-    h = h.replace("#define MC_MPC_DT", f"#define MC_MPC_POLISH {int(polish is not None)}\n"
-                  "#define MC_MPC_DT")
-    pol_h = out / "mc_mpc_polish_data.h"
-    if polish is not None:
-        pol_h.write_text(polish_header(polish))
-    elif pol_h.exists():
-        pol_h.unlink()
     pred = out / "mc_mpc_predictor.h"
     if blend:
         from .c_header import _array
@@ -783,7 +750,7 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
          + "\n#endif\n" + tail)
     (out / "mc_mpc.h").write_text(h)
     (out / "mc_mpc.c").write_text(_C_TEXT.replace("__VERSION__", __version__)
-                                  .replace("__POLISH__", POLISH_C))
+                                  )
     (out / "Makefile").write_text(_MAKEFILE)
     return out
 
@@ -795,7 +762,7 @@ MPC_TEST_PROGRAM = r"""/* Reproduces the Python controller's first moves on a st
  *   STATE.txt  rows of 19: the pose, velocity, acceleration (18) the harness fed step k
  *              (row 0: neutral at rest), then what the Python controller did with step k's
  *              solution: 0 applied, 1 rejected (kept the previous plan), 2 washed out
- * prints per step: the status, the OSQP iterations, the stages, whether the polish certified
+ * prints per step: the status, the OSQP iterations, the stages (1), certified (0)
  * the solve, then the ND first-move accelerations. */
 #include <stdio.h>
 #include <stdlib.h>
