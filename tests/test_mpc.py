@@ -451,3 +451,25 @@ def test_the_real_time_path_runs_on_one_blas_thread():
     with threadpool_limits(limits=2, user_api="blas"):
         simulate(alg, plat, _busy_reference(20), None, preview="hold")
     assert seen and max(seen) == 1
+
+
+def test_the_cli_passes_the_solver_backend(tmp_path, capsys):
+    """``simulate --solver`` sets the MPC's backend (the metrics name it); for an algorithm
+    without a QP it is a one-line error."""
+    import json
+
+    from mpc_cueing.cli import main
+
+    n = 60
+    t = np.arange(n) * DT
+    f = np.column_stack([0.5 * np.sin(t), np.zeros(n), np.full(n, 9.81)])
+    path = tmp_path / "in.csv"
+    Trajectory(t, f, np.zeros((n, 3))).to_csv(path)
+    met = tmp_path / "m.json"
+    args = ["simulate", "--input", str(path), "--platform", "rpz-3dof", "--quiet",
+            "--output", str(tmp_path / "o.csv"), "--metrics", str(met)]
+    assert main([*args, "--algorithm", "mpc", "--solver", "osqp"]) == 0
+    assert json.loads(met.read_text())["diagnostics"]["backend"] == "osqp"
+    assert main([*args, "--algorithm", "classical", "--solver", "osqp"]) == 2
+    err = capsys.readouterr().err
+    assert "--solver" in err and len(err.strip().splitlines()) == 1
