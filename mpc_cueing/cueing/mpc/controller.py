@@ -84,8 +84,8 @@ class MPCCueing(CueingAlgorithm):
         :func:`solve_offline`, the bumpy road's oracle is 1.30 x offline with this default
         and 1.11 x with a first block of 0.01 s, whose hold is 0.653 x, against 0.641 x, the
         classical over the seven scenarios). The short first block had made the first move
-        inaccurate (lap, hold: 8 % of ``a_max``) until the polish became a dual active-set method
-        (:meth:`~mpc_cueing.cueing.mpc.whiten.WhitenedSolver.polish`; then 0.16 %). Also
+        inaccurate (lap, hold: 8 % of ``a_max``) with an inexact solve; the exact dual
+        active-set solve (DAQP, :mod:`mpc_cueing.qp.daqp_qpif`) removes that. Also
         measured: 2 s of 16 blocks from 0.01 s (city 1.20 x offline), 3 s of 16 blocks from
         0.01 s (bumpy road in hold 1.02 x the classical), 3 s of 18 blocks (no better).
     weights : table
