@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import daqp
 import numpy as np
 
 from .base import BackendSettings, QPResult, QPSolver, positive
@@ -101,8 +102,6 @@ class DAQPSolver(QPSolver):
 
     def setup(self, P: np.ndarray, q: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray,
               A_mask: np.ndarray | None = None, P_mask: np.ndarray | None = None) -> None:
-        import daqp
-
         self._H = np.array(P, dtype=float, order="C")
         self._f = np.array(q, dtype=float)
         self._A = np.array(A, dtype=float, order="C")

@@ -16,8 +16,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import osqp
 
 from .base import BackendSettings, QPResult, QPSolver, SparsePattern, positive, upper_pattern
+from .daqp_qpif import DAQPSolver
 
 __all__ = ["OSQPSolver", "OSQPSettings", "OSQP_DEFAULTS", "status_map"]
 
@@ -111,8 +113,6 @@ class OSQPSolver(QPSolver):
 
     def setup(self, P: np.ndarray, q: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray,
               A_mask: np.ndarray | None = None, P_mask: np.ndarray | None = None) -> None:
-        import osqp
-
         st = self._st
         kw = {k: v for k, v in st.as_dict().items() if k not in _OWN}
         if not kw["time_limit"]:
@@ -137,8 +137,6 @@ class OSQPSolver(QPSolver):
         self._u = np.array(u, dtype=float)
         self.finisher: Any = None
         if st.finish == "daqp":
-            from .daqp_qpif import DAQPSolver
-
             self.finisher = DAQPSolver()
             self.finisher.setup(P, q, A, l, u)
         self.info: Any = None

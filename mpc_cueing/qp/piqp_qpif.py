@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import piqp
 
 from .base import BackendSettings, QPResult, QPSolver, SparsePattern, positive, upper_pattern
 
@@ -73,8 +74,6 @@ class PIQPSolver(QPSolver):
 
     def setup(self, P: np.ndarray, q: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray,
               A_mask: np.ndarray | None = None, P_mask: np.ndarray | None = None) -> None:
-        import piqp
-
         self._status = status_map(piqp)
         st = self._st.as_dict()
         self._dense = bool(st.pop("dense"))
