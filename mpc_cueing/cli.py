@@ -226,6 +226,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     perception = get_perception(args.perception)
     alg = make_algorithm(args.algorithm, platform, traj.dt, perception, config=args.config,
                          allow_other_platform=args.allow_other_platform)
+    if args.solver is not None:
+        if "solver" not in alg.parameters or "backend" not in alg.parameters["solver"]:
+            raise UserError(f"--solver: the {args.algorithm} algorithm has no QP solver "
+                            f"(it is an option of --algorithm mpc)")
+        params = alg.parameters
+        params["solver"]["backend"] = args.solver
+        alg = make_algorithm(args.algorithm, platform, traj.dt, perception, parameters=params)
     result = simulate(alg, platform, traj, perception, preview=args.preview,
                       actuator=args.actuator, progress=None if not args.quiet else False)
     with Outputs() as out:
@@ -307,6 +314,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="accept a --config tuned for another platform")
     s.add_argument("--preview", choices=["oracle", "hold", "decay"], default="hold",
                    help="how the future reference is predicted (default hold: real time)")
+    s.add_argument("--solver", choices=["daqp", "osqp", "piqp"], default=None,
+                   help="the MPC's QP backend (default: the configuration's, daqp)")
     s.add_argument("--perception", default="reid-nahon", help="perception model")
     s.add_argument("--actuator", default="ideal", help="actuator model of the platform")
     s.add_argument("--output", required=True, metavar="out.csv")
@@ -366,6 +375,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``mpc-cueing`` console script."""
     import warnings
 
+    from ._threads import pin_blas_threads
     from .cueing.base import ConfigError
     from .platforms.base import PlatformError
     from .signals import TrajectoryError
@@ -374,6 +384,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     old_show = warnings.showwarning
     warnings.showwarning = _show_warning
+    pin_blas_threads()  # one BLAS thread: the real-time path's (see mpc_cueing._threads)
     try:
         return int(args.func(args) or 0)
     except (UserError, TrajectoryError, ConfigError, PlatformError, ValueError) as exc:

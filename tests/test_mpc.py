@@ -214,17 +214,20 @@ def test_injected_solver_failure_falls_back_and_stays_feasible(count):
     assert plat.check(res.command, res.velocity, res.acceleration) == []
 
 
-def test_piqp_and_osqp_agree_on_the_first_move():
+def test_the_backends_agree_on_the_first_move():
+    """DAQP, OSQP finished by DAQP and PIQP in closed loop: the same moves (without a time
+    budget, which a busy machine could hit)."""
     plat = load_platform("hexapod")
     perc = get_perception("reid-nahon")
     traj = _busy_reference(120)
     out = {}
-    for backend in ("osqp", "piqp"):
-        alg = MPCCueing(plat, DT, perc, {"solver": {"backend": backend}})
+    for backend in ("daqp", "osqp", "piqp"):
+        alg = MPCCueing(plat, DT, perc, {"solver": {"backend": backend, "max_time_ms": 0.0}})
         res = simulate(alg, plat, traj, perc, preview="oracle")
         out[backend] = res.acceleration
-    err = np.abs(out["osqp"] - out["piqp"]) / plat.limits.acceleration
-    assert err.max() < 0.02
+    for backend in ("daqp", "osqp"):
+        err = np.abs(out[backend] - out["piqp"]) / plat.limits.acceleration
+        assert err.max() < 1e-3, backend
 
 
 @pytest.mark.parametrize("name", ["rpz-3dof", "rail-yaw-2dof", "vehicle-4post", "hexapod-scale",
@@ -426,3 +429,47 @@ def test_an_inaccurate_solve_falls_back_unless_accepted():
     assert out[False]["status"]["solved_inaccurate"] == out[True]["status"]["solved_inaccurate"]
     assert out[False]["fallbacks"] >= out[False]["status"]["solved_inaccurate"] - 1
     assert out[True]["fallbacks"] == 0
+
+
+def test_the_real_time_path_runs_on_one_blas_thread():
+    """The controller pins the process's BLAS to one thread when a run starts, and the
+    harness keeps one thread inside its loop."""
+    from threadpoolctl import threadpool_limits
+
+    from mpc_cueing._threads import blas_threads
+
+    plat = load_platform("rpz-3dof")
+    seen = []
+    alg = MPCCueing(plat, DT, None, {"horizon": 0.5, "n_blocks": 5, "first_block": 0.05})
+    step = alg.step
+
+    def watching_step(*args):
+        seen.append(max(blas_threads(), default=1))
+        return step(*args)
+
+    alg.step = watching_step
+    with threadpool_limits(limits=2, user_api="blas"):
+        simulate(alg, plat, _busy_reference(20), None, preview="hold")
+    assert seen and max(seen) == 1
+
+
+def test_the_cli_passes_the_solver_backend(tmp_path, capsys):
+    """``simulate --solver`` sets the MPC's backend (the metrics name it); for an algorithm
+    without a QP it is a one-line error."""
+    import json
+
+    from mpc_cueing.cli import main
+
+    n = 60
+    t = np.arange(n) * DT
+    f = np.column_stack([0.5 * np.sin(t), np.zeros(n), np.full(n, 9.81)])
+    path = tmp_path / "in.csv"
+    Trajectory(t, f, np.zeros((n, 3))).to_csv(path)
+    met = tmp_path / "m.json"
+    args = ["simulate", "--input", str(path), "--platform", "rpz-3dof", "--quiet",
+            "--output", str(tmp_path / "o.csv"), "--metrics", str(met)]
+    assert main([*args, "--algorithm", "mpc", "--solver", "osqp"]) == 0
+    assert json.loads(met.read_text())["diagnostics"]["backend"] == "osqp"
+    assert main([*args, "--algorithm", "classical", "--solver", "osqp"]) == 2
+    err = capsys.readouterr().err
+    assert "--solver" in err and len(err.strip().splitlines()) == 1
