@@ -144,7 +144,8 @@ def _first_move_errors(plat, perc, traj, params) -> tuple[list[float], dict]:
 def test_first_moves_match_the_exact_solution_of_the_same_qp():
     """Hexapod, Reid & Nahon, in closed loop on a lane change: the applied first move of the
     default DAQP solve and of OSQP finished by DAQP on the default QP are within 1e-6 of
-    a_max of PIQP's at 1e-9. On the QP of the earlier defaults (2 s of 12 blocks from 0.1
+    a_max of the exact solution (PIQP's, made exact on its active set where that set
+    certifies itself). On the QP of the earlier defaults (2 s of 12 blocks from 0.1
     s), OSQP alone at eps 1e-4 on the whitened inputs is within 1 % of it, and the plain
     formulation several times further off."""
     from mpc_cueing.bench.runner import load_trajectory
@@ -174,3 +175,24 @@ def test_first_moves_match_the_exact_solution_of_the_same_qp():
     assert worst["two-stage"] < 1e-6
     assert worst["whitened"] < 0.01
     assert worst["plain"] > 2 * worst["whitened"]
+
+
+def test_the_exact_reference_is_the_closed_form_solution():
+    """``exact_on_active_set`` on a box-constrained QP whose minimiser is known in closed form
+    (a diagonal P: each coordinate clipped to its box), from a point 1e-8 off; and a wrongly
+    guessed set (a point far from the optimum) is refused."""
+    from mpc_cueing.bench.first_move import exact_on_active_set
+
+    rng = np.random.default_rng(3)
+    d = rng.uniform(1.0, 3.0, 8)
+    q = rng.normal(0.0, 2.0, 8)
+    lo, hi = -np.ones(8), np.ones(8)
+    exact = np.clip(-q / d, lo, hi)
+    qp = {"P": np.diag(d), "q": q, "A": np.eye(8), "l": lo, "u": hi}
+    got = exact_on_active_set(qp, exact + 1e-8 * rng.normal(size=8))
+    assert got is not None
+    np.testing.assert_allclose(got, exact, atol=1e-12)
+    wrong = exact.copy()
+    free = np.flatnonzero(np.abs(exact) < 1)
+    wrong[free[0]] = 1.0  # a free coordinate pushed onto its bound: a multiplier of wrong sign
+    assert exact_on_active_set(qp, wrong) is None

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..qp import PIQPSolver
 
-__all__ = ["FirstMoveCheck", "REFERENCE_SETTINGS"]
+__all__ = ["FirstMoveCheck", "REFERENCE_SETTINGS", "exact_on_active_set"]
 
 #: PIQP settings of the reference. PIQP stops on its residuals *and* its duality gap; with the
 #: soft rows' large penalties next to the inputs' unit weights, a gap of 1e-12 still left
@@ -21,8 +21,10 @@ REFERENCE_SETTINGS = {"eps_abs": 1e-11, "eps_rel": 1e-12, "eps_duality_gap_abs":
 
 
 class FirstMoveCheck:
-    """Every ``every`` solves, solve the MPC's current QP with a tight PIQP and record the
-    first-move error in units of the acceleration limit. Both of the controller's solvers
+    """Every ``every`` solves, solve the MPC's current QP with a tight PIQP, make its answer
+    exact on the active set it names where that set certifies itself
+    (:func:`exact_on_active_set`), and record the first-move error in units of the
+    acceleration limit. Both of the controller's solvers
     are watched (the base QP and, in ``hold`` mode, the held-preview QP), each against a
     reference of its own that follows the same ``q``, ``l``, ``u``, ``A`` and ``P`` updates.
     The time the references take is kept per solve (``wall_ms``, ``cpu_ms``) so that the step
@@ -42,6 +44,8 @@ class FirstMoveCheck:
         #: (solve index, status, iterations) of each checked solve, as ``errors``
         self.solves: list[tuple[int, str, int]] = []
         self.ref_fail = 0
+        #: checked solves whose reference was made exact on PIQP's active set
+        self.refined = 0
         self.wall_ms: list[float] = []
         self.cpu_ms: list[float] = []
         self._k = 0
@@ -56,10 +60,15 @@ class FirstMoveCheck:
                   P_mask=qp.P_mask)
         inner_update, inner_solve = solver.update, solver.solve
         last: dict[str, Any] = {}
+        dense = {"P": np.array(qp.P, float), "A": np.array(self.alg._A, float),
+                 "q": np.zeros(qp.n), "l": l0.copy(), "u": u0.copy()}
 
         def update(q: Any = None, l: Any = None, u: Any = None, A: Any = None,
                    P: Any = None) -> None:
             last.update(q=q, l=l, u=u)
+            for key, v in (("q", q), ("l", l), ("u", u), ("A", A), ("P", P)):
+                if v is not None:
+                    dense[key] = np.array(v, float)
             t0, c0 = time.perf_counter(), time.thread_time()
             # matrices are passed on at once (the reference must not miss a change)
             if A is not None or P is not None:
@@ -79,7 +88,10 @@ class FirstMoveCheck:
                 r = ref.solve()
                 if r.status == "solved" and r.x is not None:
                     nd = self.alg.model.nd
-                    self.errors.append(float(np.max(np.abs(res.x[:nd] - r.x[:nd]))))
+                    exact = exact_on_active_set(dense, r.x)
+                    x_ref = r.x if exact is None else exact
+                    self.refined += exact is not None
+                    self.errors.append(float(np.max(np.abs(res.x[:nd] - x_ref[:nd]))))
                     self.solves.append((self._k, res.status, res.iterations))
                 else:
                     self.ref_fail += 1
@@ -91,3 +103,52 @@ class FirstMoveCheck:
 
         solver.update = update
         solver.solve = solve
+
+
+def exact_on_active_set(qp: dict[str, np.ndarray], x: np.ndarray,
+                        active_tol: float = 1e-7, check_tol: float = 1e-9) -> np.ndarray | None:
+    """The exact minimiser of ``0.5 x'Px + q'x`` s.t. ``l <= Ax <= u`` on the active set that a
+    near-optimal ``x`` names, or None where that set does not certify itself.
+
+    An interior-point answer (PIQP's) stops at its tolerances, so its first move carries their
+    error; solving the optimality conditions with the rows it holds at a bound as equalities
+    removes that error. The answer is kept only if it satisfies every condition of optimality
+    (primal feasibility to ``check_tol``, multipliers of the right sign), so a wrongly guessed set
+    can never pass for the exact solution.
+
+    Parameters
+    ----------
+    qp : dict
+        Dense ``P`` (n, n), ``q`` (n,), ``A`` (m, n), ``l``, ``u`` (m,).
+    x : ndarray, shape (n,)
+        A near-optimal point.
+    active_tol : float
+        A row within ``active_tol * (1 + |bound|)`` of a bound is held at it.
+    check_tol : float
+        Tolerance of the optimality check, in the rows' and the gradient's units.
+
+    Returns
+    -------
+    ndarray, shape (n,), or None
+    """
+    P, q, A, l, u = qp["P"], qp["q"], qp["A"], qp["l"], qp["u"]
+    ax = A @ x
+    at_u = np.abs(ax - u) <= active_tol * (1.0 + np.abs(u))
+    at_l = (np.abs(ax - l) <= active_tol * (1.0 + np.abs(l))) & ~at_u
+    rows = np.flatnonzero(at_u | at_l)
+    n, k = P.shape[0], rows.size
+    kkt = np.zeros((n + k, n + k))
+    kkt[:n, :n], kkt[:n, n:], kkt[n:, :n] = P, A[rows].T, A[rows]
+    rhs = np.concatenate([-q, np.where(at_u[rows], u[rows], l[rows])])
+    sol = np.linalg.lstsq(kkt, rhs, rcond=None)[0]
+    xe, lam = sol[:n], sol[n:]
+    scale = 1.0 + np.abs(q).max(initial=0.0)
+    ax = A @ xe
+    feasible = np.all(ax <= u + check_tol * (1.0 + np.abs(u))) and np.all(
+        ax >= l - check_tol * (1.0 + np.abs(l)))
+    stationary = np.abs(P @ xe + q + A[rows].T @ lam).max(initial=0.0) <= check_tol * scale
+    # an equality row's multiplier takes either sign
+    free = (u - l)[rows] <= check_tol * (1.0 + np.abs(u[rows]))
+    signs = np.all(lam[at_u[rows] & ~free] >= -check_tol * scale) and np.all(
+        lam[at_l[rows] & ~free] <= check_tol * scale)
+    return xe if feasible and stationary and signs else None
