@@ -81,12 +81,14 @@ def _rollout(p, commands):
        amp=st.floats(0.1, 3.0))
 def test_random_commands_never_violate_limits(name, seed, style, amp):
     """Whatever the commands (poses far outside the workspace, jumps, bogus velocities), the
-    projected rollout has no violation of positions, velocities, actuator lengths or
-    actuator speeds; lacking DOFs stay at zero."""
+    projected rollout has no violation of any limit (positions, velocities, accelerations,
+    actuator lengths, speeds and accelerations) and is one consistent trajectory; lacking
+    DOFs stay at zero."""
     p = PLATFORMS[name]
-    poses, vels, _, lengths = _rollout(p, _commands(p, seed, style, amp, 60))
-    violations = p.check(poses, vels)
+    poses, vels, accs, lengths = _rollout(p, _commands(p, seed, style, amp, 60))
+    violations = p.check(poses, vels, accs)
     assert violations == [], violations[:5]
+    _assert_consistent(poses, vels, accs)
     assert np.all(poses[:, ~p.dof_mask] == 0) and np.all(vels[:, ~p.dof_mask] == 0)
     if p.actuator_limits is not None:
         act = p.actuator_limits
@@ -97,8 +99,20 @@ def test_random_commands_never_violate_limits(name, seed, style, amp):
                                                                     + 1e-9)
 
 
+def _assert_consistent(poses, vels, accs, p0=None, v0=None):
+    """One trajectory of constant acceleration per step, integrated exactly from rest at
+    neutral (or from ``p0``, ``v0``)."""
+    p_prev = np.vstack([np.zeros((1, 6)) if p0 is None else p0[None], poses[:-1]])
+    v_prev = np.vstack([np.zeros((1, 6)) if v0 is None else v0[None], vels[:-1]])
+    scale = 1.0 + np.abs(poses)
+    np.testing.assert_allclose((vels - v_prev) / DT, accs, rtol=1e-9, atol=1e-6)
+    np.testing.assert_array_less(np.abs(poses - (p_prev + v_prev * DT + 0.5 * DT * DT * accs)),
+                                 1e-10 * scale)
+
+
 def _feasible(p, n=300):
-    """A smooth command well inside every limit, with its exact derivatives."""
+    """A smooth command well inside every limit, from rest at neutral, consistent: its
+    acceleration held over each step and integrated exactly gives its pose and velocity."""
     t = np.arange(n) * DT
     s = _scale(p)
     amp = 0.3 * s * p.dof_mask
@@ -109,9 +123,12 @@ def _feasible(p, n=300):
         jac = np.abs(p.jacobian(np.zeros(6))).sum(axis=0)
         amp = np.minimum(amp, np.where(jac > 0, 0.3 * p.actuator_limits.max_velocity.min()
                                        / (w * np.maximum(jac, 1e-12) * 6), amp))
-    pos = amp * np.sin(w * t[:, None])
-    vel = amp * w * np.cos(w * t[:, None])
-    acc = -amp * w ** 2 * np.sin(w * t[:, None])
+    acc = 0.5 * amp * w ** 2 * np.cos(w * t[:, None])
+    pos, vel = np.zeros((n, 6)), np.zeros((n, 6))
+    p0, v0 = np.zeros(6), np.zeros(6)
+    for k in range(n):
+        p0, v0 = p0 + v0 * DT + 0.5 * DT * DT * acc[k], v0 + acc[k] * DT
+        pos[k], vel[k] = p0, v0
     return pos, vel, acc
 
 
@@ -130,11 +147,38 @@ def test_feasible_command_passes_unchanged(name):
         np.testing.assert_array_equal(safe.acceleration, acc[k])
         state = PlatformState(safe.pose, safe.velocity, safe.acceleration,
                               p.inverse_kinematics(safe.pose))
-    # without derivatives, they are filled in by backward differences
+    # without derivatives, the pose is tracked: one consistent step toward it
     safe, clamps = p.project(PlatformCommand(pos[10]), PlatformState(
         pos[9], vel[9], acc[9], p.inverse_kinematics(pos[9])), DT)
     assert clamps == []
-    np.testing.assert_allclose(safe.velocity, (pos[10] - pos[9]) / DT)
+    _assert_consistent(safe.pose[None], safe.velocity[None], safe.acceleration[None],
+                       pos[9], vel[9])
+    assert np.all(np.abs(safe.pose - pos[10]) <= np.abs(pos[10] - pos[9]) + 1e-15)
+
+
+@pytest.mark.parametrize("name", LIMITED)
+def test_a_smooth_command_is_tracked_closely(name):
+    """The continuous derivatives of a smooth command are not one step of constant
+    acceleration; the tracking follows it to a small fraction of its motion, without a
+    clamp, and the result is consistent."""
+    p = PLATFORMS[name]
+    pos, vel, acc = _feasible(p)
+    t = np.arange(pos.shape[0]) * DT
+    amp = np.max(np.abs(pos), axis=0) / 2
+    w = np.array([1.1, 0.9, 1.3, 0.7, 1.2, 0.8])
+    pos = amp * (1 - np.cos(w * t[:, None]))
+    vel, acc = amp * w * np.sin(w * t[:, None]), amp * w * w * np.cos(w * t[:, None])
+    state = p.neutral_state()
+    out = []
+    for k in range(pos.shape[0]):
+        safe, clamps = p.project(PlatformCommand(pos[k], vel[k], acc[k]), state, DT)
+        assert clamps == []
+        state = PlatformState(safe.pose, safe.velocity, safe.acceleration,
+                              p.inverse_kinematics(safe.pose))
+        out.append((safe.pose, safe.velocity, safe.acceleration))
+    poses, vels, accs = (np.array(x) for x in zip(*out, strict=True))
+    _assert_consistent(poses, vels, accs)
+    assert np.all(np.abs(poses - pos) <= 1e-3 * np.max(np.abs(pos), axis=0) + 1e-12)
 
 
 def test_projection_reports_what_it_changed():
@@ -147,7 +191,8 @@ def test_projection_reports_what_it_changed():
     assert any(c.target == "z" for c in clamps)
     assert safe.pose[0] == 0 and safe.pose[5] == 0
     # a huge heave step is limited by the acceleration bound from rest
-    assert safe.pose[2] <= p.limits.acceleration[2] * DT * DT + 1e-15
+    assert safe.pose[2] <= 0.5 * p.limits.acceleration[2] * DT * DT * (1 + 1e-12)
+    assert safe.acceleration[2] <= p.limits.acceleration[2]
     # non-finite commands are replaced by the current pose
     safe, clamps = p.project(PlatformCommand(np.array([0, 0, np.nan, 0, 0, 0])), state, DT)
     assert np.all(np.isfinite(safe.pose)) and clamps
@@ -232,7 +277,12 @@ def test_lag_model_is_a_first_order_lag():
     cmd = PlatformCommand(np.ones(6), np.zeros(6), np.zeros(6))
     for _ in range(10):
         out = model.step(cmd, DT)
-    np.testing.assert_allclose(out.pose, 1 - math.exp(-0.1 / 0.1), atol=1e-12)
+    # the lag's velocity jumps at the step; the achieved motion reaches it within a few
+    # steps, so it follows the lag closely, later
+    np.testing.assert_allclose(out.pose, 1 - math.exp(-0.1 / 0.1), atol=0.06)
+    for _ in range(40):
+        out = model.step(cmd, DT)
+    np.testing.assert_allclose(out.pose, 1 - math.exp(-0.5 / 0.1), atol=3e-3)
     with pytest.raises(PlatformError, match="unknown actuator model"):
         p.actuator_model("magic")
     assert set(PLATFORMS["vehicle-4post"].actuator_models()) == {"ideal", "lag", "rate",

@@ -25,6 +25,7 @@ import numpy as np
 
 from ..constants import POSE_NAMES
 from ..kinematics import head_motion as _head_motion
+from .safety import integrate, safe_acceleration, tracking_acceleration
 
 __all__ = [
     "DofLimits", "ActuatorLimits", "PlatformCommand", "PlatformState", "Clamp", "Violation",
@@ -257,7 +258,18 @@ def command_state(platform: Platform, command: PlatformCommand, previous: Platfo
 
 
 class ActuatorModel(ABC):
-    """Actuator dynamics between the safe command and the achieved state."""
+    """Actuator dynamics between the safe command and the achieved state.
+
+    Whatever its dynamics, a model reports one consistent, feasible trajectory: its dynamics
+    give a *target* state for the end of the step, which the achieved state tracks through the
+    safety layer (:meth:`Platform.project` from the achieved state: one constant acceleration
+    per step, integrated exactly, within every limit). A model whose target is itself a smooth
+    trajectory (a simulated plant) is followed to within the tracking's small lag; one whose
+    target is a sampled pose (a servo read by forward kinematics) is smoothed.
+    """
+
+    platform: Platform
+    _state: PlatformState
 
     @abstractmethod
     def reset(self, state: PlatformState) -> None:
@@ -267,9 +279,24 @@ class ActuatorModel(ABC):
     def step(self, command: PlatformCommand, dt: float) -> PlatformState:
         """Advance one step of ``dt`` s toward the (already feasible) command."""
 
+    def _achieve(self, target: PlatformCommand, dt: float,
+                 reference: PlatformState | None = None) -> PlatformState:
+        """Track ``target`` from the achieved state through the safety layer, store and
+        return the new achieved state (with ``reference`` attached to the returned copy)."""
+        start = PlatformState(self._state.pose, self._state.velocity,
+                              self._state.acceleration, self._state.lengths)
+        safe, _ = self.platform.project(target, start, dt)
+        assert safe.velocity is not None and safe.acceleration is not None
+        self._state = PlatformState(safe.pose, safe.velocity, safe.acceleration,
+                                    self.platform.inverse_kinematics(safe.pose))
+        out = self._state.copy()
+        out.reference = None if reference is None else reference.copy()
+        return out
+
 
 class IdealActuators(ActuatorModel):
-    """Exact tracking: the achieved state is the command."""
+    """Exact tracking: the achieved state is the safe command (a command that is not one
+    consistent step from the achieved state is tracked through the safety layer first)."""
 
     def __init__(self, platform: Platform) -> None:
         self.platform = platform
@@ -280,56 +307,64 @@ class IdealActuators(ActuatorModel):
         self._state.reference = None
 
     def step(self, command: PlatformCommand, dt: float) -> PlatformState:
-        self._state = command_state(self.platform, command, self._state, dt)
-        return self._state.copy()
+        s = self._state
+        if command.velocity is not None and command.acceleration is not None:
+            _, consistent = tracking_acceleration(s.pose, s.velocity, command.pose,
+                                                  command.velocity, command.acceleration, dt)
+            if consistent:
+                self._state = PlatformState.from_command(command, self.platform)
+                return self._state.copy()
+        return self._achieve(command, dt)
 
 
 class LagActuators(ActuatorModel):
     """First-order lag on every DOF: ``tau dp/dt = p_cmd - p``, the command held over the step.
 
-    The exact zero-order-hold solution ``p+ = p_cmd + (p - p_cmd) exp(-dt / tau)`` is used, so
-    the achieved pose lies on the segment from the previous pose to the (feasible) command.
-    Velocity and acceleration of the achieved state are backward differences over the step.
+    The lag's own pose follows the exact zero-order-hold solution
+    ``p+ = p_cmd + (p - p_cmd) exp(-dt / tau)``, with the lag's velocity ``(p_cmd - p) / tau``
+    and acceleration ``(v_cmd - v) / tau``; the achieved state tracks that target through the
+    safety layer (:class:`ActuatorModel`), so the velocity the lag would make jump at a step
+    of the command is reached within a few steps instead.
 
     Parameters
     ----------
     platform : Platform
     tau : float or array_like (6,)
         Time constant per pose coordinate, s (default 0.05 s: a 3.2 Hz bandwidth, typical of
-        the position loop of an electric motion-platform actuator).
+        the position loop of an electric motion-platform actuator). 0: ideal tracking.
     """
 
     def __init__(self, platform: Platform, tau: float | np.ndarray = 0.05) -> None:
         self.platform = platform
         self.tau = np.broadcast_to(np.asarray(tau, dtype=float), (6,)).copy()
-        if np.any(self.tau < 0):
-            raise PlatformError(f"lag actuator model: tau must be >= 0, got {tau}")
+        if np.any(self.tau < 0) or not np.all(np.isfinite(self.tau)):
+            raise PlatformError(f"lag actuator model: tau must be finite and >= 0, got {tau}")
         self.reset(platform.neutral_state())
 
     def reset(self, state: PlatformState) -> None:
         self._state = state.copy()
         self._ref = state.reference.copy() if state.reference is not None else state.copy()
         self._state.reference = None
+        self._lag = self._state.pose.copy()
 
     def step(self, command: PlatformCommand, dt: float) -> PlatformState:
-        p0, v0 = self._state.pose, self._state.velocity
         self._ref = command_state(self.platform, command, self._ref, dt)
-        with np.errstate(divide="ignore"):
-            decay = np.where(self.tau > 0, np.exp(-dt / np.where(self.tau > 0, self.tau, 1.0)),
-                             0.0)
-        pose = command.pose + (p0 - command.pose) * decay
-        vel = (pose - p0) / dt
-        acc = (vel - v0) / dt
-        self._state = PlatformState(pose, vel, acc, self.platform.inverse_kinematics(pose))
-        out = self._state.copy()
-        out.reference = self._ref.copy()
-        return out
+        c, cv = self._ref.pose, self._ref.velocity
+        lagging = self.tau > 0
+        tau = np.where(lagging, self.tau, 1.0)
+        decay = np.where(lagging, np.exp(-dt / tau), 0.0)
+        self._lag = c + (self._lag - c) * decay
+        vel = np.where(lagging, (c - self._lag) / tau, cv)
+        acc = np.where(lagging, (cv - vel) / tau, self._ref.acceleration)
+        return self._achieve(PlatformCommand(self._lag.copy(), vel, acc), dt, self._ref)
 
 
 class RateLimitedActuators(ActuatorModel):
-    """Rate limit: the achieved pose moves toward the command by at most ``rate * dt`` per DOF,
+    """Rate limit: the servo's pose moves toward the command by at most ``rate * dt`` per DOF,
     and, for a platform with actuators, the step is shortened (along the line to the command)
-    until every actuator's change is at most ``actuator_rate * dt``.
+    until every actuator's change is at most ``actuator_rate * dt``; the achieved state
+    tracks the servo's pose and chord velocity through the safety layer
+    (:class:`ActuatorModel`).
 
     Parameters
     ----------
@@ -361,16 +396,18 @@ class RateLimitedActuators(ActuatorModel):
         self._state = state.copy()
         self._ref = state.reference.copy() if state.reference is not None else state.copy()
         self._state.reference = None
+        self._servo = self._state.pose.copy()
+        self._servo_lengths = self.platform.inverse_kinematics(self._servo)
 
     def step(self, command: PlatformCommand, dt: float) -> PlatformState:
-        p0, v0 = self._state.pose, self._state.velocity
+        p0 = self._servo
         self._ref = command_state(self.platform, command, self._ref, dt)
         step = np.clip(command.pose - p0, -self.rate * dt, self.rate * dt)
         step[~np.isfinite(step)] = 0.0
         pose = p0 + step
         lengths = self.platform.inverse_kinematics(pose)
         if self.actuator_rate is not None:
-            l0 = self._state.lengths
+            l0 = self._servo_lengths
             lim = self.actuator_rate * dt
             if np.any(np.abs(lengths - l0) > lim):
                 lo, hi = 0.0, 1.0
@@ -383,12 +420,8 @@ class RateLimitedActuators(ActuatorModel):
                         hi = s
                 pose = p0 + lo * step
                 lengths = self.platform.inverse_kinematics(pose)
-        vel = (pose - p0) / dt
-        acc = (vel - v0) / dt
-        self._state = PlatformState(pose, vel, acc, lengths)
-        out = self._state.copy()
-        out.reference = self._ref.copy()
-        return out
+        self._servo, self._servo_lengths = pose, lengths
+        return self._achieve(PlatformCommand(pose.copy(), (pose - p0) / dt), dt, self._ref)
 
 
 # ---------------------------------------------------------------------------- registry
@@ -621,9 +654,10 @@ class Platform(ABC):
               accelerations: np.ndarray | None = None, tol: float = 1e-9) -> list[Violation]:
         """Every limit a pose history exceeds.
 
-        Checks DOF position, velocity and acceleration limits; actuator lengths; and actuator
-        speeds ``jacobian(pose) @ velocity``. A value passes within ``tol`` (absolute) and a
-        relative ``1e-9`` of a speed limit.
+        Checks DOF position, velocity and acceleration limits; actuator lengths; actuator
+        speeds ``jacobian(pose) @ velocity``; and, given both derivatives, actuator
+        accelerations (:meth:`actuator_accelerations`). A value passes within ``tol``
+        (absolute) and a relative ``1e-9`` of a speed limit.
 
         Parameters
         ----------
@@ -663,11 +697,47 @@ class Platform(ABC):
                     out.append(Violation(int(k), f"actuator {i + 1}", "length", float(li[k]),
                                          float(bound)))
             if vel is not None:
-                ldot = np.einsum("kij,kj->ki", self.jacobian(poses), vel)
+                jac = self.jacobian(poses)
+                ldot = np.einsum("kij,kj->ki", jac, vel)
                 bad = np.abs(ldot) > act.max_velocity * (1 + 1e-9) + tol
                 for k, i in zip(*np.nonzero(bad), strict=True):
                     out.append(Violation(int(k), f"actuator {i + 1}", "velocity",
                                          float(ldot[k, i]), float(act.max_velocity[i])))
+                if acc is not None and np.any(np.isfinite(act.max_acceleration)):
+                    # (the curvature term is a central difference: a relative 1e-6 of slack)
+                    ldd = self.actuator_accelerations(poses, vel, acc, jac=jac, lengths=lengths)
+                    bad = np.abs(ldd) > act.max_acceleration * (1 + 1e-6) + tol
+                    for k, i in zip(*np.nonzero(bad), strict=True):
+                        out.append(Violation(int(k), f"actuator {i + 1}", "acceleration",
+                                             float(ldd[k, i]), float(act.max_acceleration[i])))
+        return out
+
+    def actuator_accelerations(self, poses: np.ndarray, velocities: np.ndarray,
+                               accelerations: np.ndarray, jac: np.ndarray | None = None,
+                               lengths: np.ndarray | None = None) -> np.ndarray:
+        """Actuator accelerations ``J(p) a + d^2 l / ds^2 (p + s v)`` (m/s^2) for (N, 6)
+        histories -> (N, n): the Jacobian term and the curvature of the actuator lengths
+        along the velocity, the latter by a central second difference over a pose step of
+        1e-4 (m or rad) along ``v`` (relative accuracy about 1e-7 at 1 m/s).
+
+        ``jac`` (N, n, 6) and ``lengths`` (N, n) at ``poses``, when known, save the work."""
+        p = np.atleast_2d(np.asarray(poses, dtype=float))
+        v = np.atleast_2d(np.asarray(velocities, dtype=float))
+        a = np.atleast_2d(np.asarray(accelerations, dtype=float))
+        if jac is None:
+            jac = self.jacobian(p)
+        if lengths is None:
+            lengths = self.inverse_kinematics(p)
+        out = np.einsum("kij,kj->ki", jac, a)
+        speed = np.max(np.abs(v), axis=1)
+        moving = speed > 0
+        if np.any(moving):
+            h = np.where(moving, 1e-4 / np.where(moving, speed, 1.0), 0.0)[:, None]
+            pm, vm, hm = p[moving], v[moving], h[moving]
+            both = self.inverse_kinematics(np.vstack([pm + hm * vm, pm - hm * vm]))
+            n = pm.shape[0]
+            curv = (both[:n] - 2.0 * lengths[moving] + both[n:]) / (hm * hm)
+            out[moving] += curv
         return out
 
     def actuators_ok(self, lengths: np.ndarray, previous: np.ndarray, dt: float,
@@ -689,244 +759,102 @@ class Platform(ABC):
             ok = bool(np.all(speed <= up + tol / dt) and np.all(-speed <= down + tol / dt))
         return ok
 
-    def _margins(self, pose: np.ndarray, p0: np.ndarray, l0: np.ndarray, dt: float,
-                 bounds: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Actuator constraint values of the step ``p0 -> pose`` (lengths ``l0`` at ``p0``),
-        feasible where all are <= 0: stroke ends, the chord speed ``(l - l0)/dt`` against the
-        speed limit and the braking bounds toward either stroke end, and the instantaneous
-        speed ``J(pose) (pose - p0)/dt``. Returns (margins (6n,), lengths, jacobian)."""
-        lmin, lmax, c_up, c_down, vmax = bounds
-        lengths, jac = self.lengths_and_jacobian(pose)
-        chord = (lengths - l0) / dt
-        inst = jac @ ((pose - p0) / dt)
-        g = np.concatenate([lengths - lmax, lmin - lengths, chord - c_up, -chord - c_down,
-                            inst - vmax, -inst - vmax])
-        return g, lengths, jac
-
     def project(self, command: PlatformCommand, state: PlatformState,
                 dt: float) -> tuple[PlatformCommand, list[Clamp]]:
-        """Map any command to a feasible one and report every change.
+        """The safety layer: map any command to the consistent, feasible step that tracks it,
+        and report every change the limits made.
 
-        Per DOF, in order of priority (position and velocity first: the platform must never be
-        driven where it cannot stop):
-
-        1. coordinates the platform lacks (and non-finite values) are set to zero;
-        2. the step's velocity ``(pose - state.pose) / dt`` is bounded by the velocity limit and
-           by the braking bound ``v dt + v^2 / (2 a_max) <= distance to the position limit``;
-        3. the change of velocity is bounded by the acceleration limit where that does not
-           conflict with 2;
-        4. the pose is clipped to the position limits;
-        5. actuators: the step from the start pose must keep every actuator within its stroke,
-           its chord speed ``(l - l0)/dt`` and its instantaneous speed ``J(pose) v`` within the
-           speed limit, and its chord speed within the braking bound toward either stroke end;
-           otherwise the step is shortened (a secant estimate, then bisection) along the line
-           from a feasible base point: the one nearest to coasting at the current velocity
-           within the DOF bounds of 2-4 if the actuators allow it, else the previous pose.
-
-        When nothing is clamped the command's own velocity and acceleration are kept (they are
-        exact for the algorithm's model) provided they respect the velocity, actuator-speed and
-        acceleration limits; otherwise both are replaced by backward differences of the
-        applied pose, so the achieved motion stays consistent.
-
-        From a feasible state (every actuator inside its stroke) the result is always feasible
-        for positions, velocities, actuator lengths and speeds. Accelerations hold except where
-        stopping at a position or actuator limit needs more.
+        The step is one constant pose acceleration from the state, integrated exactly
+        (:mod:`mpc_cueing.platforms.safety`): the tracking acceleration (the command's own
+        acceleration plus a critically damped correction of the pose and velocity it would
+        miss; exactly the command's when it is consistent) is limited so that the state it
+        leads to can still brake to a stop within every limit (DOF position, velocity and
+        acceleration, actuator length, speed and acceleration), at every sample. From a
+        viable state (neutral at rest, or any state this method produced) the result is
+        always viable, so no limit is ever exceeded, whatever the commands.
 
         Parameters
         ----------
         command : PlatformCommand
+            Target pose and velocity at the end of the step, and the acceleration over it (a
+            missing acceleration: the change of velocity over the step; a pose alone is
+            approached and held, :func:`~mpc_cueing.platforms.safety.approach_acceleration`).
         state : PlatformState
             The state the step starts from: the achieved state, or, when it carries one, its
             ``reference`` (the last safe command a lagging actuator model is tracking). Its
-            pose and velocity are used; actuator lengths are recomputed from the pose.
+            pose and velocity are used.
         dt : float
             Step, s.
 
         Returns
         -------
         PlatformCommand
-            The safe command, with velocity and acceleration filled in.
+            The safe step: pose and velocity at its end and its constant acceleration, with
+            ``pose = p0 + v0 dt + a dt^2 / 2`` and ``velocity = v0 + a dt``. A consistent
+            command that needed no change is returned as it is.
         list of Clamp
-            Every change made.
+            Every change the limits made (the tracking of an inconsistent command is not one):
+            per DOF, the tracking acceleration requested and the one applied, with the limit
+            that bound (``acceleration``, ``velocity``, ``position``, or the actuator or
+            braking constraint that stopped the step).
         """
-        lim = self.limits
         clamps: list[Clamp] = []
         ref = state.reference if state.reference is not None else state
         p0 = np.asarray(ref.pose, dtype=float)
         v0 = np.asarray(ref.velocity, dtype=float)
         pose = np.array(command.pose, dtype=float)
-        bad = ~np.isfinite(pose)
-        if bad.any():
+        vel = None if command.velocity is None else np.array(command.velocity, dtype=float)
+        acc = (None if command.acceleration is None
+               else np.array(command.acceleration, dtype=float))
+        for name, arr in (("position", pose), ("velocity", vel), ("acceleration", acc)):
+            if arr is None:
+                continue
+            bad = ~np.isfinite(arr)
             for j in np.flatnonzero(bad):
-                clamps.append(Clamp(POSE_NAMES[j], "position", float(pose[j]), float(p0[j]),
-                                    math.nan))
-            pose[bad] = p0[bad]
+                clamps.append(Clamp(POSE_NAMES[j], name, float(arr[j]), math.nan, math.nan))
+        if clamps:
+            # a command with a non-finite entry says nothing reliable: hold the pose
+            pose, vel, acc = p0.copy(), np.zeros(6), None
         lacks = ~self._mask
         for j in np.flatnonzero(lacks & (pose != 0.0)):
             clamps.append(Clamp(POSE_NAMES[j], "position", float(pose[j]), 0.0, 0.0))
-        pose[lacks] = 0.0
-        pos_lim = lim.position.tolist()
-        vel_lim = lim.velocity.tolist()
-        acc_lim_l = lim.acceleration.tolist()
-        p0l, v0l, req = p0.tolist(), v0.tolist(), pose.tolist()
-        box = np.zeros((6, 2))
-        for j in self._index.tolist():
-            lo, hi = pos_lim[j]
-            vmax, amax = vel_lim[j], acc_lim_l[j]
-            pj0 = p0l[j]
-            vj_req = (req[j] - pj0) / dt
-            v_hi, v_lo = vmax, -vmax
-            if amax < math.inf:
-                v_hi = min(v_hi, _braking_speed(hi - pj0, amax, dt))
-                v_lo = max(v_lo, -_braking_speed(pj0 - lo, amax, dt))
-                a_lo, a_hi = v0l[j] - amax * dt, v0l[j] + amax * dt
-                # the acceleration bound yields to the position/velocity bounds when they conflict
-                v_hi2, v_lo2 = min(v_hi, a_hi), max(v_lo, a_lo)
-                if v_lo2 <= v_hi2:
-                    v_hi, v_lo = v_hi2, v_lo2
-                elif a_lo > v_hi:
-                    v_lo = v_hi
-                else:
-                    v_hi = v_lo
-            else:
-                if hi < math.inf:
-                    v_hi = min(v_hi, (hi - pj0) / dt)
-                if lo > -math.inf:
-                    v_lo = max(v_lo, (lo - pj0) / dt)
-            box[j] = v_lo, v_hi
-            if v_lo <= vj_req <= v_hi:
-                target = req[j]
-            else:
-                vj = v_lo if vj_req < v_lo else v_hi
-                what = "velocity" if abs(vj) >= vmax * (1 - 1e-12) else "acceleration/braking"
-                clamps.append(Clamp(POSE_NAMES[j], what, vj_req, vj,
-                                    vmax if what == "velocity" else amax))
-                target = pj0 + vj * dt
-            pj = min(max(target, lo), hi)
-            if pj != target:
-                clamps.append(Clamp(POSE_NAMES[j], "position", target, pj,
-                                    hi if pj >= hi else lo))
-            pose[j] = pj
-        acc_lim = lim.acceleration
-        act = self.actuator_limits
-        jac = None
-        if act is not None:
-            pose, jac = self._actuator_stage(pose, p0, v0, box, dt, act, clamps)
-            pose[lacks] = 0.0
-        vel = acc = None
-        if not clamps:
-            vel, acc = command.velocity, command.acceleration
-            if vel is not None and not self._velocity_ok(vel, jac, act):
-                clamps.append(Clamp("command", "velocity", float(np.max(np.abs(vel))), math.nan,
-                                    math.nan))
-                vel = acc = None
-            if acc is not None and not (np.all(np.isfinite(acc))
-                                        and np.all(np.abs(acc) <= acc_lim)):
-                clamps.append(Clamp("command", "acceleration", float(np.max(np.abs(acc))),
-                                    math.nan, math.nan))
-                acc = None
         if vel is None:
-            vel = (pose - p0) / dt
-        if acc is None:
-            acc = (vel - v0) / dt
-        return (PlatformCommand(pose, np.array(vel, dtype=float), np.array(acc, dtype=float)),
-                clamps)
-
-    def _velocity_ok(self, vel: np.ndarray, jac: np.ndarray | None,
-                     act: ActuatorLimits | None) -> bool:
-        """Whether a commanded velocity respects the DOF and actuator speed limits."""
-        if not np.all(np.isfinite(vel)) or np.any(np.abs(vel) > self.limits.velocity):
-            return False
-        if act is not None and jac is not None:
-            return bool(np.all(np.abs(jac @ vel) <= act.max_velocity))
-        return True
-
-    def _actuator_stage(self, pose: np.ndarray, p0: np.ndarray, v0: np.ndarray,
-                        box: np.ndarray, dt: float, act: ActuatorLimits,
-                        clamps: list[Clamp]) -> tuple[np.ndarray, np.ndarray]:
-        """Step 5 of :meth:`project`: shorten a DOF-feasible step until the actuators hold.
-
-        The step is shortened along the segment to ``pose`` from a *base* point that is
-        feasible: preferably the point nearest to coasting (``p0 + v0 dt`` clipped into the
-        per-DOF velocity box of steps 2-3, so that the acceleration stays small), else the
-        previous pose (zero velocity). Both ends lie in the convex DOF box, so the whole
-        segment does. Returns the pose and the Jacobian there.
-        """
-        l0 = self.inverse_kinematics(p0)
-        tiny = 1e-12
-        # the braking bound is soft (it protects the acceleration limit, which yields anyway):
-        # a relative 1e-9 of slack keeps rounding from shortening steps the DOF stage allowed
-        up = _braking_speeds(act.max_length - l0, act.max_acceleration, dt) * (1 + 1e-9)
-        down = _braking_speeds(l0 - act.min_length, act.max_acceleration, dt) * (1 + 1e-9)
-        vtop = act.max_velocity * (1 + tiny)
-        bounds = (act.min_length - tiny, act.max_length + tiny, np.minimum(vtop, up + tiny),
-                  np.minimum(vtop, down + tiny), vtop)
-        g1, l1, j1 = self._margins(pose, p0, l0, dt, bounds)
-        if not (g1 > 0).any():
-            return pose, j1
-        i, what, req, bound = self._worst_actuator(l1, l0, dt, act)
-        base = p0 + np.clip(v0, box[:, 0], box[:, 1]) * dt
-        base[~self._mask] = 0.0
-        gb, lb, jb = self._margins(base, p0, l0, dt, bounds)
-        if (gb > 0).any():
-            base = p0.copy()
-            gb, lb, jb = self._margins(base, p0, l0, dt, bounds)
-        if (gb > 0).any():
-            # the state itself is outside the actuator limits: stay
-            clamps.append(Clamp(f"actuator {i + 1}", what, req, float(req), bound))
-            return p0.copy(), jb
-        s, (lengths, jac) = self._shorten(base, gb, (lb, jb), pose, g1, p0, l0, dt, bounds)
-        out = base + s * (pose - base)
-        applied = lengths[i] if what == "length" else abs(lengths[i] - l0[i]) / dt
-        clamps.append(Clamp(f"actuator {i + 1}", what, req, float(applied), bound))
-        return out, jac
-
-    def _shorten(self, base: np.ndarray, gb: np.ndarray, at_base: tuple[np.ndarray, np.ndarray],
-                 pose: np.ndarray, g1: np.ndarray, p0: np.ndarray, l0: np.ndarray, dt: float,
-                 bounds: tuple[np.ndarray, ...]
-                 ) -> tuple[float, tuple[np.ndarray, np.ndarray]]:
-        """Largest fraction ``s`` (to a relative 1e-3) of the segment ``base -> pose`` that is
-        actuator-feasible (``base`` is): the secant estimate from the margins at both ends
-        (nearly exact for a short step), verified and shrunk a little if needed, then
-        bisection."""
-        delta = pose - base
-        over = g1 > 0
-        s_est = float(min(1.0, np.min(-gb[over] / (g1[over] - gb[over]))))
-        s_ok, s_bad = 0.0, 1.0
-        best = at_base
-        found = False
-        for shrink in (1.0 - 1e-9, 0.999, 0.99, 0.9):
-            s = s_est * shrink
-            if s <= 0:
-                break
-            g, ln, jc = self._margins(base + s * delta, p0, l0, dt, bounds)
-            if not (g > 0).any():
-                s_ok, best, found = s, (ln, jc), True
-                break
-            s_bad = s
-        if not found:
-            while s_bad - s_ok > 1e-3 * s_bad and s_bad > 1e-9:
-                s = 0.5 * (s_ok + s_bad)
-                g, ln, jc = self._margins(base + s * delta, p0, l0, dt, bounds)
-                if not (g > 0).any():
-                    s_ok, best = s, (ln, jc)
+            # a pose to go to: one outside the position limits is approached at the limit
+            lo, hi = self.limits.position[:, 0], self.limits.position[:, 1]
+            for j in np.flatnonzero(self._mask & ((pose < lo) | (pose > hi))):
+                bound = float(hi[j] if pose[j] > hi[j] else lo[j])
+                clamps.append(Clamp(POSE_NAMES[j], "position", float(pose[j]), bound, bound))
+            pose = np.clip(pose, lo, hi)
+        requested, consistent = tracking_acceleration(p0, v0, pose, vel, acc, dt,
+                                                      self.limits.acceleration)
+        res = safe_acceleration(self, p0[None], v0[None], requested[None], dt)
+        a = res.acceleration[0]
+        box, fraction, binding = res.box[0], float(res.fraction[0]), res.binding[0]
+        changed = np.abs(a - requested) > 1e-9 * (1.0 + np.abs(requested))
+        changed &= self._mask
+        if (consistent and not clamps and not changed.any() and vel is not None
+                and acc is not None):
+            return PlatformCommand(pose, vel, acc), []
+        lim = self.limits
+        for j in np.flatnonzero(changed):
+            r, lo, hi = float(requested[j]), float(box[j, 0]), float(box[j, 1])
+            if r > hi or r < lo:
+                bound = hi if r > hi else lo
+                amax = float(lim.acceleration[j])
+                if abs(bound) >= amax * (1 - 1e-12):
+                    what, limit = "acceleration", amax
+                elif abs(v0[j] + bound * dt) >= lim.velocity[j] * (1 - 1e-9):
+                    what, limit = "velocity", float(lim.velocity[j])
                 else:
-                    s_bad = s
-        return s_ok, best
-
-    def _worst_actuator(self, full: np.ndarray, l0: np.ndarray, dt: float,
-                        act: ActuatorLimits) -> tuple[int, str, float, float]:
-        """The actuator the full step (lengths ``full``) violated most, for the Clamp report:
-        index, quantity, requested value and the limit."""
-        over = np.maximum(full - act.max_length, act.min_length - full)
-        speed = np.abs(full - l0) / dt - act.max_velocity
-        i, j = int(np.argmax(over)), int(np.argmax(speed))
-        if over[i] > 0 and over[i] >= speed[j] * dt:
-            bound = act.max_length[i] if full[i] > act.max_length[i] else act.min_length[i]
-            return i, "length", float(full[i]), float(bound)
-        if speed[j] > 0:
-            return j, "velocity", float(abs(full[j] - l0[j]) / dt), float(act.max_velocity[j])
-        return j, "braking", float(abs(full[j] - l0[j]) / dt), float(act.max_acceleration[j])
+                    what = "position"
+                    limit = float(lim.position[j, 1] if r > hi else lim.position[j, 0])
+                if fraction < 1.0:
+                    what = f"{what}+{binding}"
+            else:
+                what, limit = binding or "braking", math.nan
+            clamps.append(Clamp(POSE_NAMES[j], what, r, float(a[j]), limit))
+        p1, v1 = integrate(p0, v0, a, dt)
+        return PlatformCommand(p1, v1, a.copy()), clamps
 
     # ------------------------------------------------------------------ files
     def _common_dict(self) -> dict[str, Any]:
@@ -972,21 +900,6 @@ class Platform(ABC):
         act = self.actuator_limits
         extra = "" if act is None else f"; {act.n} actuators"
         return f"{self.name} ({self.kind}): " + ", ".join(parts) + extra
-
-
-def _braking_speed(distance: float, amax: float, dt: float) -> float:
-    """Largest speed v (toward a limit ``distance`` away) with ``v dt + v^2/(2 amax) <= d``.
-
-    Written as ``2 d / (dt + sqrt(dt^2 + 2 d / amax))`` (the rationalised root, exact to
-    rounding for any ratio of d to ``amax dt^2``), shrunk by a relative 1e-12 so that rounding
-    never lands the step beyond the limit.
-    """
-    if distance <= 0:
-        return 0.0
-    if not math.isfinite(distance):
-        return math.inf
-    root = math.sqrt(dt * dt + 2.0 * distance / amax) if math.isfinite(amax) else dt
-    return 2.0 * distance / (dt + root) * (1.0 - 1e-12)
 
 
 def _braking_speeds(distance: np.ndarray, amax: np.ndarray, dt: float) -> np.ndarray:

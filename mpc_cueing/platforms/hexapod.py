@@ -359,6 +359,10 @@ class LegServoActuators(ActuatorModel):
 
     The integrator is clamped so that ``ki * int(e)`` stays within ``duty_max`` (anti-windup).
     The 0.4 mm positional accuracy of the datasheet is not modelled (a calibration offset).
+    The legs' pose (forward kinematics of the quantised, backlashed lengths) is a sampled
+    signal; the achieved state tracks it and its chord velocity through the safety layer
+    (:class:`~mpc_cueing.platforms.base.ActuatorModel`), so the reported motion is one
+    consistent, feasible trajectory.
     """
 
     def __init__(self, platform: Platform, kp: float = 5.0, ki: float = 0.1, kd: float = 0.0,
@@ -393,6 +397,7 @@ class LegServoActuators(ActuatorModel):
         self._nut = self._legs.copy()
         self._integral = np.zeros_like(self._legs)
         self._prev_err = None
+        self._servo = self._state.pose.copy()
 
     def step(self, command: PlatformCommand, dt: float) -> PlatformState:
         a = self._act
@@ -412,14 +417,11 @@ class LegServoActuators(ActuatorModel):
                                 a.min_length, a.max_length)
             # play: the leg moves only when the nut pushes it past half the backlash
             self._legs = np.clip(self._legs, self._nut - half, self._nut + half)
-        p0, v0 = self._state.pose, self._state.velocity
+        p0 = self._servo
         pose = self.platform.forward_kinematics(self._legs, guess=p0)
-        vel = (pose - p0) / dt
-        acc = (vel - v0) / dt
-        self._state = PlatformState(pose, vel, acc, self._legs.copy())
-        out = self._state.copy()
-        out.reference = self._ref.copy()
-        return out
+        self._servo = pose
+        # the legs' pose is a sampled signal: the achieved motion tracks it (ActuatorModel)
+        return self._achieve(PlatformCommand(pose.copy(), (pose - p0) / dt), dt, self._ref)
 
 
 def _rotations(euler: np.ndarray) -> np.ndarray:

@@ -484,7 +484,10 @@ class TorqueActuators(ActuatorModel):
 
     clipped to ``+-max_effort``, with ``K_p = omega^2``, ``K_d = 2 zeta omega``,
     ``omega = 2 pi bandwidth_hz``; the plant (with its true friction) is integrated by RK4.
-    The reference is the safe command linearly interpolated over the step.
+    The reference is the safe command linearly interpolated over the step. The plant's
+    motion is the target the achieved state tracks through the safety layer
+    (:class:`~mpc_cueing.platforms.base.ActuatorModel`): one consistent, feasible trajectory
+    that follows the plant to within the tracking's small lag.
 
     Parameters
     ----------
@@ -554,7 +557,5 @@ class TorqueActuators(ActuatorModel):
         pose = RailYawPlatform.pose_from_joints(q)
         vel = RailYawPlatform.pose_from_joints(qd)
         acc = RailYawPlatform.pose_from_joints(qdd)
-        self._state = PlatformState(pose, vel, acc, self.platform.inverse_kinematics(pose))
-        out = self._state.copy()
-        out.reference = self._ref_state.copy()
-        return out
+        # the plant's motion is smooth; the achieved state tracks it through the safety layer
+        return self._achieve(PlatformCommand(pose, vel, acc), dt, self._ref_state)

@@ -877,8 +877,10 @@ class HydraulicActuators(ActuatorModel):
     state integrated step by step) to desired strokes; a PI controller per wheel drives the
     servo valve and cylinder; the cylinder pushes the wheel through the tyre spring (the tyre
     force is the cylinder's external load) and the chassis follows through the direct model.
-    Everything is integrated together by RK4 at ``substeps`` per step. The achieved state is
-    the simulated chassis motion and the piston strokes.
+    Everything is integrated together by RK4 at ``substeps`` per step. The simulated chassis
+    motion is the target the achieved state tracks through the safety layer
+    (:class:`~mpc_cueing.platforms.base.ActuatorModel`): one consistent, feasible trajectory
+    whose lengths are the strokes of its pose; the piston strokes are ``last_strokes``.
 
     Parameters
     ----------
@@ -997,7 +999,6 @@ class HydraulicActuators(ActuatorModel):
         out_vel[2:5] = self._x[7:10]
         out_acc[2:5] = xdot[7:10]
         self.last_voltage = u
-        self._state = PlatformState(out_pose, out_vel, out_acc, self._h[2].copy())
-        out = self._state.copy()
-        out.reference = self._ref_state.copy()
-        return out
+        self.last_strokes = self._h[2].copy()
+        # the chassis motion is smooth; the achieved state tracks it through the safety layer
+        return self._achieve(PlatformCommand(out_pose, out_vel, out_acc), dt, self._ref_state)

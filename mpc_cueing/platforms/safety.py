@@ -1,0 +1,405 @@
+"""The safety layer: one acceleration per step, integrated exactly, limited so that every limit
+holds at every sample, now and all the way to a stop.
+
+The achieved motion is made consistent by construction. Over each control step of ``dt`` the
+platform moves with one constant pose acceleration ``a`` (m/s^2, rad/s^2; Euler-angle
+accelerations), so from the state ``(p0, v0)``
+
+    pose = p0 + v0 dt + a dt^2 / 2,    velocity = v0 + a dt,    acceleration = a,
+
+exactly: the reported pose, velocity and acceleration are one piecewise-quadratic trajectory
+(``(v_k - v_{k-1}) / dt = a_k`` and ``(p_k - p_{k-1}) / dt = (v_k + v_{k-1}) / 2`` hold to
+rounding). Nothing an algorithm declares is trusted on its own:
+
+1. **Tracking** (:func:`tracking_acceleration`). The command's pose and velocity are the target
+   at the end of the step, its acceleration a feed-forward. The acceleration is the
+   feed-forward plus a correction of the error the feed-forward alone would leave at the end of
+   the step, by a discrete-time PD law whose error dynamics have a double pole at
+   ``exp(-omega dt)`` (critically damped, :data:`TRACKING_BANDWIDTH`). A command that is already
+   consistent (it integrates its own acceleration from the state, as the MPC's does) leaves no
+   error, and its acceleration passes unchanged; one whose velocity steps while its
+   acceleration does not (a rate limiter) is followed smoothly instead of being replayed.
+2. **Limits** (:func:`safe_acceleration`). The acceleration is clipped to the box the per-DOF
+   limits give for this step (acceleration; velocity and position at the step's end), then
+   accepted only if the state it leads to is *viable*: braking from it along the path (every
+   DOF decelerating in proportion to its velocity, all stopping together, as fast as the
+   slowest DOF's acceleration limit allows) keeps every limit at every sample until the stop:
+   DOF positions, velocities and accelerations, actuator lengths, speeds (and the chord
+   speeds between samples, what the actuator-length columns show) and accelerations.
+   Otherwise the acceleration is moved toward the braking acceleration of the current state
+   (bisection on the segment) until the state it leads to is viable.
+
+The braking acceleration is a function of the velocity alone, so the braking from the state it
+leads to is the rest of the braking from the current state: a viable state always has a viable
+successor (the braking step), and from a viable start (neutral at rest) every limit holds at
+every sample whatever the commands. A state that is not viable (one given from outside) brakes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from .base import Platform
+
+__all__ = ["TRACKING_BANDWIDTH", "tracking_gains", "tracking_acceleration", "random_steps",
+           "approach_acceleration", "braking_acceleration",
+           "braking_samples", "safe_acceleration", "integrate",
+           "SafetyResult"]
+
+#: Natural frequency (rad/s) of the tracking error's critically damped double pole: stiff
+#: enough that a consistent command's small rounding errors and an inconsistent one's velocity
+#: steps are absorbed within a few control steps, soft enough that a velocity step does not
+#: become a spike of acceleration (an acceleration the head feels).
+TRACKING_BANDWIDTH = 30.0
+
+#: Bisection steps of the search toward braking (a relative 2^-12 of the segment).
+_BISECTIONS = 12
+
+
+@lru_cache(maxsize=64)
+def tracking_gains(dt: float, omega: float = TRACKING_BANDWIDTH) -> tuple[float, float]:
+    """Gains ``(k_p, k_v)`` (1/s^2, 1/s) of the tracking correction
+    ``delta_a = k_p e_p + k_v e_v`` on the end-of-step errors ``(e_p, e_v)`` left by the
+    feed-forward, placing both poles of the error dynamics ``e+ = (A - B K A) e`` of the exact
+    double integrator at ``exp(-omega dt)`` (Ackermann's formula)."""
+    a = np.array([[1.0, dt], [0.0, 1.0]])
+    b = np.array([0.5 * dt * dt, dt])
+    r = math.exp(-omega * dt)
+    phi = a @ a - 2.0 * r * a + r * r * np.eye(2)
+    ctrb = np.column_stack([b, a @ b])
+    k_state = np.linalg.solve(ctrb.T, np.array([0.0, 1.0])) @ phi  # K' = [0 1] C^-1 phi(A)
+    k = k_state @ np.linalg.inv(a)
+    return float(k[0]), float(k[1])
+
+
+def approach_acceleration(p0: np.ndarray, v0: np.ndarray, pose: np.ndarray,
+                          amax: np.ndarray, dt: float,
+                          omega: float = TRACKING_BANDWIDTH) -> np.ndarray:
+    """The acceleration (6,) of a pose-only command, read as "go there and stop": per DOF,
+    the velocity toward the pose is the smaller of ``omega |e| / 2`` (a first-order approach
+    near it) and ``sqrt(1.6 amax |e|)`` (braking at 80 % of the acceleration limit far from
+    it), reached within a step as far as the acceleration limit allows. A far target is then
+    approached at the speed the limits allow and reached without overshoot."""
+    e = pose - p0
+    dist = np.abs(e)
+    with np.errstate(invalid="ignore"):
+        v_brake = np.where(np.isfinite(amax), np.sqrt(1.6 * amax * dist), np.inf)
+    v_des = np.sign(e) * np.minimum(0.5 * omega * dist, v_brake)
+    return np.clip((v_des - v0) / dt, -amax, amax)
+
+
+def tracking_acceleration(p0: np.ndarray, v0: np.ndarray, pose: np.ndarray,
+                          velocity: np.ndarray | None, acceleration: np.ndarray | None,
+                          dt: float, amax: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
+    """The acceleration (6,) that tracks a command from the state ``(p0, v0)``.
+
+    Parameters
+    ----------
+    p0, v0 : ndarray (6,)
+        The state at the start of the step (pose relative to neutral and its rate).
+    pose, velocity, acceleration : ndarray (6,)
+        The command: pose and velocity at the end of the step, acceleration over it. Without
+        a velocity the pose is approached and held (:func:`approach_acceleration`); a missing
+        acceleration is the change of velocity ``(velocity - v0) / dt``.
+    dt : float
+        Step, s.
+    amax : ndarray (6,), optional
+        Acceleration limits for the approach of a pose-only command (default: none).
+
+    Returns
+    -------
+    ndarray (6,)
+        Feed-forward plus the critically damped correction (:func:`tracking_gains`).
+    bool
+        Whether the command was consistent: its acceleration integrated from the state reaches
+        its pose and velocity (to rounding), so that it passes unchanged.
+    """
+    if velocity is None:
+        lim = np.full(6, np.inf) if amax is None else amax
+        return approach_acceleration(p0, v0, pose, lim, dt), False
+    vel = velocity
+    acc = (vel - v0) / dt if acceleration is None else acceleration
+    e_p = pose - (p0 + v0 * dt + 0.5 * dt * dt * acc)
+    e_v = vel - (v0 + dt * acc)
+    scale_p = 1e-10 * (1.0 + np.abs(pose))
+    scale_v = 1e-10 * (1.0 + np.abs(vel)) + 1e-12 / dt
+    if np.all(np.abs(e_p) <= scale_p) and np.all(np.abs(e_v) <= scale_v):
+        return np.array(acc, dtype=float), True
+    kp, kv = tracking_gains(float(dt))
+    return acc + kp * e_p + kv * e_v, False
+
+
+def integrate(p0: np.ndarray, v0: np.ndarray, a: np.ndarray,
+              dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Pose and velocity after one step of constant acceleration ``a`` (exact)."""
+    return p0 + v0 * dt + (0.5 * dt * dt) * a, v0 + a * dt
+
+
+def _stop_time(v: np.ndarray, amax: np.ndarray) -> float:
+    """Time (s) the slowest DOF needs to stop at its acceleration limit from ``v``."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(np.isfinite(amax) & (amax > 0), np.abs(v) / amax, 0.0)
+    return float(t.max(initial=0.0))
+
+
+def braking_acceleration(v: np.ndarray, amax: np.ndarray, dt: float) -> np.ndarray:
+    """Braking along the path: ``-v / max(T, dt)`` with ``T`` the slowest DOF's stopping
+    time. Every DOF's deceleration is within its limit, the path is a straight line in pose
+    space, and the braking from the state it leads to continues it."""
+    return -v / max(_stop_time(v, amax), dt)
+
+
+def braking_samples(p: np.ndarray, v: np.ndarray, amax: np.ndarray,
+                    dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The samples of braking along the path (:func:`braking_acceleration` applied step after
+    step) from states ``(p, v)`` (each (B, 6)) to the stop, excluding the start: poses,
+    velocities and accelerations, each (B, M, 6), padded at rest at the stop.
+
+    While the stopping time ``T`` is at least a step the deceleration is the constant
+    ``v / T`` (``T`` shrinks by ``dt`` a step), so the samples are closed-form points of one
+    parabola; the remainder shorter than a step is one step of ``-v_m / dt``."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(np.isfinite(amax) & (amax > 0), np.abs(v) / amax, 0.0)
+    T = ratio.max(axis=1)
+    m = np.floor(T / dt).astype(int)
+    M = int(m.max(initial=0)) + 1
+    safe_T = np.where(T > 0, T, 1.0)[:, None]
+    ab = np.where(T[:, None] > 0, -v / safe_T, 0.0)
+    i = np.arange(1, M + 1)[None, :]
+    t = (np.minimum(i, m[:, None]) * dt)[:, :, None]  # (B, M, 1)
+    on = (i <= m[:, None])[:, :, None]
+    par_p = p[:, None, :] + t * v[:, None, :] + 0.5 * t * t * ab[:, None, :]
+    par_v = v[:, None, :] + t * ab[:, None, :]
+    tm = (m * dt)[:, None]
+    vm = v + tm * ab
+    pm = p + tm * v + 0.5 * tm * tm * ab
+    p_stop = pm + 0.5 * dt * vm
+    final = (i == m[:, None] + 1)[:, :, None]
+    poses = np.where(on, par_p, p_stop[:, None, :])
+    vels = np.where(on, par_v, 0.0)
+    accs = np.where(on, ab[:, None, :], np.where(final, (-vm / dt)[:, None, :], 0.0))
+    return poses, vels, accs
+
+
+@dataclass
+class SafetyResult:
+    """What :func:`safe_acceleration` decided, per state of the batch.
+
+    Attributes
+    ----------
+    acceleration : ndarray (B, 6)
+        The safe acceleration over the step.
+    box : ndarray (B, 6, 2)
+        The per-DOF acceleration interval the step's own limits allowed.
+    fraction : ndarray (B,)
+        Where on the segment from braking (0) to the box-clipped request (1) it lies.
+    binding : list of str
+        ``""`` when the box-clipped request was viable, else the first limit it would have
+        exceeded (``"position"``, ``"actuator length"``, ``"actuator velocity"``,
+        ``"actuator acceleration"``).
+    """
+
+    acceleration: np.ndarray
+    box: np.ndarray
+    fraction: np.ndarray
+    binding: list[str]
+
+
+def _box(platform: Platform, p0: np.ndarray, v0: np.ndarray, dt: float) -> np.ndarray:
+    """Per-DOF acceleration intervals (B, 6, 2) of the step's own DOF limits: the
+    acceleration limit, the velocity limit and the position limits at the step's end."""
+    lim = platform.limits
+    amax, vmax = lim.acceleration, lim.velocity
+    with np.errstate(invalid="ignore"):
+        lo = np.maximum(np.maximum(-amax, (-vmax - v0) / dt),
+                        2.0 * (lim.position[:, 0] - p0 - v0 * dt) / (dt * dt))
+        hi = np.minimum(np.minimum(amax, (vmax - v0) / dt),
+                        2.0 * (lim.position[:, 1] - p0 - v0 * dt) / (dt * dt))
+    box = np.stack([np.nan_to_num(lo, nan=0.0), np.nan_to_num(hi, nan=0.0)], axis=-1)
+    box[:, ~platform.dof_mask] = 0.0
+    return box
+
+
+_FAILURES = ("", "position", "actuator length", "actuator velocity", "actuator acceleration")
+
+
+def _failure(platform: Platform, start: np.ndarray, poses: np.ndarray, vels: np.ndarray,
+             accs: np.ndarray, dt: float) -> np.ndarray:
+    """Per sequence of the batch (each (B, M, 6), from the poses ``start`` (B, 6)), the index
+    in :data:`_FAILURES` of the first limit it exceeds (0: none). DOF velocities and
+    accelerations hold by construction of the box and the braking; DOF positions, actuator
+    lengths, speeds (at the samples, and the chord speeds between them) and accelerations are
+    checked at every sample."""
+    B, M = poses.shape[:2]
+    lim = platform.limits.position
+    out = np.zeros(B, dtype=int)
+    bad = np.any((poses < lim[:, 0]) | (poses > lim[:, 1]), axis=(1, 2))
+    out[bad] = 1
+    act = platform.actuator_limits
+    if act is None:
+        return out
+    flat_p, flat_v, flat_a = (x.reshape(B * M, 6) for x in (poses, vels, accs))
+    lengths = np.asarray(platform.inverse_kinematics(flat_p)).reshape(B * M, -1)
+    bad = np.any((lengths < act.min_length) | (lengths > act.max_length), axis=1)
+    out[(out == 0) & bad.reshape(B, M).any(axis=1)] = 2
+    jac = np.asarray(platform.jacobian(flat_p)).reshape(B * M, act.n, 6)
+    speed = np.einsum("kij,kj->ki", jac, flat_v)
+    bad = np.any(np.abs(speed) > act.max_velocity, axis=1).reshape(B, M).any(axis=1)
+    l0 = np.asarray(platform.inverse_kinematics(start)).reshape(B, 1, -1)
+    chord = np.diff(np.concatenate([l0, lengths.reshape(B, M, -1)], axis=1), axis=1) / dt
+    bad |= np.any(np.abs(chord) > act.max_velocity, axis=(1, 2))
+    out[(out == 0) & bad] = 3
+    if np.all(np.isinf(act.max_acceleration)):
+        return out
+    lacc = platform.actuator_accelerations(flat_p, flat_v, flat_a, jac=jac, lengths=lengths)
+    bad = np.any(np.abs(lacc) > act.max_acceleration, axis=1)
+    out[(out == 0) & bad.reshape(B, M).any(axis=1)] = 4
+    return out
+
+
+def _viable(platform: Platform, p0: np.ndarray, v0: np.ndarray, a: np.ndarray,
+            dt: float) -> np.ndarray:
+    """Per state of the batch (B, 6), the first limit (index in :data:`_FAILURES`, 0: none)
+    that the step of ``a`` from ``(p0, v0)`` or the braking after it exceeds."""
+    p1, v1 = integrate(p0, v0, a, dt)
+    bp, bv, ba = braking_samples(p1, v1, platform.limits.acceleration, dt)
+    return _failure(platform, p0, np.concatenate([p1[:, None], bp], axis=1),
+                    np.concatenate([v1[:, None], bv], axis=1),
+                    np.concatenate([a[:, None], ba], axis=1), dt)
+
+
+def safe_acceleration(platform: Platform, p0: np.ndarray, v0: np.ndarray,
+                      requested: np.ndarray, dt: float) -> SafetyResult:
+    """For each state of a batch, the acceleration nearest (along the segment from braking)
+    to ``requested`` whose step leads to a viable state (see the module docstring).
+
+    Parameters
+    ----------
+    platform : Platform
+    p0, v0 : ndarray (B, 6)
+        The states at the start of the step.
+    requested : ndarray (B, 6)
+        The tracking accelerations (non-finite entries are replaced by braking).
+    dt : float
+        Step, s.
+    """
+    p0, v0 = np.atleast_2d(p0), np.atleast_2d(v0)
+    mask = platform.dof_mask
+    amax = platform.limits.acceleration
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(np.isfinite(amax) & (amax > 0), np.abs(v0) / amax, 0.0)
+    brake = -v0 / np.maximum(ratio.max(axis=1), dt)[:, None]
+    brake[:, ~mask] = 0.0
+    req = np.atleast_2d(requested)
+    req = np.where(np.isfinite(req), req, brake)
+    req[:, ~mask] = 0.0
+    box = _box(platform, p0, v0, dt)
+    # a state outside its own limits (given from outside) brakes
+    outside = np.any(box[..., 0] > box[..., 1], axis=1)
+    cand = np.where(outside[:, None], brake, np.clip(req, box[..., 0], box[..., 1]))
+    why = _viable(platform, p0, v0, cand, dt)
+    why[outside] = 1
+    acc = cand.copy()
+    frac = np.where(why == 0, 1.0, 0.0)
+    todo = np.flatnonzero((why != 0) & ~outside)
+    if todo.size:
+        pt, vt, bt, dt_ = p0[todo], v0[todo], brake[todo], cand[todo] - brake[todo]
+        lo, hi = np.zeros(todo.size), np.ones(todo.size)
+        ok0 = _viable(platform, pt, vt, bt, dt) == 0
+        hi[~ok0] = 0.0  # not even braking is viable (rounding, or a state from outside)
+        for _ in range(_BISECTIONS):
+            live = hi - lo > 0
+            if not live.any():
+                break
+            s = 0.5 * (lo + hi)
+            okk = _viable(platform, pt, vt, bt + s[:, None] * dt_, dt) == 0
+            lo = np.where(live & okk, s, lo)
+            hi = np.where(live & ~okk, s, hi)
+        acc[todo] = bt + lo[:, None] * dt_
+        frac[todo] = lo
+    acc[outside] = brake[outside]
+    return SafetyResult(acc, box, frac, [_FAILURES[w] for w in why])
+
+
+def random_steps(platform: Platform, walks: int, steps: int, seed: int | None = None,
+                 dt: float = 0.01) -> dict[str, object]:
+    """Drive ``walks`` independent copies of the platform through ``steps`` steps each of
+    large random commands through the safety layer, and count the limits the achieved motion
+    exceeds (:meth:`Platform.check`): the property the safety layer guarantees, as a
+    reproducible experiment.
+
+    Each walk starts at neutral at rest. At every step, with probability 0.2, a new command
+    is drawn and then held: pose up to twice the position limits (an unlimited DOF: 1 m or
+    rad), velocity up to five times the velocity limit, acceleration up to twenty times the
+    acceleration limit (an unlimited one: 100), each entry uniform; a quarter of the commands
+    give the pose only, a tenth hold one DOF at a random end of its range. The commands are
+    tracked and limited as :meth:`Platform.project` does, for the whole batch at once.
+
+    Returns
+    -------
+    dict
+        ``steps`` (walks x steps), ``clamped`` (steps whose acceleration the limits changed),
+        ``binding`` ({what stopped the box-clipped request: count of steps}), ``violations``
+        (the count of limit violations), ``by_quantity`` ({(target, quantity): count}) and
+        ``worst`` (the largest ``|value| / limit`` over the violations, 0 if none).
+    """
+    rng = np.random.default_rng(seed)
+    lim = platform.limits
+    mask = platform.dof_mask
+    span = np.where(np.isfinite(lim.position).all(axis=1),
+                    np.max(np.abs(lim.position), axis=1), 1.0) * mask
+    vspan = np.where(np.isfinite(lim.velocity), lim.velocity, 1.0) * mask
+    aspan = np.where(np.isfinite(lim.acceleration), lim.acceleration, 100.0 / 20.0) * mask
+    p = np.zeros((walks, 6))
+    v = np.zeros((walks, 6))
+    cmd_p, cmd_v, cmd_a = np.zeros((walks, 6)), np.zeros((walks, 6)), np.zeros((walks, 6))
+    pose_only = np.zeros(walks, dtype=bool)
+    hist = np.zeros((3, steps, walks, 6))
+    clamped = 0
+    binding: dict[str, int] = {}
+    for k in range(steps):
+        new = rng.random(walks) < 0.2
+        n = int(new.sum())
+        if n:
+            cmd_p[new] = rng.uniform(-2, 2, (n, 6)) * span
+            cmd_v[new] = rng.uniform(-5, 5, (n, 6)) * vspan
+            cmd_a[new] = rng.uniform(-20, 20, (n, 6)) * aspan
+            pose_only[new] = rng.random(n) < 0.25
+            edge = new.copy()
+            edge[new] = rng.random(n) < 0.1
+            if edge.any():
+                j = rng.choice(platform.dof_index, size=int(edge.sum()))
+                side = rng.integers(0, 2, size=j.size)
+                rows = np.flatnonzero(edge)
+                cmd_p[rows, j] = lim.position[j, side]
+        kp, kv = tracking_gains(float(dt))
+        with np.errstate(invalid="ignore"):
+            req = (cmd_a + kp * (cmd_p - (p + v * dt + 0.5 * dt * dt * cmd_a))
+                   + kv * (cmd_v - (v + dt * cmd_a)))
+        if pose_only.any():
+            req[pose_only] = approach_acceleration(p[pose_only], v[pose_only],
+                                                   cmd_p[pose_only], lim.acceleration, dt)
+        res = safe_acceleration(platform, p, v, req, dt)
+        a = res.acceleration
+        for why in res.binding:
+            if why:
+                binding[why] = binding.get(why, 0) + 1
+        clamped += int(np.sum(np.any(np.abs(a - req) > 1e-9 * (1 + np.abs(req)), axis=1)))
+        p, v = integrate(p, v, a, dt)
+        hist[0, k], hist[1, k], hist[2, k] = p, v, a
+    flat = hist.reshape(3, steps * walks, 6)
+    viol = platform.check(flat[0], flat[1], flat[2])
+    by: dict[tuple[str, str], int] = {}
+    worst = 0.0
+    for x in viol:
+        by[(x.target, x.quantity)] = by.get((x.target, x.quantity), 0) + 1
+        if x.quantity != "position" and x.limit > 0:
+            worst = max(worst, abs(x.value) / x.limit)
+    return {"steps": walks * steps, "clamped": clamped, "binding": binding,
+            "violations": len(viol), "by_quantity": by, "worst": worst}
