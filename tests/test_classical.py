@@ -195,7 +195,10 @@ def test_tilt_follows_minus_asin_in_steady_state() -> None:
     rates = np.diff(np.r_[np.zeros((1, 2)), out[:, 0, 3:5]], axis=0) / DT
     assert np.abs(rates).max() <= rl * (1 + 1e-9)
     assert np.abs(rates).max() >= rl * (1 - 1e-9)  # the limiter was active
-    np.testing.assert_allclose(out[:, 1, 3:5], rates, atol=1e-12)
+    # one trajectory: the angle advances by the mean rate, the rate by the acceleration
+    r = np.r_[np.zeros((1, 2)), out[:, 1, 3:5]]
+    np.testing.assert_allclose(rates, 0.5 * (r[1:] + r[:-1]), atol=1e-12)
+    np.testing.assert_allclose(np.diff(r, axis=0) / DT, out[:, 2, 3:5], atol=1e-9)
 
 
 def test_tilt_sign_gives_the_cue() -> None:

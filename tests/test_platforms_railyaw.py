@@ -150,10 +150,11 @@ def test_torque_actuator_model_tracks_within_effort_limits():
         pose = np.zeros(6)
         vel = np.zeros(6)
         acc = np.zeros(6)
-        pose[0], vel[0], acc[0] = 0.3 * math.sin(w1 * t), 0.3 * w1 * math.cos(w1 * t), \
-            -0.3 * w1 ** 2 * math.sin(w1 * t)
-        pose[5], vel[5], acc[5] = 0.2 * math.sin(w2 * t), 0.2 * w2 * math.cos(w2 * t), \
-            -0.2 * w2 ** 2 * math.sin(w2 * t)
+        # (from rest: a command whose velocity jumps at the start is not one trajectory)
+        pose[0], vel[0], acc[0] = 0.15 * (1 - math.cos(w1 * t)), 0.15 * w1 * math.sin(w1 * t), \
+            0.15 * w1 ** 2 * math.cos(w1 * t)
+        pose[5], vel[5], acc[5] = 0.1 * (1 - math.cos(w2 * t)), 0.1 * w2 * math.sin(w2 * t), \
+            0.1 * w2 ** 2 * math.cos(w2 * t)
         safe, clamps = RY.project(PlatformCommand(pose, vel, acc), state, dt)
         assert not clamps
         out = state = am.step(safe, dt)

@@ -15,11 +15,11 @@ Structure (one step, all channels in the body frame of CONVENTIONS.md):
   ``+-rate_limit`` per axis (``rate_limit = 0``: none; ``angle_limit = 0``: none), and in
   angular acceleration by :func:`tilt_acceleration_limit` (the head sits above the tilt
   axis: ``alpha x r`` must stay below the specific-force threshold; see :class:`TiltLimiter`).
-  The tilt's rate and
-  acceleration are the backward differences of the limited angle (exact for its
-  piecewise-linear path).
+  The tilt moves with one constant angular acceleration per step, integrated exactly, so its
+  angle, rate and acceleration are one trajectory.
 * **rotation** ``roll``, ``pitch``, ``yaw``: the body angular rate scaled by ``scale``,
-  high-passed by ``s / (s + hp_omega)`` (``hp_omega = 0``: passed through) and integrated;
+  high-passed by ``s / (s + hp_omega)`` (``hp_omega = 0``: passed through) and integrated,
+  the sampled rate reconstructed by a two-sample lag so that the rate is continuous;
   body rates are used as Euler-angle rates (small-angle reading: below 10 deg of platform tilt
   the difference is under 2 %). Roll and pitch add to the tilt angles.
 
@@ -351,20 +351,20 @@ def classical_defaults(platform: Platform, *, tuned: bool = True) -> dict[str, A
 
 # ---------------------------------------------------------------------- the algorithm
 class TiltLimiter:
-    """Angle, rate and acceleration limits of a tilt channel, one axis.
+    """Angle, rate and acceleration limits of a tilt channel, one axis, with a consistent
+    motion: the angle moves with one constant acceleration per step, integrated exactly.
 
-    Per step the angle moves toward ``target`` with a rate ``v`` that is (1) at most
+    Per step the rate wanted is the target's own rate (its change over the step) plus the
+    remaining error over :data:`TILT_FOLLOW_TIME` (at least four steps); it is (1) at most
     ``rate_limit`` in magnitude, (2) no faster than ``sqrt(2 a |e|)`` toward the remaining
     error ``e`` (so it can stop on the target without overshoot), and (3) within
-    ``accel_limit * dt`` of the previous rate; the angle then stays in ``+-angle_limit``.
-    ``rate_limit = 0``, ``angle_limit = 0`` or ``accel_limit = inf`` mean no such limit (with
-    no acceleration limit this is the plain rate limiter
-    ``angle_k = angle_{k-1} + clip(target - angle_{k-1}, +-rate_limit dt)``). The rate and
-    acceleration it returns are the backward differences of the angle (exact for its
-    piecewise-linear path).
+    ``accel_limit * dt`` of the previous rate. The angle then advances by the mean of the old
+    and new rates times ``dt``: angle, rate and acceleration are one trajectory (what the
+    platform can perform), and the angle stays in ``+-angle_limit``. ``rate_limit = 0``,
+    ``angle_limit = 0`` or ``accel_limit = inf`` mean no such limit.
     """
 
-    __slots__ = ("vmax", "amax", "acc", "dt", "angle", "rate")
+    __slots__ = ("vmax", "amax", "acc", "dt", "follow", "angle", "rate", "target")
 
     def __init__(self, rate_limit: float, angle_limit: float, dt: float,
                  accel_limit: float = math.inf) -> None:
@@ -372,37 +372,47 @@ class TiltLimiter:
         self.amax = angle_limit if angle_limit > 0 else math.pi / 2
         self.acc = accel_limit if accel_limit > 0 else math.inf
         self.dt = dt
+        self.follow = max(TILT_FOLLOW_TIME, 4.0 * dt)
         self.angle = 0.0
         self.rate = 0.0
+        self.target: float | None = None
 
     def reset(self, angle: float, rate: float = 0.0) -> None:
         self.angle = min(max(angle, -self.amax), self.amax)
         self.rate = min(max(rate, -self.vmax), self.vmax)
+        self.target = None
 
     def step(self, target: float) -> tuple[float, float, float]:
         """(angle, rate, acceleration) after one step toward ``target`` (rad)."""
         dt = self.dt
+        target = min(max(target, -self.amax), self.amax)
+        ff = 0.0 if self.target is None else (target - self.target) / dt
+        self.target = target
         e = target - self.angle
-        v = e / dt
-        vmax = self.vmax
+        v = ff + e / self.follow
+        v = min(max(v, -self.vmax), self.vmax)
         if math.isfinite(self.acc):
-            # fastest speed from which steps of acc * dt stop within |e| (discrete braking)
+            brake = math.sqrt(2.0 * self.acc * abs(e))
+            if v * e > 0 and abs(v) > brake:
+                v = math.copysign(brake, v)
             a = self.acc * dt
-            vmax = min(vmax, a * (math.sqrt(0.25 + 2.0 * abs(e) / (a * dt)) - 0.5))
-            lo, hi = self.rate - a, self.rate + a
-        else:
-            lo, hi = -math.inf, math.inf
-        v = min(max(v, -vmax), vmax)
-        v = min(max(v, lo), hi)
-        new = self.angle + v * dt
-        if new > self.amax:
-            new = self.amax
-        elif new < -self.amax:
-            new = -self.amax
-        rate = (new - self.angle) / dt
-        accel = (rate - self.rate) / dt
-        self.angle, self.rate = new, rate
-        return new, rate, accel
+            v = min(max(v, self.rate - a), self.rate + a)
+        new = self.angle + 0.5 * (self.rate + v) * dt
+        accel = (v - self.rate) / dt
+        if abs(new) > self.amax:
+            # (rounding, or no acceleration limit: the guard of the angle limit)
+            new = math.copysign(self.amax, new)
+            v = 2.0 * (new - self.angle) / dt - self.rate
+            accel = (v - self.rate) / dt
+        self.angle, self.rate = new, v
+        return new, v, accel
+
+
+#: Time constant (s) with which the tilt limiter closes the remaining error to its target
+#: (on top of following the target's own rate): four control steps at 100 Hz, the fastest
+#: first-order approach whose discrete steps (the angle advancing by the mean rate) do not
+#: ring.
+TILT_FOLLOW_TIME = 0.04
 
 
 #: Specific-force perception threshold (Reid & Nahon 1985, x and y), m/s^2: the tilt's

@@ -37,8 +37,9 @@ The blocks of the classical washout (Reid & Nahon 1985; Conrad & Schmidt 1971):
   acceleration;
 * :func:`tilt_low_pass`: ``w^2 / (s^2 + 2 zeta w s + w^2)``; outputs value and its rate;
 * :func:`rotational_washout`: angular rate -> angle, ``theta / omega = k / (s + w)`` (a
-  first-order high-pass of the rate, integrated; ``w = 0`` is a plain integrator); outputs
-  angle, rate, acceleration;
+  first-order high-pass of the rate, integrated; ``w = 0`` is a plain integrator), the
+  sampled rate reconstructed by a two-sample lag so that the angle's rate is continuous;
+  outputs angle, rate, acceleration;
 * :func:`from_transfer_function`: any proper rational ``num / den`` (outputs ``y`` and its
   derivative when strictly proper).
 
@@ -291,17 +292,28 @@ def tilt_low_pass(omega: float, zeta: float, dt: float,
 
 def rotational_washout(scale: float, omega: float, dt: float,
                        label: str = "rotation") -> StateSpaceFilter:
-    """Scaled first-order high-pass of an angular rate, integrated to an angle.
+    """Scaled first-order high-pass of an angular rate, integrated to an angle, with the
+    sampled rate reconstructed through a first-order lag of two samples.
 
-    ``angle / rate = k / (s + w)`` (``= (1/s) k s / (s + w)``); ``w = 0`` integrates the
-    scaled rate (no washout). State: the angle (rad). Outputs ``angle`` (rad), ``rate``
-    (rad/s) and ``acceleration`` (rad/s^2, the derivative within the hold interval).
+    ``angle / rate = k / ((s + w) (tau s + 1))`` with ``tau = 2 dt`` (``w = 0``: the scaled
+    rate integrated, no washout). The lag makes the commanded rate a state, so it is
+    continuous: the rate of a held input sample jumps at every sample instant, and an angle
+    whose rate jumps has no finite acceleration (the platform would have to realise an
+    impulse, and the acceleration the block declared would not be the derivative of its
+    rate). With ``tau = 2 dt`` the acceleration at the end of a step differs from its mean
+    over the step by about ``(dt / tau)^2 / 2`` of a jump of the input; it costs ``tau`` of
+    delay.
+
+    States: the angle (rad) and the lagged rate input (rad/s). Outputs ``angle`` (rad),
+    ``rate`` (rad/s) and ``acceleration`` (rad/s^2), the exact derivatives at the end of the
+    hold interval.
     """
     k, w = float(scale), float(omega)
-    a = np.array([[-w]])
-    b = np.array([k])
-    c = np.array([[1.0], [-w], [w * w]])
-    d = np.array([0.0, k, -k * w])
+    tau = 2.0 * float(dt)
+    a = np.array([[-w, k], [0.0, -1.0 / tau]])
+    b = np.array([0.0, 1.0 / tau])
+    c = np.array([[1.0, 0.0], [-w, k], [w * w, -k * w - k / tau]])
+    d = np.array([0.0, 0.0, k / tau])
     return StateSpaceFilter(a, b, c, d, dt, ("angle", "rate", "acceleration"), label)
 
 

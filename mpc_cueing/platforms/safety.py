@@ -21,9 +21,10 @@ rounding). Nothing an algorithm declares is trusted on its own:
    acceleration does not (a rate limiter) is followed smoothly instead of being replayed.
 2. **Limits** (:func:`safe_acceleration`). The acceleration is clipped to the box the per-DOF
    limits give for this step (acceleration; velocity and position at the step's end), then
-   accepted only if the state it leads to is *viable*: braking from it along the path (every
-   DOF decelerating in proportion to its velocity, all stopping together, as fast as the
-   slowest DOF's acceleration limit allows) keeps every limit at every sample until the stop:
+   accepted only if the state it leads to is *viable*: braking from it along the path
+   (every DOF decelerating in proportion to its velocity, all stopping together, as fast as
+   the slowest DOF's braking limit allows, :func:`braking_limits`) keeps every limit at
+   every sample until the stop:
    DOF positions, velocities and accelerations, actuator lengths, speeds (and the chord
    speeds between samples, what the actuator-length columns show) and accelerations.
    Otherwise the acceleration is moved toward the braking acceleration of the current state
@@ -48,7 +49,7 @@ if TYPE_CHECKING:
     from .base import Platform
 
 __all__ = ["TRACKING_BANDWIDTH", "tracking_gains", "tracking_acceleration", "random_steps",
-           "approach_acceleration", "braking_acceleration",
+           "approach_acceleration", "braking_acceleration", "braking_limits",
            "braking_samples", "safe_acceleration", "integrate",
            "SafetyResult"]
 
@@ -57,6 +58,10 @@ __all__ = ["TRACKING_BANDWIDTH", "tracking_gains", "tracking_acceleration", "ran
 #: steps are absorbed within a few control steps, soft enough that a velocity step does not
 #: become a spike of acceleration (an acceleration the head feels).
 TRACKING_BANDWIDTH = 30.0
+
+#: Relative slack of the speed and acceleration comparisons: braking at a limit is at the
+#: limit to rounding (``Platform.check`` allows more).
+_REL = 1e-9
 
 #: Bisection steps of the search toward braking (a relative 2^-12 of the segment).
 _BISECTIONS = 12
@@ -146,6 +151,38 @@ def _stop_time(v: np.ndarray, amax: np.ndarray) -> float:
     with np.errstate(divide="ignore", invalid="ignore"):
         t = np.where(np.isfinite(amax) & (amax > 0), np.abs(v) / amax, 0.0)
     return float(t.max(initial=0.0))
+
+
+def braking_limits(platform: Platform) -> np.ndarray:
+    """Per-DOF deceleration limits (6,) of the braking along the path: the acceleration
+    limits, scaled down where the actuators' acceleration limits are smaller than what the
+    DOFs at their limits ask of them (at neutral): for each actuator ``i``,
+    ``s_i = min(1, amax_act_i / sum_j |J_ij| amax_j)``, and DOF ``j`` brakes at
+    ``amax_j min_i s_i`` over the actuators it moves. Braking within these keeps every
+    actuator's ``J a`` term within its limit at neutral (the viability check verifies the
+    rest)."""
+    cached = getattr(platform, "_braking_limits", None)
+    if cached is not None:
+        return cached
+    amax = np.array(platform.limits.acceleration, dtype=float)
+    act = platform.actuator_limits
+    out = amax.copy()
+    if act is not None and np.any(np.isfinite(act.max_acceleration)):
+        jac = np.abs(np.asarray(platform.jacobian(np.zeros(6)), dtype=float))
+        fin = np.where(np.isfinite(amax), amax, 0.0)
+        need = jac @ fin
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.where(need > 0, np.minimum(1.0, act.max_acceleration / need), 1.0)
+        for j in range(6):
+            touch = jac[:, j] > 1e-12
+            if touch.any() and np.isfinite(amax[j]):
+                out[j] = amax[j] * float(s[touch].min())
+    out.setflags(write=False)
+    try:
+        object.__setattr__(platform, "_braking_limits", out)
+    except AttributeError:
+        pass
+    return out
 
 
 def braking_acceleration(v: np.ndarray, amax: np.ndarray, dt: float) -> np.ndarray:
@@ -250,15 +287,16 @@ def _failure(platform: Platform, start: np.ndarray, poses: np.ndarray, vels: np.
     out[(out == 0) & bad.reshape(B, M).any(axis=1)] = 2
     jac = np.asarray(platform.jacobian(flat_p)).reshape(B * M, act.n, 6)
     speed = np.einsum("kij,kj->ki", jac, flat_v)
-    bad = np.any(np.abs(speed) > act.max_velocity, axis=1).reshape(B, M).any(axis=1)
+    vtop = act.max_velocity * (1 + _REL)
+    bad = np.any(np.abs(speed) > vtop, axis=1).reshape(B, M).any(axis=1)
     l0 = np.asarray(platform.inverse_kinematics(start)).reshape(B, 1, -1)
     chord = np.diff(np.concatenate([l0, lengths.reshape(B, M, -1)], axis=1), axis=1) / dt
-    bad |= np.any(np.abs(chord) > act.max_velocity, axis=(1, 2))
+    bad |= np.any(np.abs(chord) > vtop, axis=(1, 2))
     out[(out == 0) & bad] = 3
     if np.all(np.isinf(act.max_acceleration)):
         return out
     lacc = platform.actuator_accelerations(flat_p, flat_v, flat_a, jac=jac, lengths=lengths)
-    bad = np.any(np.abs(lacc) > act.max_acceleration, axis=1)
+    bad = np.any(np.abs(lacc) > act.max_acceleration * (1 + _REL), axis=1)
     out[(out == 0) & bad.reshape(B, M).any(axis=1)] = 4
     return out
 
@@ -268,7 +306,7 @@ def _viable(platform: Platform, p0: np.ndarray, v0: np.ndarray, a: np.ndarray,
     """Per state of the batch (B, 6), the first limit (index in :data:`_FAILURES`, 0: none)
     that the step of ``a`` from ``(p0, v0)`` or the braking after it exceeds."""
     p1, v1 = integrate(p0, v0, a, dt)
-    bp, bv, ba = braking_samples(p1, v1, platform.limits.acceleration, dt)
+    bp, bv, ba = braking_samples(p1, v1, braking_limits(platform), dt)
     return _failure(platform, p0, np.concatenate([p1[:, None], bp], axis=1),
                     np.concatenate([v1[:, None], bv], axis=1),
                     np.concatenate([a[:, None], ba], axis=1), dt)
@@ -291,7 +329,7 @@ def safe_acceleration(platform: Platform, p0: np.ndarray, v0: np.ndarray,
     """
     p0, v0 = np.atleast_2d(p0), np.atleast_2d(v0)
     mask = platform.dof_mask
-    amax = platform.limits.acceleration
+    amax = braking_limits(platform)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(np.isfinite(amax) & (amax > 0), np.abs(v0) / amax, 0.0)
     brake = -v0 / np.maximum(ratio.max(axis=1), dt)[:, None]
