@@ -63,8 +63,8 @@ TRACKING_BANDWIDTH = 30.0
 #: limit to rounding (``Platform.check`` allows more).
 _REL = 1e-9
 
-#: Bisection steps of the search toward braking (a relative 2^-12 of the segment).
-_BISECTIONS = 12
+#: Bisection steps of the search toward braking (a relative 2^-9 of the segment).
+_BISECTIONS = 9
 
 
 @lru_cache(maxsize=64)
@@ -281,23 +281,36 @@ def _failure(platform: Platform, start: np.ndarray, poses: np.ndarray, vels: np.
     act = platform.actuator_limits
     if act is None:
         return out
-    flat_p, flat_v, flat_a = (x.reshape(B * M, 6) for x in (poses, vels, accs))
-    lengths = np.asarray(platform.inverse_kinematics(flat_p)).reshape(B * M, -1)
+    # the actuator checks only for the sequences still passing (the costly part)
+    live = np.flatnonzero(out == 0)
+    if not live.size:
+        return out
+    L = live.size
+    flat_p, flat_v, flat_a = (x[live].reshape(L * M, 6) for x in (poses, vels, accs))
+    lengths = np.asarray(platform.inverse_kinematics(flat_p)).reshape(L * M, -1)
     bad = np.any((lengths < act.min_length) | (lengths > act.max_length), axis=1)
-    out[(out == 0) & bad.reshape(B, M).any(axis=1)] = 2
-    jac = np.asarray(platform.jacobian(flat_p)).reshape(B * M, act.n, 6)
-    speed = np.einsum("kij,kj->ki", jac, flat_v)
+    bad = bad.reshape(L, M).any(axis=1)
+    out[live[bad]] = 2
+    l0 = np.asarray(platform.inverse_kinematics(start[live])).reshape(L, 1, -1)
     vtop = act.max_velocity * (1 + _REL)
-    bad = np.any(np.abs(speed) > vtop, axis=1).reshape(B, M).any(axis=1)
-    l0 = np.asarray(platform.inverse_kinematics(start)).reshape(B, 1, -1)
-    chord = np.diff(np.concatenate([l0, lengths.reshape(B, M, -1)], axis=1), axis=1) / dt
-    bad |= np.any(np.abs(chord) > vtop, axis=(1, 2))
-    out[(out == 0) & bad] = 3
+    chord = np.diff(np.concatenate([l0, lengths.reshape(L, M, -1)], axis=1), axis=1) / dt
+    bad2 = np.any(np.abs(chord) > vtop, axis=(1, 2)) & ~bad
+    out[live[bad2]] = 3
+    keep = ~(bad | bad2)
+    if not keep.any():
+        return out
+    live, L = live[keep], int(keep.sum())
+    rows = np.repeat(keep, M)
+    flat_p, flat_v, flat_a, lengths = flat_p[rows], flat_v[rows], flat_a[rows], lengths[rows]
+    jac = np.asarray(platform.jacobian(flat_p)).reshape(L * M, act.n, 6)
+    speed = np.einsum("kij,kj->ki", jac, flat_v)
+    bad = np.any(np.abs(speed) > vtop, axis=1).reshape(L, M).any(axis=1)
+    out[live[bad]] = 3
     if np.all(np.isinf(act.max_acceleration)):
         return out
     lacc = platform.actuator_accelerations(flat_p, flat_v, flat_a, jac=jac, lengths=lengths)
-    bad = np.any(np.abs(lacc) > act.max_acceleration * (1 + _REL), axis=1)
-    out[(out == 0) & bad.reshape(B, M).any(axis=1)] = 4
+    bad4 = np.any(np.abs(lacc) > act.max_acceleration * (1 + _REL), axis=1)
+    out[live[bad4.reshape(L, M).any(axis=1) & ~bad]] = 4
     return out
 
 
