@@ -22,12 +22,17 @@ DT = 0.01
 
 
 def _pose_history(n: int):
+    """A smooth pose history from rest at neutral that is one trajectory: its acceleration
+    held over each step and integrated exactly gives its pose and velocity."""
     t = np.arange(n) * DT
     w = np.array([0.7, 1.1, 1.9, 0.5, 1.3, 0.9])
     a = np.array([0.2, 0.15, 0.05, 0.08, 0.06, 0.1])
-    q = a * np.sin(np.outer(t, w))
-    dq = a * w * np.cos(np.outer(t, w))
-    ddq = -a * w ** 2 * np.sin(np.outer(t, w))
+    ddq = a * w ** 2 * np.cos(np.outer(t, w))
+    q, dq = np.zeros((n, 6)), np.zeros((n, 6))
+    p0, v0 = np.zeros(6), np.zeros(6)
+    for k in range(n):
+        p0, v0 = p0 + v0 * DT + 0.5 * DT * DT * ddq[k], v0 + ddq[k] * DT
+        q[k], dq[k] = p0, v0
     return t, q, dq, ddq
 
 

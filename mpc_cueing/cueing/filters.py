@@ -58,7 +58,7 @@ from scipy import linalg, signal
 
 __all__ = [
     "StateSpaceFilter", "FilterBank", "translational_washout", "tilt_low_pass",
-    "rotational_washout", "from_transfer_function", "zoh", "overdamped_peak",
+    "rotational_washout", "from_transfer_function", "zoh", "overdamped_peak", "PathFollower",
 ]
 
 
@@ -390,3 +390,51 @@ class FilterBank:
         y = self.cad @ self.x + self.dd @ u
         self.x = self.ad @ self.x + self.bd @ u
         return y
+
+
+class PathFollower:
+    """A consistent path through a sampled pose signal: one constant acceleration per step,
+    integrated exactly, that follows the signal.
+
+    An algorithm whose pose is a static map of its (noisy, sampled) input has no derivatives
+    of its own: backward differences of such a pose are not the motion of any platform (its
+    velocity jumps at every sample). This follower is what a platform can perform instead:
+    per step the acceleration is the signal's own change of chord velocity (feed-forward)
+    plus a critically damped correction of the pose and velocity it would miss at the end
+    of the step (:func:`mpc_cueing.platforms.safety.tracking_acceleration`), and pose,
+    velocity and acceleration are then one trajectory. A signal that is itself consistent is
+    reproduced.
+
+    Parameters
+    ----------
+    n : int
+        Number of coordinates.
+    dt : float
+        Control step, s.
+    """
+
+    def __init__(self, n: int, dt: float) -> None:
+        self.n = int(n)
+        self.dt = float(dt)
+        self.reset(np.zeros(self.n), np.zeros(self.n))
+
+    def reset(self, pose: np.ndarray, velocity: np.ndarray | None = None) -> None:
+        """Start at ``pose`` with ``velocity`` (default at rest), the signal there."""
+        self.p = np.array(pose, dtype=float).reshape(self.n)
+        self.v = (np.zeros(self.n) if velocity is None
+                  else np.array(velocity, dtype=float).reshape(self.n))
+        self._target = self.p.copy()
+        self._target_vel = self.v.copy()
+
+    def step(self, target: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(pose, velocity, acceleration) after one step toward the signal's new sample."""
+        from ..platforms.safety import integrate, tracking_acceleration
+
+        dt = self.dt
+        target = np.asarray(target, dtype=float).reshape(self.n)
+        tv = (target - self._target) / dt
+        ta = (tv - self._target_vel) / dt
+        self._target, self._target_vel = target.copy(), tv
+        a, _ = tracking_acceleration(self.p, self.v, target, tv, ta, dt)
+        self.p, self.v = integrate(self.p, self.v, a, dt)
+        return self.p.copy(), self.v.copy(), a

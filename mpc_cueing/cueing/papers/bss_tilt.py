@@ -50,7 +50,7 @@ from ...platforms.base import Platform, PlatformCommand, PlatformState
 from ...signals import Sample
 from ..base import ConfigError, CueingAlgorithm, merge_parameters
 from ..classical import TiltLimiter, check_number
-from ..filters import FilterBank, tilt_low_pass
+from ..filters import FilterBank, PathFollower, tilt_low_pass
 
 __all__ = ["BSSTilt", "PAPER_GAINS"]
 
@@ -145,13 +145,12 @@ class BSSTilt(CueingAlgorithm):
             self._lp.reset(initial.f[:2])
         self.tilt_roll.reset(float(state.pose[3]))
         self.tilt_pitch.reset(float(state.pose[4]))
-        self._prev = state.pose.copy()
-        self._prev_vel = state.velocity.copy()
+        self._path = PathFollower(6, self.dt)
+        self._path.reset(state.pose, state.velocity)
 
     def step(self, sample: Sample, preview: np.ndarray | None,
              state: PlatformState) -> PlatformCommand:
-        pose = self._pose(sample)
-        vel = (pose - self._prev) / self.dt
-        acc = (vel - self._prev_vel) / self.dt
-        self._prev, self._prev_vel = pose, vel
-        return PlatformCommand(pose, vel, acc)
+        # the pose is a static map of the sampled input: a consistent path follows it
+        pose, vel, acc = self._path.step(self._pose(sample))
+        m = self._mask
+        return PlatformCommand(pose * m, vel * m, acc * m)

@@ -49,7 +49,7 @@ from ...platforms.base import Platform, PlatformCommand, PlatformState
 from ...signals import Sample
 from ..base import ConfigError, CueingAlgorithm, merge_parameters
 from ..classical import check_number
-from ..filters import FilterBank, StateSpaceFilter, from_transfer_function
+from ..filters import FilterBank, PathFollower, StateSpaceFilter, from_transfer_function
 
 __all__ = ["HumanCentred", "canal_filter", "otolith_filter"]
 
@@ -146,17 +146,20 @@ class HumanCentred(CueingAlgorithm):
             self.bank.reset(u)
         self._prev_u = u
         self._prev_rate = np.zeros(3)
+        self._path = PathFollower(3, self.dt)
 
     def step(self, sample: Sample, preview: np.ndarray | None,
              state: PlatformState) -> PlatformCommand:
         u = self._inputs(sample)
         if self.bank is not None:
             y = self.bank.step(u)  # (value, rate) per block: heave, roll, pitch
-            val, rate = y[0::2], y[1::2]
+            val, rate = y[0::2] * self.scales, y[1::2] * self.scales
+            # the rates are filter states (continuous): their change is the step's mean
+            # acceleration
+            acc = (rate - self._prev_rate) / self.dt
         else:
-            val, rate = u, (u - self._prev_u) / self.dt
-        val, rate = val * self.scales, rate * self.scales
-        acc = (rate - self._prev_rate) / self.dt
+            # a static map of the sampled input: a consistent path follows it
+            val, rate, acc = self._path.step(u * self.scales)
         self._prev_u, self._prev_rate = u, rate
         m = self._mask
         pose = np.array([0.0, 0.0, val[0], val[1], val[2], 0.0]) * m

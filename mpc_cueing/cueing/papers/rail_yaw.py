@@ -48,7 +48,12 @@ from ...platforms.railyaw import visual_heading
 from ...signals import Sample
 from ..base import ConfigError, CueingAlgorithm, merge_parameters
 from ..classical import DESIGN_ENVELOPE, check_number
-from ..filters import StateSpaceFilter, from_transfer_function, translational_washout
+from ..filters import (
+    PathFollower,
+    StateSpaceFilter,
+    from_transfer_function,
+    translational_washout,
+)
 
 __all__ = ["RailYaw", "YAW_MODES", "rail_yaw_defaults", "visual_heading_of", "l1_norm"]
 
@@ -204,6 +209,8 @@ class RailYaw(CueingAlgorithm):
         self._yaw_prev = float(state.pose[5])
         self._yaw_rate_prev = float(state.velocity[5])
         self._r_prev = float(initial.omega[2])
+        self._path = PathFollower(1, self.dt)
+        self._path.reset(state.pose[5:6], state.velocity[5:6])
         self.visual_headings = []
 
     def step(self, sample: Sample, preview: np.ndarray | None,
@@ -216,15 +223,15 @@ class RailYaw(CueingAlgorithm):
         y = self.yaw_filter.step(r - self._r0)
         if self.mode == "washout":
             yaw, yaw_rate = float(y[0]), float(y[1])
-        elif self.mode == "rate":
-            yaw = self.rate_gain * r
-            yaw_rate = self.rate_gain * (r - self._r_prev) / dt
-        elif self.mode == "heading":
-            yaw = min(max(heading - self._psi0, self._yaw_lo), self._yaw_hi)
-            yaw_rate = (yaw - self._yaw_prev) / dt
+            yaw_acc = (yaw_rate - self._yaw_rate_prev) / dt
+        elif self.mode in ("rate", "heading"):
+            # a static map of the sampled input: a consistent path follows it
+            target = (self.rate_gain * r if self.mode == "rate"
+                      else min(max(heading - self._psi0, self._yaw_lo), self._yaw_hi))
+            p_, v_, a_ = self._path.step(np.array([target]))
+            yaw, yaw_rate, yaw_acc = float(p_[0]), float(v_[0]), float(a_[0])
         else:
-            yaw, yaw_rate = 0.0, 0.0
-        yaw_acc = (yaw_rate - self._yaw_rate_prev) / dt
+            yaw, yaw_rate, yaw_acc = 0.0, 0.0, 0.0
         self._yaw_prev, self._yaw_rate_prev, self._r_prev = yaw, yaw_rate, r
         yaw *= self._mask[5]
         self.visual_headings.append(float(visual_heading(heading, yaw)))
