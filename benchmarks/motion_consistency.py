@@ -112,15 +112,23 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--old", type=Path, help="source tree of the previous harness")
     ap.add_argument("--new", type=Path, default=HERE.parent, help="source tree (default: this)")
     ap.add_argument("--worker", type=Path, help=argparse.SUPPRESS)
+    ap.add_argument("--from-json", type=Path, nargs=2, metavar=("OLD", "NEW"),
+                    help="tabulate two workers' JSON files instead of running")
     args = ap.parse_args(argv)
     if args.worker:
         worker(args.worker)
         return 0
-    if args.old is None:
-        ap.error("--old PATH is required (a source tree of the previous harness)")
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    old = _run(args.old.resolve(), RESULTS.with_name("motion_consistency_old.json"))
-    new = _run(args.new.resolve(), RESULTS.with_name("motion_consistency_new.json"))
+    if args.from_json:
+        old, new = (json.loads(p.read_text()) for p in args.from_json)
+        for p, rows in zip(("old", "new"), (old, new), strict=True):
+            RESULTS.with_name(f"motion_consistency_{p}.json").write_text(
+                json.dumps(rows, indent=1))
+    else:
+        if args.old is None:
+            ap.error("--old PATH is required (a source tree of the previous harness)")
+        old = _run(args.old.resolve(), RESULTS.with_name("motion_consistency_old.json"))
+        new = _run(args.new.resolve(), RESULTS.with_name("motion_consistency_new.json"))
     key = {(r["scenario"], r["algorithm"]): r for r in old}
     lines = ["# Achieved-motion consistency and scores, old harness vs new (hexapod)", "",
              "`python benchmarks/motion_consistency.py --old OLD_TREE`; preview `hold`, "

@@ -6,6 +6,12 @@ same safety projection, the same recomputation of what the simulator really prod
 nonlinear head motion of ``platform.head_motion`` (:func:`mpc_cueing.kinematics.head_motion`
 for a pose that is a world displacement), whatever model the algorithm
 assumed) and the same perception model for vehicle and simulator.
+
+The achieved motion is one trajectory by construction, whatever the algorithm declares: the
+safety layer (:meth:`Platform.project`) turns each command into one constant acceleration over
+the step, integrated exactly, and every actuator model reports its achieved state the same way
+(:class:`~mpc_cueing.platforms.base.ActuatorModel`), so the head motion, the perceived
+signals and the scores belong to a motion the platform can perform.
 """
 
 from __future__ import annotations
@@ -96,7 +102,9 @@ class SimulationResult:
     command : ndarray, shape (N, 6)
         The algorithm's raw pose command.
     pose, velocity, acceleration : ndarray, shape (N, 6)
-        The achieved pose relative to neutral and its time derivatives.
+        The achieved pose relative to neutral and its time derivatives: one constant
+        acceleration per step, integrated exactly (``acceleration[k]`` is that of the step
+        ending at sample ``k``).
     lengths : ndarray, shape (N, n_actuators)
     solve_ms : ndarray, shape (N,)
         Wall time of the algorithm's step, ms.
