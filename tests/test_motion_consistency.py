@@ -44,7 +44,7 @@ def phone_log(seed: int, duration: float = 12.0, rate: float = 10.0) -> Trajecto
     period = 1.0 / rate
     t = np.arange(0.0, duration, period)
     t[1:] += rng.uniform(-0.3, 0.3, t.size - 1) * period
-    gap = rng.uniform(3.0, duration - 3.0)
+    gap = rng.uniform(0.25 * duration, 0.75 * duration - 0.7)
     t = t[(t < gap) | (t > gap + 0.7)]
     fx = np.interp(t, knots, fx_k)
     fy = np.interp(t, knots, fy_k)
