@@ -10,7 +10,46 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-__all__ = ["add_cli", "cmd_bench", "split_names"]
+__all__ = ["add_cli", "cmd_bench", "split_names", "add_engine_options", "engine_from_args"]
+
+
+def add_engine_options(p: argparse.ArgumentParser, jobs_alias: bool = True) -> None:
+    """``--workers N`` / ``--scheduler ADDRESS`` (the sweep engine, :mod:`mpc_cueing.sweeps`)
+    and the deprecated ``--jobs N`` (an alias of ``--workers``)."""
+    g = p.add_argument_group("engine (Dask; pip install \"mpc-cueing[distributed]\")")
+    g.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="run on a local Dask cluster of N worker processes (default 1: "
+                        "serial, in this process)")
+    g.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on a running Dask cluster: its scheduler's address "
+                        "(tcp://host:8786) or scheduler file (.json)")
+    if jobs_alias:
+        g.add_argument("--jobs", type=int, default=None, help=argparse.SUPPRESS)
+
+
+def engine_from_args(args: argparse.Namespace) -> Any:
+    """The :class:`~mpc_cueing.sweeps.Engine` the options ask for (not started). ``--jobs N``
+    is read as ``--workers N`` with a deprecation warning."""
+    from ..cueing.base import ConfigError
+    from ..sweeps import Engine
+
+    workers = getattr(args, "workers", None)
+    jobs = getattr(args, "jobs", None)
+    if jobs is not None:
+        print("mpc-cueing: warning: --jobs is deprecated; use --workers", file=sys.stderr)
+        if workers is not None and workers != jobs:
+            raise ConfigError(f"--jobs {jobs} and --workers {workers} disagree; give --workers")
+        workers = jobs
+    if workers is None:
+        workers = 1
+    if workers == -1:
+        import os
+
+        workers = os.cpu_count() or 1
+    if workers < 1:
+        raise ConfigError(f"--workers: expected a whole number >= 1 (or -1: every core), "
+                          f"got {workers}")
+    return Engine(workers=workers, scheduler=getattr(args, "scheduler", None))
 
 
 def split_names(values: list[str] | None) -> list[str] | None:
@@ -73,8 +112,7 @@ def add_cli(sub: Any) -> None:
                    help="skip the fidelity suite (with --omct and/or --speed)")
     p.add_argument("--no-figures", action="store_true", help="tables and JSON only")
     p.add_argument("--dpi", type=int, default=72, help="PNG resolution (default 72)")
-    p.add_argument("--jobs", type=int, default=2,
-                   help="worker processes for independent runs (default 2)")
+    add_engine_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_bench)
 
@@ -135,15 +173,21 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from ..perception import get_perception
 
     get_perception(args.perception)  # fail early on a bad name
-    if args.jobs < 1:
-        raise ValueError("--jobs must be at least 1")
+    engine = engine_from_args(args)
     if not (args.dt > 0 and math.isfinite(args.dt)):
         raise ValueError(f"--dt: expected a positive number of seconds, got {args.dt:g}")
     out = Path(args.output_dir)
     out.mkdir(parents=True, exist_ok=True)
+    suite = _suite(args)
+    with engine:
+        return _bench(args, suite, out, engine)
+
+
+def _bench(args: argparse.Namespace, suite: Any, out: Path, engine: Any) -> int:
+    """The suites of ``cmd_bench``, run on ``engine``."""
     progress = False if args.quiet else None
     t_all = time.perf_counter()
-    suite = _suite(args)
+    jobs = engine.n_workers
     written: list[Path] = []
     index: list[str] = []
     explicit = args.omct or args.speed or args.no_fidelity
@@ -153,20 +197,24 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from .fidelity import headline_table, run_fidelity, write_fidelity
 
         print(f"fidelity suite '{suite.name}' ...", file=sys.stderr)
-        doc = run_fidelity(suite, jobs=args.jobs, progress=progress)
+        doc = run_fidelity(suite, progress=progress, engine=engine)
         written += write_fidelity(doc, out, figures=not args.no_figures, dpi=args.dpi,
-                                  jobs=args.jobs)
+                                  jobs=jobs)
         print(headline_table(doc["summary"]))
         bad = [r for r in doc["results"] if r.status == "error"]
         for r in bad:
             print(f"error: {r.case.platform} / {r.case.variant.label} / {r.case.scenario}: "
                   f"{r.reason}", file=sys.stderr)
+        missing = [r for r in bad if r.extra.get("missing")]
+        if missing:
+            print(f"fidelity: {len(missing)} run(s) missing (failed twice on the engine); "
+                  "their rows say so in fidelity.md and fidelity.json", file=sys.stderr)
         print(f"fidelity: {len(doc['results'])} runs in {doc['wall_s']:.1f} s wall time",
               file=sys.stderr)
         from .fidelity import targets_table
 
         index += [f"## Fidelity ({suite.name}): {len(doc['results'])} runs, "
-                  f"{doc['wall_s']:.0f} s wall time over {args.jobs} process(es)\n",
+                  f"{doc['wall_s']:.0f} s wall time, {engine.description}\n",
                   "Score: RMS perceived error in perceived thresholds (lower is better); "
                   "ratios to `classical` on the same platform and scenario (geometric mean "
                   "over the scenarios). Details: [fidelity.md](fidelity.md).\n",
@@ -182,7 +230,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
         cfg = OmctConfig.for_suite(suite, full=args.full)
         print("OMCT ...", file=sys.stderr)
-        odoc = _run_omct(cfg, jobs=args.jobs, progress=progress)
+        odoc = _run_omct(cfg, jobs=jobs, progress=progress)
         written += write_omct(odoc, out, figures=not args.no_figures, dpi=args.dpi)
         print(f"OMCT: {len(odoc['results'])} runs in {odoc['wall_s']:.1f} s wall time",
               file=sys.stderr)

@@ -483,9 +483,12 @@ def targets_table(platform: str, plat: dict[str, Any]) -> str | None:
 
 
 # ---------------------------------------------------------------------- the run
-def run_fidelity(suite: FidelitySuite, jobs: int = 2, progress: bool | None = None,
-                 ) -> dict[str, Any]:
+def run_fidelity(suite: FidelitySuite, jobs: int = 1, progress: bool | None = None,
+                 engine: Any = None) -> dict[str, Any]:
     """Plan and run a suite; returns the document :func:`write_fidelity` writes.
+
+    Runs on ``engine`` (:class:`mpc_cueing.sweeps.Engine`), else on the enclosing one, else
+    as :func:`~mpc_cueing.bench.runner.run_cases` does with ``jobs``.
 
     Returns
     -------
@@ -498,10 +501,17 @@ def run_fidelity(suite: FidelitySuite, jobs: int = 2, progress: bool | None = No
     cases, skipped = plan(suite)
     t0 = time.perf_counter()
     load_start = _load()
-    results = run_cases(cases, jobs=jobs, progress=progress, desc=f"fidelity ({suite.name})")
+    from ..sweeps import current_engine
+
+    results = run_cases(cases, jobs=jobs, progress=progress, desc=f"fidelity ({suite.name})",
+                        engine=engine)
     wall = time.perf_counter() - t0
+    eng = engine or current_engine()
+    where = (eng.description if eng is not None
+             else f"{jobs} process(es)" if jobs > 1 else "serial (this process)")
     return {"suite": suite, "skipped": skipped, "results": results,
-            "summary": summarize(results, suite.baseline), "wall_s": wall, "jobs": jobs,
+            "summary": summarize(results, suite.baseline), "wall_s": wall,
+            "jobs": eng.n_workers if eng is not None else jobs, "engine": where,
             "machine": machine_description(), "load": [load_start, _load()]}
 
 
@@ -515,7 +525,7 @@ def fidelity_markdown(doc: dict[str, Any]) -> str:
     lines = [f"# Fidelity benchmark ({suite.name})\n",
              f"Perception model `{suite.perception}`, dt = {suite.dt} s. {len(res)} runs "
              f"({n_ok} ok, {n_na} not applicable, {n_err} errors) in {doc['wall_s']:.1f} s "
-             f"wall time over {doc['jobs']} process(es)"
+             f"wall time, {doc.get('engine', str(doc['jobs']) + ' process(es)')}"
              + (f" (load average {doc['load'][0]} at the start, {doc['load'][1]} at the end)."
                 if doc.get("load") and None not in doc["load"] else "."),
              "score: RMS over the six channels of the perceived error in perceived thresholds "
@@ -550,12 +560,17 @@ def fidelity_markdown(doc: dict[str, Any]) -> str:
                                  [[k, len(v), f"{sum(v):.0f}", f"{max(v):.1f}"]
                                   for k, v in sorted(spent.items(), key=lambda kv: -sum(kv[1]))])]
     bad = [r for r in res if r.status != "ok"]
+    missing = [r for r in bad if r.extra.get("missing")]
+    if missing:
+        lines.append(f"**{len(missing)} run(s) missing**: they failed on every attempt on the "
+                     "engine (an exception or a lost worker; see their reasons under \"Runs "
+                     "not made\"); the rows and means above are without them.\n")
     if bad:
         lines.append("## Runs not made\n")
         lines.append(markdown_table(
             ["platform", "algorithm", "scenario", "status", "reason"],
             [[r.case.platform, r.case.variant.label, r.case.scenario, r.status,
-              r.reason[:160]] for r in bad]))
+              r.reason[:300]] for r in bad]))
     return "\n".join(lines)
 
 
@@ -591,6 +606,10 @@ def write_fidelity(doc: dict[str, Any], out_dir: str | Path, figures: bool = Tru
         safe = Path(p).stem
         written.append(write_text(out / f"fidelity_{safe}.md", platform_tables(p, plat)))
     js = {"suite": asdict(doc["suite"]), "wall_s": doc["wall_s"], "jobs": doc["jobs"],
+          "engine": doc.get("engine"),
+          "missing": [{"platform": r.case.platform, "algorithm": r.case.variant.label,
+                       "scenario": r.case.scenario, "reason": r.reason}
+                      for r in doc["results"] if r.extra.get("missing")],
           "load": doc.get("load"),
           "machine": doc["machine"], "skipped": doc["skipped"],
           "summary": _lean_summary(doc["summary"]),

@@ -1,5 +1,5 @@
-"""One benchmark case (algorithm x platform x input) run in the harness, and many of them in
-parallel worker processes.
+"""One benchmark case (algorithm x platform x input) run in the harness, and many of them on
+the sweep engine (:mod:`mpc_cueing.sweeps`: serial, a local or a remote Dask cluster).
 
 A :class:`Case` holds only names and numbers, so it can be sent to a worker process; the worker
 builds the platform, perception model, algorithm and trajectory itself and hands back plain
@@ -12,19 +12,16 @@ message, so that one broken algorithm never loses a long run.
 
 from __future__ import annotations
 
-import os
 import time
 import traceback
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
 
 __all__ = ["Variant", "Case", "CaseResult", "run_case", "run_cases", "load_trajectory",
-           "uses_preview", "MAX_TRACE_POINTS"]
+           "uses_preview", "MAX_TRACE_POINTS", "failed_result", "tuned_overrides"]
 
 #: The signals kept per run for the figures are decimated to at most this many samples.
 MAX_TRACE_POINTS = 2500
@@ -92,6 +89,10 @@ class Case:
         Keep only the samples with ``start <= t <= stop`` (s; time is not shifted).
     keep_trace : bool
         Return the decimated signals for the figures.
+    tuned : bool
+        Run an algorithm of :data:`TUNED_BY_BENCH` with its shipped tuned table for the
+        platform, when there is one (:func:`tuned_overrides`); the variant's own parameters
+        override it.
     """
 
     platform: str
@@ -103,6 +104,7 @@ class Case:
     max_duration: float | None = None
     window: tuple[float, float] | None = None
     keep_trace: bool = True
+    tuned: bool = True
 
     @property
     def key(self) -> tuple[str, str, str]:
@@ -249,6 +251,60 @@ def uses_preview(algorithm: str) -> bool:
     return algorithm == "mpc"
 
 
+#: Algorithms whose shipped tuned table (``mpc_cueing/tuned/<preset>-<algorithm>.json``) the
+#: benchmark merges over their defaults; the classical washout looks its table up itself.
+TUNED_BY_BENCH: tuple[str, ...] = ("mpc",)
+
+
+def tuned_overrides(algorithm: str, platform: Any) -> tuple[dict[str, Any] | None, str | None]:
+    """The searched parameters of the shipped tuned table of ``algorithm`` for ``platform``
+    (found by :func:`mpc_cueing.cueing.base.find_tuned`: by geometry and limits, not name).
+
+    Only the keys the tuning searched (its ``tuning.searched`` record; a list element such as
+    ``weights.perceived[3]`` brings its whole list) are returned, so that the rest of the
+    algorithm's defaults (horizon, solver settings) stay the algorithm's own.
+
+    Returns
+    -------
+    (dict or None, str or None)
+        The nested overrides and the table's file name; (None, None) when no table applies or
+        ``algorithm`` is not in :data:`TUNED_BY_BENCH`.
+    """
+    if algorithm not in TUNED_BY_BENCH:
+        return None, None
+    from ..cueing.base import find_tuned
+
+    found = find_tuned(algorithm, platform)
+    doc = found.document
+    if doc is None or not isinstance(doc.get("parameters"), dict):
+        return None, None
+    searched = (doc.get("tuning") or {}).get("searched") or {}
+    out: dict[str, Any] = {}
+    for key in searched:
+        path = key.split("[", 1)[0].split(".")
+        src: Any = doc["parameters"]
+        dst = out
+        try:
+            for part in path[:-1]:
+                src = src[part]
+                dst = dst.setdefault(part, {})
+            dst[path[-1]] = src[path[-1]]
+        except (KeyError, TypeError):
+            continue
+    return (out or None), getattr(found.path, "name", None)
+
+
+def _merged(base: dict[str, Any] | None, over: dict[str, Any] | None) -> dict[str, Any] | None:
+    """``base`` updated recursively by ``over`` (either may be None)."""
+    if not base:
+        return over
+    out = dict(base)
+    for k, v in (over or {}).items():
+        out[k] = (_merged(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict)
+                  else v)
+    return out
+
+
 def _decimate(a: np.ndarray, step: int) -> np.ndarray:
     return np.ascontiguousarray(a[::step]).astype(np.float32)
 
@@ -267,14 +323,17 @@ def simulate_case(case: Case, trajectory: Any = None) -> tuple[Any, float]:
         case.scenario, case.dt, case.input_path, case.max_duration, case.window)
     platform = load_platform(case.platform)
     perception = get_perception(case.perception)
+    params = case.variant.parameter_dict()
+    if case.tuned:
+        params = _merged(tuned_overrides(case.variant.algorithm, platform)[0], params)
     t0 = time.perf_counter()
     if case.variant.algorithm == OFFLINE and OFFLINE not in algorithm_names():
         from ..cueing.mpc import solve_offline
 
-        alg = solve_offline(platform, perception, traj, case.variant.parameter_dict())
+        alg = solve_offline(platform, perception, traj, params)
     else:
         alg = make_algorithm(case.variant.algorithm, platform, traj.dt, perception,
-                             parameters=case.variant.parameter_dict())
+                             parameters=params)
     build_s = time.perf_counter() - t0
     preview = case.variant.preview or "hold"
     result = simulate(alg, platform, traj, perception, preview=preview, progress=False)
@@ -311,14 +370,18 @@ def run_case(case: Case) -> CaseResult:
                  "perceived_reference": _decimate(result.perceived_reference, step),
                  "perceived_simulated": _decimate(result.perceived_simulated, step),
                  "pose": _decimate(result.pose, step)}
+    extra: dict[str, Any] = {}
+    if case.tuned and case.variant.algorithm in TUNED_BY_BENCH:
+        from ..platforms import load_platform
+
+        table = tuned_overrides(case.variant.algorithm, load_platform(case.platform))[1]
+        if table:
+            extra["tuned"] = table
     return CaseResult(case, "ok", metrics=metrics, trace=trace,
-                      wall_s=time.perf_counter() - t0, build_s=build_s)
+                      wall_s=time.perf_counter() - t0, build_s=build_s, extra=extra)
 
 
 # ---------------------------------------------------------------------- parallel
-_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-
-
 def _cost(case: Case) -> float:
     """A rough relative cost, to start the longest cases first."""
     try:
@@ -333,125 +396,63 @@ def _cost(case: Case) -> float:
     return duration * heavy
 
 
-def run_cases(cases: Sequence[Any], jobs: int = 2, progress: bool | None = None,
+def run_cases(cases: Sequence[Any], jobs: int = 1, progress: bool | None = None,
               desc: str = "bench", worker: Callable[[Any], Any] = run_case,
-              cost: Callable[[Any], float] | None = None) -> list[Any]:
-    """Run ``cases`` over ``jobs`` worker processes (in this process when ``jobs <= 1``).
+              cost: Callable[[Any], float] | None = None, engine: Any = None) -> list[Any]:
+    """Run ``cases`` on the sweep engine (:mod:`mpc_cueing.sweeps`).
 
     Parameters
     ----------
     cases : sequence
         Picklable job descriptions (e.g. :class:`Case`).
     jobs : int
-        Worker processes (``spawn`` context; one BLAS thread each).
+        Used only without ``engine`` and outside a ``with Engine(...)`` block: 1 runs in this
+        process, N > 1 on a local Dask cluster of N processes for this call (serially when Dask's
+        ``distributed`` is not installed).
     progress : bool, optional
-        Show a tqdm bar; default: when stderr is a terminal.
+        True a tqdm bar, False nothing, None a bar on a terminal and lines otherwise.
     desc : str
-        Label of the bar.
+        Label of the progress.
     worker : callable
         Module-level function mapping a case to its result (default :func:`run_case`).
     cost : callable, optional
-        Relative cost of a case; the most expensive are started first.
+        Relative cost of a case; the most expensive are submitted first.
+    engine : Engine, optional
+        Where to run (default: the engine of the enclosing ``with Engine(...)``).
 
     Returns
     -------
     list
-        The results in the order of ``cases``.
+        The results in the order of ``cases``; a case that failed twice on the engine (its
+        worker raised or died) is an ``error`` result saying so (:func:`failed_result`).
     """
-    import sys
+    from ..sweeps import Engine, current_engine, distributed_available
 
-    lines = progress is None and not sys.stderr.isatty()
-    if progress is None:
-        progress = sys.stderr.isatty()
-    bar: Any = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(cases), desc=desc, unit="run", mininterval=0.5)
-    elif lines:  # not a terminal (a log file): one line per finished case
-        bar = _LineProgress(len(cases), desc)
-    out: list[Any] = [None] * len(cases)
     cost = cost or (_cost if all(isinstance(c, Case) for c in cases) else (lambda c: 0.0))
     order = sorted(range(len(cases)), key=lambda i: -cost(cases[i]))
-    try:
-        if jobs <= 1 or len(cases) <= 1:
-            for i in order:
-                try:
-                    out[i] = worker(cases[i])
-                except Exception as exc:  # noqa: BLE001 - recorded, the others go on
-                    out[i] = _failed(cases[i], exc)
-                if bar is not None:
-                    bar.update(1)
-            return out
-        import multiprocessing as mp
-
-        saved = {v: os.environ.get(v) for v in _THREAD_VARS}
-        for v in _THREAD_VARS:
-            os.environ.setdefault(v, "1")
-        try:
-            todo = list(order)
-            for attempt in range(2):  # a pool broken by a dying worker is restarted once
-                broken: list[int] = []
-                with ProcessPoolExecutor(max_workers=jobs,
-                                         mp_context=mp.get_context("spawn")) as pool:
-                    futures: dict[Future[Any], int] = {pool.submit(worker, cases[i]): i
-                                                       for i in todo}
-                    for fut in as_completed(futures):
-                        i = futures[fut]
-                        try:
-                            out[i] = fut.result()
-                        except BrokenProcessPool as exc:
-                            out[i] = _failed(cases[i], exc)
-                            broken.append(i)
-                            continue
-                        except Exception as exc:  # noqa: BLE001 - recorded, the others go on
-                            out[i] = _failed(cases[i], exc)
-                        if bar is not None:
-                            bar.update(1)
-                if not broken or attempt == 1:
-                    if bar is not None:
-                        bar.update(len(broken))
-                    break
-                todo = broken
-        finally:
-            for v, val in saved.items():
-                if val is None:
-                    os.environ.pop(v, None)
-                else:
-                    os.environ[v] = val
-        return out
-    finally:
-        if bar is not None:
-            bar.close()
+    eng = engine or current_engine()
+    if eng is not None:
+        return eng.map(worker, cases, desc=desc, progress=progress, order=order,
+                       on_failure=failed_result)
+    local = jobs > 1 and len(cases) > 1 and distributed_available()
+    with Engine(workers=jobs if local else 1, announce=False) as eng:
+        return eng.map(worker, cases, desc=desc, progress=progress, order=order,
+                       on_failure=failed_result)
 
 
-class _LineProgress:
-    """A stand-in for a tqdm bar writing ``desc: k/N (elapsed)`` lines, at most one every 10 s
-    and always the last."""
-
-    def __init__(self, total: int, desc: str) -> None:
-        self.total, self.desc, self.n = total, desc, 0
-        self.t0 = self.last = time.perf_counter()
-
-    def update(self, k: int = 1) -> None:
-        import sys
-
-        self.n += k
-        now = time.perf_counter()
-        if now - self.last >= 10.0 or self.n >= self.total:
-            self.last = now
-            print(f"{self.desc}: {self.n}/{self.total} done, {now - self.t0:.0f} s",
-                  file=sys.stderr, flush=True)
-
-    def close(self) -> None:
-        pass
-
-
-def _failed(case: Any, exc: BaseException) -> Any:
-    """The record of a case whose worker process died or raised."""
-    reason = f"worker failed: {type(exc).__name__}: {exc}"
+def failed_result(failure: Any) -> Any:
+    """The record of a case that failed on every attempt on the engine
+    (:class:`mpc_cueing.sweeps.TaskFailure`): status ``error``, the reason naming the case's
+    platform, row, scenario and parameters, and ``extra["missing"]``."""
+    case = failure.item
     if isinstance(case, Case):
-        return CaseResult(case, "error", reason)
+        params = case.variant.parameter_dict()
+        reason = (f"{failure.reason} (failed {failure.attempts} times on the engine; "
+                  f"{case.platform} / {case.variant.label} / {case.scenario}"
+                  + (f", parameters {params}" if params else "") + ")")
+        return CaseResult(case, "error", reason,
+                          extra={"missing": True, "attempts": failure.attempts})
+    reason = f"{failure.reason} (failed {failure.attempts} times on the engine; {case!r})"
     failed = getattr(case, "failed", None)
     return failed(reason) if callable(failed) else {"status": "error", "reason": reason}
 
