@@ -12,6 +12,7 @@ message, so that one broken algorithm never loses a long run.
 
 from __future__ import annotations
 
+import copy
 import time
 import traceback
 from collections.abc import Callable, Iterable, Sequence
@@ -21,7 +22,8 @@ from typing import Any
 import numpy as np
 
 __all__ = ["Variant", "Case", "CaseResult", "run_case", "run_cases", "load_trajectory",
-           "uses_preview", "MAX_TRACE_POINTS", "failed_result", "tuned_overrides"]
+           "uses_preview", "MAX_TRACE_POINTS", "failed_result", "tuned_overrides",
+           "searched_overrides"]
 
 #: The signals kept per run for the figures are decimated to at most this many samples.
 MAX_TRACE_POINTS = 2500
@@ -275,23 +277,31 @@ def tuned_overrides(algorithm: str, platform: Any) -> tuple[dict[str, Any] | Non
     from ..cueing.base import find_tuned
 
     found = find_tuned(algorithm, platform)
-    doc = found.document
-    if doc is None or not isinstance(doc.get("parameters"), dict):
+    if found.document is None:
         return None, None
+    return searched_overrides(found.document), getattr(found.path, "name", None)
+
+
+def searched_overrides(doc: dict[str, Any]) -> dict[str, Any] | None:
+    """The parameters of a tuned-gains document (``mpc-cueing tune``'s output) that its tuning
+    searched (``tuning.searched``), as a nested table; None when it has none."""
+    params = doc.get("parameters")
+    if not isinstance(params, dict):
+        return None
     searched = (doc.get("tuning") or {}).get("searched") or {}
     out: dict[str, Any] = {}
     for key in searched:
         path = key.split("[", 1)[0].split(".")
-        src: Any = doc["parameters"]
+        src: Any = params
         dst = out
         try:
             for part in path[:-1]:
                 src = src[part]
                 dst = dst.setdefault(part, {})
-            dst[path[-1]] = src[path[-1]]
+            dst[path[-1]] = copy.deepcopy(src[path[-1]])
         except (KeyError, TypeError):
             continue
-    return (out or None), getattr(found.path, "name", None)
+    return out or None
 
 
 def _merged(base: dict[str, Any] | None, over: dict[str, Any] | None) -> dict[str, Any] | None:

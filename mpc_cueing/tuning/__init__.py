@@ -223,7 +223,8 @@ def tune_algorithm(algorithm: str, platform: Any, scenarios: Sequence[str] | Non
                    progress: bool | None = None,
                    extra_starts: Sequence[dict[str, Any]] = (),
                    local_maxfev: int = 0,
-                   start_offsets: Sequence[float] = START_OFFSETS) -> TuneResult:
+                   start_offsets: Sequence[float] = START_OFFSETS,
+                   engine: Any = None) -> TuneResult:
     """Tune a registered algorithm on a platform over built-in scenarios.
 
     Parameters
@@ -260,6 +261,9 @@ def tune_algorithm(algorithm: str, platform: Any, scenarios: Sequence[str] | Non
     start_offsets : sequence of float
         Fractions of each scenario where feasibility-only runs start (:func:`offset_slices`;
         empty: none).
+    engine : Engine, optional
+        Where the population is evaluated (:class:`mpc_cueing.sweeps.Engine`); overrides
+        ``workers``.
     """
     from ..perception import get_perception
     from ..platforms import load_platform
@@ -279,7 +283,7 @@ def tune_algorithm(algorithm: str, platform: Any, scenarios: Sequence[str] | Non
                 start=starts[0] if starts else defaults,
                 extra_starts=[*starts[1:], *extra_starts],
                 defaults=defaults, progress=progress, scenario_labels=labels,
-                local_maxfev=local_maxfev)
+                local_maxfev=local_maxfev, engine=engine)
 
 
 # ---------------------------------------------------------------------- CLI
@@ -318,16 +322,24 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     for flag, value, least in (("--maxiter", args.maxiter, 1), ("--popsize", args.popsize, 5)):
         if value < least:
             raise ConfigError(f"{flag}: expected at least {least}, got {value}")
-    res = tune_algorithm(args.algorithm, args.platform, scen, perception=args.perception,
-                         dt=args.dt, duration=args.duration, weights=args.weights,
-                         seed=args.seed, maxiter=args.maxiter, popsize=args.popsize,
-                         workers=args.workers, preview=args.preview,
-                         allow_clamps=args.allow_clamps, local_maxfev=args.local,
-                         start_offsets=_offsets(args.start_offsets),
-                         progress=False if args.quiet else None)
+    from ..bench.cli import engine_from_args
+
+    offsets = _offsets(args.start_offsets)
+    with engine_from_args(args) as engine:
+        res = tune_algorithm(args.algorithm, args.platform, scen, perception=args.perception,
+                             dt=args.dt, duration=args.duration, weights=args.weights,
+                             seed=args.seed, maxiter=args.maxiter, popsize=args.popsize,
+                             preview=args.preview, allow_clamps=args.allow_clamps,
+                             local_maxfev=args.local, start_offsets=offsets,
+                             progress=False if args.quiet else None,
+                             engine=engine if engine.distributed else None)
     fmt = args.format or ("toml" if out.suffix.lower() == ".toml" else "json")
     write_document(res.to_document(), out, fmt)
     print(res.summary())
+    for f in res.settings.get("failed_evaluations", []):
+        print(f"mpc-cueing: warning: generation {f['generation']} member {f['member']}: "
+              f"evaluation failed {f['attempts']} times ({f['reason']}), scored infeasible; "
+              f"parameters {f['parameters']}", file=sys.stderr)
     print(f"wrote {out}")
     if not res.feasible:
         print("mpc-cueing: warning: no feasible parameters found (limits clamped or violated); "
@@ -359,8 +371,9 @@ def add_cli(sub: Any) -> None:
     p.add_argument("--weights", metavar="f_x=1,...", help="channel weights (default all 1)")
     p.add_argument("--maxiter", type=int, default=20, help="generations (default 20)")
     p.add_argument("--popsize", type=int, default=16, help="population size (default 16)")
-    p.add_argument("--workers", type=int, default=1,
-                   help="processes evaluating the population (-1: all cores)")
+    from ..bench.cli import add_engine_options
+
+    add_engine_options(p, jobs_alias=False)
     p.add_argument("--start-offsets", default=",".join(f"{f:g}" for f in START_OFFSETS),
                    metavar="F,F,...",
                    help="fractions of each scenario where feasibility-only runs start "

@@ -24,7 +24,8 @@ seeds/001 analytic design, or the algorithm's defaults), ``updating="deferred"``
 result does not depend on the number of worker processes, and no gradient polish (the
 objective is not smooth at the feasibility boundary); optionally (``local_maxfev``) a bounded
 Powell search refines the best member afterwards. ``workers > 1`` evaluates the population
-on a process pool (fork start, the evaluator sent once per worker). The best member is then
+on the sweep engine (:mod:`mpc_cueing.sweeps`: a local or a remote Dask cluster; the
+evaluator sent once per worker). The best member is then
 re-run in the full harness (``verify``), and that run's scores are the result.
 """
 
@@ -365,42 +366,41 @@ class _Objective:
         return self.evaluator.objective(self.space.decode(z))
 
 
-_WORKER_OBJECTIVE: _Objective | None = None
+def _call_objective(objective: _Objective, z: np.ndarray) -> float:
+    """What a worker runs: one evaluation (``objective`` is sent once per worker)."""
+    return objective(z)
 
 
-def _init_worker(objective: _Objective) -> None:
-    global _WORKER_OBJECTIVE
-    _WORKER_OBJECTIVE = objective
-    from ._threads import set_blas_threads
+class _EngineMap:
+    """A map-like callable for ``differential_evolution(workers=...)`` that evaluates a
+    generation on the sweep engine (:class:`mpc_cueing.sweeps.Engine`), the objective sent once
+    to every worker and only the vectors per task. The values come back in the population's
+    order whatever the order the workers finish in, so the search is the serial one.
 
-    set_blas_threads(1)
+    An evaluation that fails twice (its worker raised or died) scores ``2 * INFEASIBLE`` and is
+    recorded in :attr:`failed` with its parameters."""
 
-
-def _worker_call(z: np.ndarray) -> float:
-    assert _WORKER_OBJECTIVE is not None
-    return _WORKER_OBJECTIVE(z)
-
-
-class _PoolMap:
-    """A map-like callable for ``differential_evolution(workers=...)`` whose workers already
-    hold the objective (sent once, at fork), so only the vectors travel."""
-
-    def __init__(self, objective: _Objective, processes: int) -> None:
-        import multiprocessing as mp
-
-        try:
-            ctx = mp.get_context("fork")
-        except ValueError:  # pragma: no cover - platforms without fork
-            ctx = mp.get_context()
-        self.pool = ctx.Pool(processes, initializer=_init_worker, initargs=(objective,))
+    def __init__(self, objective: _Objective, engine: Any) -> None:
+        self.objective = objective
+        self.engine = engine
+        self.failed: list[dict[str, Any]] = []
+        self.generation = 0
 
     def __call__(self, func: Callable[[np.ndarray], float], iterable: Iterable[Any]) -> list[float]:
-        del func  # the same objective, already in every worker
-        return self.pool.map(_worker_call, list(iterable), chunksize=1)
+        del func  # the same objective, sent once to the workers
+        zs = [np.asarray(z, dtype=float) for z in iterable]
+        gen = self.generation
+        self.generation += 1
 
-    def close(self) -> None:
-        self.pool.close()
-        self.pool.join()
+        def failed(f: Any) -> float:
+            self.failed.append({"generation": gen, "member": f.index, "reason": f.reason,
+                                "attempts": f.attempts,
+                                "parameters": self.objective.space.decode(f.item)})
+            return 2 * INFEASIBLE
+
+        return [float(v) for v in self.engine.map(
+            _call_objective, zs, desc="evaluations", progress=False, on_failure=failed,
+            shared=self.objective, use_shared=True)]
 
 
 @dataclass
@@ -533,7 +533,8 @@ def tune(evaluator: Evaluator, space: ParameterSpace | None = None, *, seed: int
          extra_starts: Sequence[Mapping[str, Any]] = (),
          defaults: Mapping[str, Any] | None = None, mutation: tuple[float, float] = (0.5, 1.0),
          recombination: float = 0.7, tol: float = 0.0, progress: bool | None = None,
-         scenario_labels: Sequence[str] | None = None, local_maxfev: int = 0) -> TuneResult:
+         scenario_labels: Sequence[str] | None = None, local_maxfev: int = 0,
+         engine: Any = None) -> TuneResult:
     """Tune ``evaluator``'s algorithm by differential evolution over ``space``.
 
     Parameters
@@ -550,7 +551,8 @@ def tune(evaluator: Evaluator, space: ParameterSpace | None = None, *, seed: int
     popsize : int
         Population size (members, not scipy's per-dimension multiplier); at least 5.
     workers : int
-        Processes evaluating the population (1: in this process; -1: every core).
+        Without ``engine``: 1 evaluates the population in this process, N > 1 (-1: every core)
+        on a local Dask cluster of N processes started for this call.
     start : dict, optional
         Parameters of the first member (the analytic design); default the algorithm's
         defaults. Its values of the keys outside the space stay fixed during the search.
@@ -569,6 +571,9 @@ def tune(evaluator: Evaluator, space: ParameterSpace | None = None, *, seed: int
         After the global search, a bounded Powell search (derivative-free, serial) from the
         best member with at most this many evaluations (0: none); its result is kept when
         better.
+    engine : Engine, optional
+        Where the population is evaluated (:class:`mpc_cueing.sweeps.Engine`, started; e.g.
+        on a remote cluster); overrides ``workers``.
 
     Returns
     -------
@@ -581,7 +586,7 @@ def tune(evaluator: Evaluator, space: ParameterSpace | None = None, *, seed: int
                      workers=workers, start=start, extra_starts=extra_starts,
                      defaults=defaults, mutation=mutation, recombination=recombination,
                      tol=tol, progress=progress, scenario_labels=scenario_labels,
-                     local_maxfev=local_maxfev)
+                     local_maxfev=local_maxfev, engine=engine)
 
 
 def _tune(evaluator: Evaluator, space: ParameterSpace | None, *, seed: int, maxiter: int,
@@ -589,7 +594,7 @@ def _tune(evaluator: Evaluator, space: ParameterSpace | None, *, seed: int, maxi
           extra_starts: Sequence[Mapping[str, Any]], defaults: Mapping[str, Any] | None,
           mutation: tuple[float, float], recombination: float, tol: float,
           progress: bool | None, scenario_labels: Sequence[str] | None,
-          local_maxfev: int = 0) -> TuneResult:
+          local_maxfev: int = 0, engine: Any = None) -> TuneResult:
     from scipy.optimize import differential_evolution
 
     wall0 = time.perf_counter()
@@ -621,7 +626,13 @@ def _tune(evaluator: Evaluator, space: ParameterSpace | None, *, seed: int, maxi
     for i, z in enumerate(extra[:popsize - 1], start=1):
         init[i] = z
     objective = _Objective(evaluator, space)
-    pool = _PoolMap(objective, workers) if workers > 1 else None
+    own = None
+    if engine is None and workers > 1:
+        from ..sweeps import Engine
+
+        own = engine = Engine(workers=workers, announce=progress is not False)
+        own.start()
+    pool = _EngineMap(objective, engine) if engine is not None else None
     import sys
 
     # a terminal gets a bar; a log file or pipe a line per generation (a run lasts minutes)
@@ -658,8 +669,8 @@ def _tune(evaluator: Evaluator, space: ParameterSpace | None, *, seed: int, maxi
             workers=pool if pool is not None else 1, callback=callback,
             integrality=integrality if integrality.any() else None)
     finally:
-        if pool is not None:
-            pool.close()
+        if own is not None:
+            own.close()
         if bar is not None:
             bar.close()
     best_z, best_f = np.asarray(res.x, dtype=float), float(res.fun)
@@ -699,7 +710,9 @@ def _tune(evaluator: Evaluator, space: ParameterSpace | None, *, seed: int, maxi
         nit=int(res.nit),
         wall_time_s=time.perf_counter() - wall0, evaluation_time_s=eval_time,
         settings={"seed": int(seed), "popsize": int(popsize), "maxiter": int(maxiter),
-                  "workers": workers, "fast": evaluator._fast is not None,
+                  "workers": engine.n_workers if engine is not None else workers,
+                  "failed_evaluations": pool.failed if pool is not None else [],
+                  "fast": evaluator._fast is not None,
                   "local_nfev": n_local,
                   "preview": evaluator.preview,
                   "constraint_runs": [c.name for c in evaluator.constraints]},

@@ -1,0 +1,176 @@
+"""The sweep engine (mpc_cueing.sweeps) on a real local Dask cluster: results in the items'
+order, retries, a lost worker, and the same seeded tables and tuned parameters serially and
+on two workers."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from mpc_cueing.bench.runner import (
+    Case,
+    Variant,
+    failed_result,
+    run_cases,
+    searched_overrides,
+    tuned_overrides,
+)
+from mpc_cueing.cueing.base import ConfigError
+from mpc_cueing.sweeps import Engine, TaskFailure
+
+pytest.importorskip("distributed")
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    with Engine(workers=2, announce=False) as eng:
+        yield eng
+
+
+def test_results_keep_the_items_order_whatever_the_submission_order(cluster):
+    items = [float(i) for i in range(20)]
+    order = list(reversed(range(20)))
+    out = cluster.map(math.sqrt, items, order=order, progress=False)
+    assert out == [math.sqrt(x) for x in items]
+
+
+def test_an_exception_is_retried_once_then_reported_and_the_others_go_on(cluster):
+    seen: list[TaskFailure] = []
+    out = cluster.map(math.sqrt, [4.0, -1.0, 9.0], progress=False,
+                      on_failure=lambda f: seen.append(f) or "missing")
+    assert out == [2.0, "missing", 3.0]
+    assert len(seen) == 1 and seen[0].index == 1 and seen[0].attempts == 2
+    assert seen[0].item == -1.0 and "ValueError" in seen[0].reason
+
+
+def test_a_lost_worker_is_retried_once_then_reported(cluster):
+    """os._exit kills the worker process (no exception travels back): the task is run once
+    more on a restarted worker, then recorded; the cluster goes on working."""
+    seen: list[TaskFailure] = []
+    out = cluster.map(os._exit, [3], progress=False,
+                      on_failure=lambda f: seen.append(f) or None)
+    assert out == [None] and seen[0].attempts == 2
+    assert seen[0].reason.startswith("worker lost")
+    assert cluster.map(math.sqrt, [16.0, 25.0], progress=False) == [4.0, 5.0]
+
+
+def test_a_failed_case_names_its_scenario_and_parameters():
+    case = Case("rpz-3dof", Variant("mpc", "hold", (("horizon", 1.0),), "H=1"), "brake")
+    r = failed_result(TaskFailure(0, case, "worker lost: its process died", 2))
+    assert r.status == "error" and r.extra["missing"]
+    assert "rpz-3dof / mpc (hold, H=1) / brake" in r.reason and "'horizon': 1.0" in r.reason
+
+
+def test_serial_engine_retries_too():
+    eng = Engine()
+    assert not eng.distributed
+    out = eng.map(math.sqrt, [1.0, -4.0], progress=False, on_failure=lambda f: f.attempts)
+    assert out == [1.0, 2]
+
+
+def test_bad_worker_counts_are_one_line_errors():
+    with pytest.raises(ConfigError, match="--workers"):
+        Engine(workers=0)
+
+
+def test_without_distributed_the_options_get_one_line_and_exit_2(tmp_path):
+    """distributed made unimportable in a fresh interpreter: --workers 2 is refused."""
+    code = ("import sys; sys.modules['distributed'] = None\n"
+            "from mpc_cueing.cli import main\n"
+            f"sys.exit(main(['bench', '--smoke', '--workers', '2', '--output-dir', "
+            f"{str(tmp_path)!r}]))")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=120, env={**os.environ, "PYTHONPATH": os.getcwd()})
+    assert p.returncode == 2
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "mpc-cueing[distributed]" in lines[0]
+
+
+def _strip(metrics):
+    # wall-clock measurements are the only values allowed to differ between runs
+    return {k: v for k, v in metrics.items()
+            if k not in ("solve_ms", "real_time_factor", "diagnostics")}
+
+
+def test_bench_tables_are_the_same_serially_and_on_two_workers(cluster):
+    cases = [Case("rpz-3dof", Variant(a, p), s, max_duration=3.0, keep_trace=False)
+             for a, p in (("neutral", None), ("classical", None), ("mpc", "hold"))
+             for s in ("brake", "lane-change")]
+    serial = run_cases(cases, jobs=1, progress=False)
+    parallel = run_cases(cases, progress=False, engine=cluster)
+    assert [r.status for r in serial] == ["ok"] * len(cases)
+    assert [r.case for r in parallel] == cases
+    for a, b in zip(serial, parallel, strict=True):
+        assert _strip(a.metrics) == _strip(b.metrics)
+    from mpc_cueing.bench.fidelity import platform_tables, summarize
+
+    def table(results):
+        # the score and ratio columns: everything but the step-time ones
+        s = summarize(results, "classical")["rpz-3dof"]
+        return {k: (v["score"], v.get("ratio")) for k, v in s["rows"].items()}
+
+    assert table(serial) == table(parallel)
+    assert "rpz-3dof" in platform_tables("rpz-3dof", summarize(parallel)["rpz-3dof"])
+
+
+def test_tuned_mpc_parameters_are_the_same_serially_and_on_two_workers(cluster):
+    from mpc_cueing.perception import get_perception
+    from mpc_cueing.platforms import load_platform
+    from mpc_cueing.signals import Trajectory
+    from mpc_cueing.tuning import Evaluator, parameter_space, tune
+
+    plat = load_platform("rpz-3dof")
+    per = get_perception("reid-nahon")
+    n = 60
+    t = np.arange(n) * 0.01
+    ref = np.zeros((n, 6))
+    ref[:, 2] = 9.81
+    ref[15:, 0] = 1.5
+    traj = Trajectory.from_reference(t, ref, name="step")
+    base = {"horizon": 0.4, "n_blocks": 4, "first_block": 0.05}
+    ev = Evaluator("mpc", plat, [traj], per, preview="oracle", allow_clamps=True)
+    defaults = ev.build(base).parameters
+    space = parameter_space("mpc", plat.dofs, base=defaults).without(
+        ["weights.perceived[1]", "weights.perceived[2]", "weights.perceived[4]",
+         "weights.perceived[5]", "weights.acceleration"])
+    kw = dict(seed=3, maxiter=1, popsize=5, start=defaults, defaults=defaults, progress=False)
+    a = tune(ev, space, **kw)
+    b = tune(ev, space, engine=cluster, **kw)
+    assert a.parameters == b.parameters and a.objective == b.objective
+    assert b.settings["workers"] == 2 and b.settings["failed_evaluations"] == []
+    # what the benchmark would merge from this document if it were shipped: the searched
+    # weights only, the horizon and the solver stay the MPC's own
+    over = searched_overrides(b.to_document())
+    assert set(over) == {"weights"}
+    assert over["weights"]["perceived"] == list(b.parameters["weights"]["perceived"])
+    assert over["weights"]["position"] == b.parameters["weights"]["position"]
+
+
+def test_no_mpc_table_is_shipped_so_the_benchmark_runs_the_defaults():
+    from mpc_cueing.platforms import load_platform
+
+    for name in ("hexapod", "rpz-3dof"):
+        assert tuned_overrides("mpc", load_platform(name)) == (None, None)
+    # the classical looks its own table up; the benchmark merges nothing for it
+    assert tuned_overrides("classical", load_platform("hexapod")) == (None, None)
+
+
+def test_tune_cli_on_two_workers_writes_the_serial_result(tmp_path):
+    from mpc_cueing.cli import main
+
+    outs = []
+    for w in ("1", "2"):
+        out = tmp_path / f"t{w}.json"
+        assert main(["tune", "--algorithm", "classical", "--platform", "rpz-3dof",
+                     "--maxiter", "1", "--popsize", "5", "--duration", "4",
+                     "--start-offsets", "", "--workers", w, "--quiet",
+                     "--output", str(out)]) in (0, 1)
+        outs.append(json.loads(out.read_text()))
+    assert outs[0]["parameters"] == outs[1]["parameters"]
+    assert outs[0]["score"] == outs[1]["score"]
