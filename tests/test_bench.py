@@ -166,7 +166,7 @@ def _check_every_row(out, cases):
 def test_quick_suite_runs_and_its_table_has_every_row(tmp_path, capsys):
     """The quick suite's rows and platforms on 3 s of each scenario (``--smoke``)."""
     out = tmp_path / "bench"
-    assert main(["bench", "--smoke", "--jobs", "2", "--quiet", "--output-dir", str(out)]) == 0
+    assert main(["bench", "--smoke", "--workers", "2", "--quiet", "--output-dir", str(out)]) == 0
     cases, skipped = plan(SMOKE)
     assert cases, skipped
     md, doc = _check_every_row(out, cases)
@@ -190,7 +190,7 @@ def test_user_telemetry_runs_the_same_comparison(tmp_path):
     Trajectory(t, f, om).to_csv(csv)
     out = tmp_path / "res"
     args = ["bench", "--input", str(csv), "--platform", "ideal-6dof,hexapod",
-            "--algorithm", "neutral", "--algorithm", "classical", "--jobs", "1", "--quiet",
+            "--algorithm", "neutral", "--algorithm", "classical", "--workers", "1", "--quiet",
             "--output-dir", str(out)]
     assert main(args) == 0
     from mpc_cueing.bench.fidelity import QUICK, FidelitySuite

@@ -108,15 +108,15 @@ def test_bench_tables_are_the_same_serially_and_on_two_workers(cluster):
     assert [r.case for r in parallel] == cases
     for a, b in zip(serial, parallel, strict=True):
         assert _strip(a.metrics) == _strip(b.metrics)
-    from mpc_cueing.bench.fidelity import platform_tables, summarize
+    from mpc_cueing.bench.fidelity import headline_table, summarize
 
     def table(results):
-        # the score and ratio columns: everything but the step-time ones
-        s = summarize(results, "classical")["rpz-3dof"]
-        return {k: (v["score"], v.get("ratio")) for k, v in s["rows"].items()}
+        # the headline table without its step-time column (a wall-clock measurement)
+        lines = headline_table(summarize(results, "classical")).splitlines()
+        return [ln.rsplit("|", 2)[0] for ln in lines]
 
     assert table(serial) == table(parallel)
-    assert "rpz-3dof" in platform_tables("rpz-3dof", summarize(parallel)["rpz-3dof"])
+    assert len(table(serial)) == 2 + 3
 
 
 def test_tuned_mpc_parameters_are_the_same_serially_and_on_two_workers(cluster):
@@ -161,16 +161,19 @@ def test_no_mpc_table_is_shipped_so_the_benchmark_runs_the_defaults():
     assert tuned_overrides("classical", load_platform("hexapod")) == (None, None)
 
 
-def test_tune_cli_on_two_workers_writes_the_serial_result(tmp_path):
+def test_tune_cli_mpc_on_two_workers(tmp_path):
+    """``tune --algorithm mpc`` on a local cluster: the MPC's weight space, the engine, the
+    export document the shipping writes (a tiny budget on one second of one scenario)."""
     from mpc_cueing.cli import main
 
-    outs = []
-    for w in ("1", "2"):
-        out = tmp_path / f"t{w}.json"
-        assert main(["tune", "--algorithm", "classical", "--platform", "rpz-3dof",
-                     "--maxiter", "1", "--popsize", "5", "--duration", "4",
-                     "--start-offsets", "", "--workers", w, "--quiet",
-                     "--output", str(out)]) in (0, 1)
-        outs.append(json.loads(out.read_text()))
-    assert outs[0]["parameters"] == outs[1]["parameters"]
-    assert outs[0]["score"] == outs[1]["score"]
+    out = tmp_path / "mpc.json"
+    rc = main(["tune", "--algorithm", "mpc", "--platform", "rpz-3dof", "--scenarios", "brake",
+               "--duration", "1", "--maxiter", "1", "--popsize", "5", "--start-offsets", "",
+               "--workers", "2", "--quiet", "--output", str(out)])
+    doc = json.loads(out.read_text())
+    assert rc == (0 if doc["tuning"]["feasible"] else 1)
+    assert doc["algorithm"] == "mpc" and doc["tuning"]["workers"] == 2
+    assert doc["tuning"]["failed_evaluations"] == []
+    assert "weights.position" in doc["tuning"]["searched"]
+    assert doc["tuning"]["nfev"] >= 10
+    assert doc["platform_fingerprint"]

@@ -1,13 +1,23 @@
 """Regenerate the shipped tuned tables ``mpc_cueing/tuned/<platform>-<algorithm>.json``.
 
-    python -m mpc_cueing.tuning.ship [--platforms hexapod,rpz-3dof] [--maxiter 25]
-                                     [--popsize 20] [--workers 2] [--seed 0]
+    python -m mpc_cueing.tuning.ship [--algorithm classical|mpc] [--platforms hexapod,rpz-3dof]
+                                     [--maxiter 25] [--popsize 20] [--seed 0]
+                                     [--workers N | --scheduler ADDRESS]
 
-Runs :func:`mpc_cueing.tuning.tune_algorithm` for the classical washout on each platform over
+Runs :func:`mpc_cueing.tuning.tune_algorithm` for the algorithm (default the classical washout;
+``--algorithm mpc`` tunes the MPC's cost weights, :data:`~mpc_cueing.tuning.PARAMETER_SPACES`)
+on each platform over
 :data:`~mpc_cueing.tuning.TRAINING_SCENARIOS` (full length, dt = 0.01 s, Reid & Nahon
 perception, all channel weights 1, zero violations and zero clamps), and writes the export
 document with the tuning record (seed, budget, wall time, start and default scores) into the
-package's ``tuned`` folder. The same command with the same seed gives the same files.
+package's ``tuned`` folder. The same command with the same seed gives the same files, whatever
+the engine (serial, ``--workers N`` local Dask processes, or a cluster at ``--scheduler``).
+
+The classical washout reads its table itself (:func:`~mpc_cueing.cueing.classical.
+classical_defaults`); the benchmark merges an MPC table's searched weights over the MPC's
+defaults (:func:`mpc_cueing.bench.runner.tuned_overrides`). One MPC evaluation is a few
+closed-loop MPC runs of about a minute each: a useful MPC tuning is hours of CPU, a job for a
+cluster.
 """
 
 from __future__ import annotations
@@ -66,15 +76,15 @@ def rescore(folder: Path, algorithm: str = "classical") -> list[str]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: tune and write one table per platform."""
-    from ..export import write_document
-
     p = argparse.ArgumentParser(prog="python -m mpc_cueing.tuning.ship")
     p.add_argument("--algorithm", default="classical")
     p.add_argument("--platforms", default=",".join(SHIP_PLATFORMS))
     p.add_argument("--scenarios", default=",".join(TRAINING_SCENARIOS))
     p.add_argument("--maxiter", type=int, default=25)
     p.add_argument("--popsize", type=int, default=20)
-    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--workers", type=int, default=1,
+                   help="local Dask worker processes (default 1: serial)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask cluster's scheduler")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--duration", type=float)
     p.add_argument("--local", type=int, default=0, help="Powell refinement evaluations")
@@ -90,6 +100,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         for line in rescore(out, args.algorithm):
             print(line)
         return 0
+    from ..sweeps import Engine
+
+    with Engine(workers=args.workers, scheduler=args.scheduler) as engine:
+        return _ship(args, out, engine if engine.distributed else None)
+
+
+def _ship(args: argparse.Namespace, out: Path, engine: object) -> int:
+    """Tune and write each platform's table (see :func:`main`)."""
+    from ..export import write_document
+
     for name in [s.strip() for s in args.platforms.split(",") if s.strip()]:
         warm, warm_doc = [], None
         if args.warm:
@@ -101,7 +121,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 warm.append(warm_doc["parameters"])
         res = tune_algorithm(args.algorithm, name, args.scenarios.split(","),
                              duration=args.duration, seed=args.seed, maxiter=args.maxiter,
-                             popsize=args.popsize, workers=args.workers, progress=False,
+                             popsize=args.popsize, progress=False, engine=engine,
                              extra_starts=warm, local_maxfev=args.local)
         print(res.summary(), flush=True)
         if not res.feasible:
