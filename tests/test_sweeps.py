@@ -177,3 +177,20 @@ def test_tune_cli_mpc_on_two_workers(tmp_path):
     assert "weights.position" in doc["tuning"]["searched"]
     assert doc["tuning"]["nfev"] >= 10
     assert doc["platform_fingerprint"]
+
+
+def test_bench_on_a_running_scheduler(cluster, tmp_path, capsys):
+    """--scheduler ADDRESS: the command connects to a running cluster (here the fixture's
+    local one, through its address) and leaves it running."""
+    from mpc_cueing.cli import main
+
+    address = cluster.cluster.scheduler_address
+    out = tmp_path / "b"
+    assert main(["bench", "--smoke", "--platform", "rpz-3dof", "--algorithm",
+                 "neutral,classical", "--scenario", "brake", "--no-figures", "--quiet",
+                 "--scheduler", address, "--output-dir", str(out)]) == 0
+    doc = json.loads((out / "fidelity.json").read_text())
+    assert address in doc["engine"] and doc["missing"] == []
+    assert [r["status"] for r in doc["runs"]] == ["ok", "ok"]
+    assert f"engine: Dask cluster at {address}" in capsys.readouterr().err
+    assert cluster.map(math.sqrt, [9.0], progress=False) == [3.0]

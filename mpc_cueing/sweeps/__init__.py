@@ -221,7 +221,7 @@ class Engine:
                 raise ConfigError(f"--scheduler {target}: cannot connect ({exc})") from None
         else:
             env = dict.fromkeys(_THREAD_VARS, "1")
-            dashboard = ":0" if importlib.util.find_spec("bokeh") is not None else None
+            dashboard = ":0"  # any free port: several sweeps may run on one machine
             # a lost worker fails its task at once (the engine retries it, once), and a worker
             # holds only the task it runs, so that a dying task takes no other one with it
             with dask.config.set({"distributed.scheduler.allowed-failures": 0,
