@@ -12,6 +12,8 @@ import sys
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from mpc_cueing.bench.runner import (
     Case,
@@ -194,3 +196,25 @@ def test_bench_on_a_running_scheduler(cluster, tmp_path, capsys):
     assert [r["status"] for r in doc["runs"]] == ["ok", "ok"]
     assert f"engine: Dask cluster at {address}" in capsys.readouterr().err
     assert cluster.map(math.sqrt, [9.0], progress=False) == [3.0]
+
+
+@given(st.lists(st.floats(0.0, 1e6), max_size=12), st.randoms(use_true_random=False))
+@settings(max_examples=25, deadline=None)
+def test_serial_results_follow_the_items_for_any_submission_order(xs, rnd):
+    order = list(range(len(xs)))
+    rnd.shuffle(order)
+    assert Engine().map(math.sqrt, xs, order=order, progress=False) == [math.sqrt(x)
+                                                                         for x in xs]
+
+
+@given(st.lists(st.floats(-10.0, 10.0), min_size=1, max_size=8), st.randoms(use_true_random=False))
+@settings(max_examples=5, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+def test_cluster_results_follow_the_items_and_failures_their_place(cluster, xs, rnd):
+    """Negative items raise (twice): each failure sits at its own index, the rest are the
+    serial values, whatever the submission order."""
+    order = list(range(len(xs)))
+    rnd.shuffle(order)
+    out = cluster.map(math.sqrt, xs, order=order, progress=False,
+                      on_failure=lambda f: ("failed", f.index))
+    assert out == [math.sqrt(x) if x >= 0 else ("failed", i) for i, x in enumerate(xs)]
