@@ -4,7 +4,8 @@
 * :mod:`.model` -- single-track model with Pacejka tyres, load transfer, drive/brake,
   resistances, and the specific force and angular velocity at the driver's head;
 * :mod:`.vertical` -- linear full-car ride model (heave, roll, pitch, four wheels);
-* :mod:`.road` -- ISO 8608 road roughness (seeds/000 eq. 1-2);
+* :mod:`.road` -- ISO 8608 road roughness (the shaping filter of Capustiac et al., *A Human
+  Centered Control Strategy for a Driving Simulator*, eq. 1-2);
 * :mod:`.path`, :mod:`.driver` -- paths, speed plans and the driver's controllers;
 * :mod:`.scenarios` -- the named scenarios (:data:`SCENARIOS`) and test signals.
 

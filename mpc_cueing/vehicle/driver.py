@@ -3,9 +3,10 @@ controller.
 
 A scenario is a path (:mod:`mpc_cueing.vehicle.path`) plus a :class:`SpeedPlan`: the distance
 the driver means to have covered, the speed and the acceleration at every instant. Plans come
-from a speed profile in time (:meth:`SpeedPlan.from_speed`, e.g. seeds/000's "accelerate for
-80 s, then brake") or from speed limits along the path (:func:`plan_speed`: curvature and
-comfort or grip limits, traffic-light stops, a quasi-steady-state lap-time plan on a circuit).
+from a speed profile in time (:meth:`SpeedPlan.from_speed`, e.g. the "accelerate for 80 s, then
+brake" of Capustiac et al., *A Human Centered Control Strategy for a Driving Simulator*) or from
+speed limits along the path (:func:`plan_speed`: curvature and comfort or grip limits,
+traffic-light stops, a quasi-steady-state lap-time plan on a circuit).
 
 The controllers themselves run inside the simulation loop of :mod:`mpc_cueing.vehicle.model`;
 this module holds their gains and documents the laws:

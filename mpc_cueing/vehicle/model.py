@@ -1,14 +1,15 @@
 """Single-track vehicle model with Pacejka tyres, driven along a path, and the motion it gives
 at the driver's head.
 
-Planar model (after seeds/002's "bicycle model with Pacejka tyres" and the single-track
-models of Schramm, Hiller & Bardini, *Vehicle Dynamics*, Springer 2014, ch. 10; seeds/001's
-spatial twin-track model is approximated by evaluating the tyres per wheel, at the wheel
-loads of a twin-track model, while the wheels of an axle share its slip angle): states
-``X, Y`` (world position of the CG, m), yaw ``psi`` (rad), ``v_x, v_y`` (CG velocity in the
-yaw-aligned horizontal frame, m/s), yaw rate ``r`` (rad/s), road-wheel angle ``delta`` (rad,
-first-order lag behind the driver's command, rate-limited) and the drive/brake force ``F``
-(N, first-order lag behind the speed controller's command).
+Planar model (after the "bicycle model with Pacejka tyres" of Arioui et al., *From Design to
+Experiments of a 2 DOF Vehicle Driving Simulator*, and the single-track models of Schramm,
+Hiller & Bardini, *Vehicle Dynamics*, Springer 2014, ch. 10; the spatial twin-track model of
+Capustiac et al., *Motion Cueing: From Design until Implementation* is approximated by
+evaluating the tyres per wheel, at the wheel loads of a twin-track model, while the wheels of an
+axle share its slip angle): states ``X, Y`` (world position of the CG, m), yaw ``psi`` (rad),
+``v_x, v_y`` (CG velocity in the yaw-aligned horizontal frame, m/s), yaw rate ``r`` (rad/s),
+road-wheel angle ``delta`` (rad, first-order lag behind the driver's command, rate-limited) and
+the drive/brake force ``F`` (N, first-order lag behind the speed controller's command).
 
 * Tyres: the magic formula of :class:`~mpc_cueing.vehicle.params.TyreParams` for each of the
   four wheels, the two wheels of an axle sharing the axle's slip angle

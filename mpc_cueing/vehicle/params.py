@@ -16,9 +16,11 @@ Mondeo class), chosen to give the usual handling and ride figures:
   Vehicle Dynamics*, 3rd ed. 2012, ch. 4 for the load dependency
   ``C_alpha = c_max sin(2 atan(F_z / F_zc))``), vertical stiffness 200 kN/m.
 
-seeds/000 Table III (a 1300 kg car: suspension spring 17 kN/m, wheel plus carrier 30 kg,
-front axle to CG 1.116 m, rear 1.232 m) is of the same order; seeds/002 uses a bicycle model
-with Pacejka tyres, which is what :mod:`mpc_cueing.vehicle.model` implements.
+The car of Capustiac et al., *A Human Centered Control Strategy for a Driving Simulator*, Table
+III (a 1300 kg car: suspension spring 17 kN/m, wheel plus carrier 30 kg, front axle to CG 1.116
+m, rear 1.232 m) is of the same order; Arioui et al., *From Design to Experiments of a 2 DOF
+Vehicle Driving Simulator* uses a bicycle model with Pacejka tyres, which is what
+:mod:`mpc_cueing.vehicle.model` implements.
 """
 
 from __future__ import annotations

@@ -64,7 +64,21 @@ class Path:
     def from_curvature(cls, kappa: np.ndarray, ds: float, x0: float = 0.0, y0: float = 0.0,
                        psi0: float = 0.0, closed: bool = False) -> Path:
         """Integrate a curvature profile sampled every ``ds`` m (trapezoidal heading,
-        midpoint position)."""
+        midpoint position).
+
+        Parameters
+        ----------
+        kappa : ndarray, shape (M,)
+            Curvature at each sample, 1/m (positive: turning left).
+        ds : float
+            Arc-length step between the samples, m.
+        x0, y0 : float
+            Start position in the world frame, m.
+        psi0 : float
+            Start heading, rad (from +x towards +y).
+        closed : bool
+            Mark the result as a circuit (see :class:`Path`); the caller makes it close.
+        """
         kappa = np.asarray(kappa, dtype=float)
         psi = psi0 + np.concatenate([[0.0], np.cumsum(0.5 * (kappa[1:] + kappa[:-1]) * ds)])
         mid = 0.5 * (psi[1:] + psi[:-1])
@@ -74,7 +88,16 @@ class Path:
 
     @classmethod
     def from_xy(cls, x: np.ndarray, y: np.ndarray, ds: float = 0.1) -> Path:
-        """Resample a finely sampled smooth curve (x, y in m) onto a uniform arc length."""
+        """Resample a finely sampled smooth curve onto a uniform arc length.
+
+        Parameters
+        ----------
+        x, y : ndarray, shape (N,)
+            The curve in the world frame, m, sampled finely enough for finite-difference
+            heading and curvature.
+        ds : float
+            Arc-length step of the result, m.
+        """
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
         seg = np.hypot(np.diff(x), np.diff(y))
@@ -89,7 +112,13 @@ class Path:
                    psi=np.interp(su, s, psi), kappa=np.interp(su, s, kappa))
 
     def extended(self, extra: float) -> Path:
-        """This open path continued straight along its final heading for ``extra`` m."""
+        """This open path continued straight along its final heading.
+
+        Parameters
+        ----------
+        extra : float
+            Length added, m; a closed path, or ``extra <= 0``, is returned unchanged.
+        """
         if self.closed or extra <= 0:
             return self
         k = int(math.ceil(extra / self.ds))
@@ -106,6 +135,11 @@ class Path:
 
         A closed path wraps (the heading gains 2 pi per lap); an open one is held at its
         ends.
+
+        Parameters
+        ----------
+        s : ndarray
+            Arc lengths along the path, m.
         """
         s = np.asarray(s, dtype=float)
         grid = self.s
@@ -120,7 +154,13 @@ class Path:
 
     def lateral_offset(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Signed distance (m, positive to the left of the path) of points from the path,
-        by brute-force nearest sample (for checks, not for the control loop)."""
+        by brute-force nearest sample (for checks, not for the control loop).
+
+        Parameters
+        ----------
+        x, y : ndarray, shape (N,)
+            Points in the world frame, m.
+        """
         x = np.atleast_1d(np.asarray(x, dtype=float))
         y = np.atleast_1d(np.asarray(y, dtype=float))
         out = np.empty_like(x)
@@ -134,7 +174,13 @@ class Path:
 # ---------------------------------------------------------------------- segment paths
 @dataclass(frozen=True)
 class Straight:
-    """A straight of ``length`` m."""
+    """A straight path segment.
+
+    Parameters
+    ----------
+    length : float
+        Its length, m.
+    """
 
     length: float
 
@@ -143,7 +189,17 @@ class Straight:
 class Turn:
     """A turn through ``angle`` rad (positive: left) on ``radius`` m, entered and left over
     clothoids of ``transition`` m each (curvature ramps linearly). The heading changes by
-    ``angle``; the constant-radius arc is ``|angle| radius - transition`` long."""
+    ``angle``; the constant-radius arc is ``|angle| radius - transition`` long.
+
+    Parameters
+    ----------
+    angle : float
+        Heading change, rad (positive: left).
+    radius : float
+        Radius of the constant-curvature arc, m.
+    transition : float
+        Length of each clothoid (entry and exit), m; 0 for a plain arc.
+    """
 
     angle: float
     radius: float
@@ -187,7 +243,19 @@ def _curvature_profile(segments: Sequence[Straight | Turn],
 
 def path_from_segments(segments: Sequence[Straight | Turn], ds: float = 0.1, x0: float = 0.0,
                        y0: float = 0.0, psi0: float = 0.0) -> Path:
-    """An open path from straights and turns, starting at (x0, y0) heading ``psi0``."""
+    """An open path from straights and turns.
+
+    Parameters
+    ----------
+    segments : sequence of Straight or Turn
+        The pieces, in driving order.
+    ds : float
+        Wanted arc-length step, m (adjusted slightly so the grid ends on the last segment).
+    x0, y0 : float
+        Start position in the world frame, m.
+    psi0 : float
+        Start heading, rad (from +x towards +y).
+    """
     kappa, step = _curvature_profile(segments, ds)
     return Path.from_curvature(kappa, step, x0, y0, psi0)
 
@@ -199,6 +267,15 @@ def closed_circuit(segments: Sequence[Straight | Turn], closing: tuple[int, int]
     The lengths of the two :class:`Straight` segments at indices ``closing`` are solved for so
     that the path ends where it started (they must not be parallel); the values given for them
     are ignored.
+
+    Parameters
+    ----------
+    segments : sequence of Straight or Turn
+        The pieces, in driving order; the turn angles must add up to +-2 pi.
+    closing : tuple of int
+        Indices in ``segments`` of the two straights whose lengths close the circuit.
+    ds : float
+        Wanted arc-length step, m.
 
     Raises
     ------
@@ -237,8 +314,15 @@ def closed_circuit(segments: Sequence[Straight | Turn], closing: tuple[int, int]
 # ---------------------------------------------------------------------- ISO 3888-1
 @dataclass(frozen=True)
 class ConeLane:
-    """A lane marked by cones: from ``x_start`` to ``x_end`` (m, along world x), between
-    ``y_right`` and ``y_left`` (m)."""
+    """A lane marked by cones.
+
+    Parameters
+    ----------
+    x_start, x_end : float
+        Where the lane begins and ends along world x, m.
+    y_right, y_left : float
+        Lateral positions (world y, positive left) of the right and left cone rows, m.
+    """
 
     x_start: float
     x_end: float
@@ -265,6 +349,13 @@ def iso3888_1_lanes(vehicle_width: float, x_start: float = 0.0) -> list[ConeLane
     lane) 15 m long and section 6 another 15 m, ``1.3 b + 0.25`` wide. The offset is read as
     the shift of the right-hand cone row between sections 1 and 3; the right-hand cone rows
     of sections 1, 5 and 6 are aligned (the layout of the standard's figure).
+
+    Parameters
+    ----------
+    vehicle_width : float
+        The car's width ``b``, m.
+    x_start : float
+        World x of the entry lane's first cones, m.
 
     Returns
     -------
@@ -335,8 +426,9 @@ def lane_change_path(vehicle_width: float, approach: float = 60.0, run_out: floa
     The lanes start at ``x = approach``. The lateral position of the path (for the car's CG) is
     the :func:`smooth_lateral_profile` that keeps near the lane centres (weight
     ``centre_weight`` inside the lanes), with ``y = 0`` over the first 30 m and on the exit
-    lane's centre from 40 m after its end (weight 1 there). The default weights keep the body
-    about 8 cm inside the cones everywhere at about 0.6 g peak lateral acceleration at 80 km/h.
+    lane's centre from 40 m after its end (weight 1 there). The default weights are the
+    lightest pull to the lane centres that keeps the whole body inside the cones at the
+    ``lane-change`` scenario's 80 km/h, so the path stays as smooth as the lanes allow.
 
     Parameters
     ----------
@@ -377,9 +469,26 @@ def slalom_path(cone_spacing: float = 18.0, n_cones: int = 8, clearance: float =
     The CG passes each cone at ``clearance`` m to alternate sides (left of the first). Between
     the first and the last cone the path follows the two-harmonic wave
     ``y = A (cos u - b cos 3u)``, ``u = pi (x - x_1) / spacing``, ``A = clearance / (1 - b)``,
-    ``b = 0.0175``, which needs 12 % less peak curvature than a sine of the same clearance; the
+    ``b = 0.0175``, which needs less peak curvature than a sine of the same clearance; the
     entry from and the exit to the straight (1.5 spacings each) are the
     :func:`smooth_lateral_profile` joining the two (``approach`` must exceed 1.5 spacings).
+
+    Parameters
+    ----------
+    cone_spacing : float
+        Distance between neighbouring cones along x, m.
+    n_cones : int
+        Number of cones.
+    clearance : float
+        Lateral distance of the CG from each cone as it passes, m.
+    approach : float
+        Straight before the first cone, m.
+    run_out : float
+        Straight after the exit, m.
+    ds : float
+        Arc-length step of the returned path, m.
+    jerk_weight : float
+        Weight of the curvature-rate term of :func:`smooth_lateral_profile`, m^2.
     """
     b3 = 0.0175
     amp = clearance / (1.0 - b3)

@@ -6,8 +6,9 @@ which drives the road roughness):
 =========== ======== ==================================================================
 name        duration what
 =========== ======== ==================================================================
-brake       105 s    seeds/000: accelerate from rest for 80 s (to about 100 km/h), brake
-                     at 4 m/s^2 to a stop, stand (class B road)
+brake       105 s    accelerate from rest for 80 s (to about 100 km/h), brake at 4 m/s^2
+                     to a stop, stand (class B road): the manoeuvre of Capustiac et al.
+                     (human-centred simulator)
 lane-change 12 s     ISO 3888-1 double lane change at 80 km/h (class A road)
 slalom      14 s     slalom through 8 cones 18 m apart at 60 km/h (class A road)
 step-steer  10 s     ISO 7401 step steer at 80 km/h to 4 m/s^2 steady state, released
@@ -15,8 +16,8 @@ step-steer  10 s     ISO 7401 step steer at 80 km/h to 4 m/s^2 steady state, rel
 city        120 s    stop and go (a traffic light, a stop sign), a right and a left 90 deg
                      turn, a roundabout (third exit), 50 km/h limit (class B road)
 lap         74 s     one flying lap of a 1.75 km closed circuit at up to 0.75 g planned
-                     (friction circle), standing in for seeds/003's restricted race-car
-                     data (class A road)
+                     (friction circle), standing in for the restricted race-car data of
+                     the scale-model hexapod paper (class A road)
 bumpy-road  30 s     straight class C road at 20 m/s
 =========== ======== ==================================================================
 
@@ -125,7 +126,8 @@ def _drive(spec: ScenarioSpec, dt: float, params: VehicleParams, path: Path, pla
 
 # ---------------------------------------------------------------------- the scenarios
 def _brake(spec: ScenarioSpec, dt: float, params: VehicleParams) -> VehicleRun:
-    # seeds/000: "the vehicle first accelerates for 80 s and then brakes; 105 s in all".
+    # Capustiac et al. (human-centred simulator): "the vehicle first accelerates for 80 s and
+    # then brakes; 105 s in all".
     step = 0.01
     t = step * np.arange(int(round(spec.duration / step)) + 1)
     v_top, tau, t_brake, decel = 100.0 * KMH, 18.0, 80.0, 4.0
@@ -234,8 +236,8 @@ def _bumpy(spec: ScenarioSpec, dt: float, params: VehicleParams) -> VehicleRun:
 
 
 _SPECS = [
-    ScenarioSpec("brake", "seeds/000 brake manoeuvre: accelerate 80 s to ~100 km/h, brake at "
-                 "4 m/s^2 to a stop, stand (class B road)", 105.0, 1000, "B", _brake),
+    ScenarioSpec("brake", "brake manoeuvre of Capustiac et al.: accelerate 80 s to ~100 km/h, "
+                 "brake at 4 m/s^2 to a stop, stand (class B road)", 105.0, 1000, "B", _brake),
     ScenarioSpec("lane-change", "ISO 3888-1 double lane change at 80 km/h (class A road)",
                  12.0, 1001, "A", _lane_change),
     ScenarioSpec("slalom", "slalom through 8 cones 18 m apart at 60 km/h (class A road)",
@@ -245,7 +247,7 @@ _SPECS = [
     ScenarioSpec("city", "city drive: stop and go, two 90 deg turns, a roundabout, 50 km/h "
                  "(class B road)", 120.0, 1004, "B", _city),
     ScenarioSpec("lap", "flying lap of a 1.75 km circuit at up to 0.75 g (stands in for "
-                 "seeds/003's race-car lap, class A road)", 74.0, 1005, "A", _lap),
+                 "the scale-model hexapod's race-car lap, class A road)", 74.0, 1005, "A", _lap),
     ScenarioSpec("bumpy-road", "straight ISO 8608 class C road at 20 m/s", 30.0, 1006, "C",
                  _bumpy),
 ]

@@ -1,11 +1,12 @@
 """Vertical (ride) model: body heave, roll and pitch on four suspended wheels.
 
-A linear seven-degree-of-freedom full-car model (the *direct* vertical model of seeds/000,
-eq. 13-16, with anti-roll bars added): the sprung body (heave ``z`` at the CG, up; roll
-``phi``; pitch ``theta``; ISO 8855 signs: positive roll lowers the right side, positive pitch
-lowers the nose) on four wheels (vertical travel ``z_fl, z_fr, z_rl, z_rr``), with a linear
-spring and damper per corner, an anti-roll bar per axle and a linear tyre spring to the road.
-The body attachment of the corner at ``(x_i, y_i)`` moves by ``z + y_i phi - x_i theta``.
+A linear seven-degree-of-freedom full-car model (the *direct* vertical model of Capustiac et
+al., *A Human Centered Control Strategy for a Driving Simulator*, eq. 13-16, with anti-roll bars
+added): the sprung body (heave ``z`` at the CG, up; roll ``phi``; pitch ``theta``; ISO 8855
+signs: positive roll lowers the right side, positive pitch lowers the nose) on four wheels
+(vertical travel ``z_fl, z_fr, z_rl, z_rr``), with a linear spring and damper per corner, an
+anti-roll bar per axle and a linear tyre spring to the road. The body attachment of the corner
+at ``(x_i, y_i)`` moves by ``z + y_i phi - x_i theta``.
 
 Inputs: the road height under each wheel (ISO 8608 roughness, :mod:`.road`) and the
 horizontal accelerations of the single-track model, which load the body through the inertial
