@@ -127,10 +127,19 @@ class SpeedPlan:
     @classmethod
     def from_speed(cls, v: np.ndarray, dt: float, smooth: float = 0.0,
                    s0: float = 0.0) -> SpeedPlan:
-        """A plan from a speed history ``v`` (m/s) sampled every ``dt`` s.
+        """A plan from a speed history sampled uniformly in time.
 
-        ``smooth`` (s) is the width of a moving average applied twice (a triangular kernel of
-        twice that width): it bounds the jerk, like a real driver's pedal work.
+        Parameters
+        ----------
+        v : ndarray, shape (N,)
+            Forward speed, m/s (negative values are clipped to 0 after smoothing).
+        dt : float
+            Sample step of ``v``, s.
+        smooth : float
+            Width of a moving average applied twice (a triangular kernel of twice that width),
+            s: it bounds the jerk, like a real driver's pedal work; 0 leaves ``v`` as given.
+        s0 : float
+            Distance already covered at the first sample, m.
         """
         v = np.asarray(v, dtype=float)
         v = np.maximum(_smooth(v, int(round(smooth / dt))), 0.0)
@@ -140,13 +149,28 @@ class SpeedPlan:
 
     @classmethod
     def constant(cls, speed: float, duration: float, dt: float = 0.01) -> SpeedPlan:
-        """Constant speed (m/s) for ``duration`` s."""
+        """A plan at constant speed.
+
+        Parameters
+        ----------
+        speed : float
+            Forward speed, m/s.
+        duration : float
+            Length of the plan, s.
+        dt : float
+            Sample step, s.
+        """
         n = int(round(duration / dt)) + 1
         return cls.from_speed(np.full(n, float(speed)), dt)
 
     def extended(self, duration: float) -> SpeedPlan:
-        """This plan continued at its final speed (zero acceleration) up to ``duration`` s,
-        or cut to it."""
+        """This plan continued at its final speed (zero acceleration), or cut.
+
+        Parameters
+        ----------
+        duration : float
+            Length of the result, s.
+        """
         n = int(round(duration / self.dt)) + 1
         k = self.s.shape[0]
         if n <= k:
@@ -158,8 +182,24 @@ class SpeedPlan:
 
 
 def power_limited_acceleration(params: VehicleParams, a_max: float) -> Callable[[float], float]:
-    """Largest forward acceleration, m/s^2, at speed v: ``a_max``, the drive-force and the
-    power limit, less drag and rolling resistance."""
+    """The largest forward acceleration as a function of speed.
+
+    At speed ``v`` (m/s) the limit is the smallest of ``a_max`` and what the drive-force and the
+    power limits leave after drag and rolling resistance (never below 0.05 m/s^2, so a plan
+    always moves on).
+
+    Parameters
+    ----------
+    params : VehicleParams
+        The car (mass, drive force and power, resistances).
+    a_max : float
+        Comfort or grip limit of the acceleration, m/s^2.
+
+    Returns
+    -------
+    callable
+        ``limit(v) -> float``, m/s^2.
+    """
     m = params.mass
 
     def limit(v: float) -> float:

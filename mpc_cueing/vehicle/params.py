@@ -79,13 +79,25 @@ class TyreParams:
     curvature_e: float = -1.5
 
     def mu(self, fz: float | np.ndarray) -> float | np.ndarray:
-        """Peak friction coefficient at load ``fz`` (N), clipped to [0.5, 1.5] * mu0."""
+        """Peak friction coefficient at a load, clipped to [0.5, 1.5] * mu0.
+
+        Parameters
+        ----------
+        fz : float or ndarray
+            Vertical wheel load, N.
+        """
         m = self.mu0 * (1.0 - self.mu_load_sens * (np.asarray(fz) / self.fz0 - 1.0))
         out = np.clip(m, 0.5 * self.mu0, 1.5 * self.mu0)
         return float(out) if np.ndim(out) == 0 else out
 
     def cornering_stiffness(self, fz: float | np.ndarray) -> float | np.ndarray:
-        """Cornering stiffness ``dF_y/dalpha`` at zero slip, N/rad, at load ``fz`` (N)."""
+        """Cornering stiffness ``dF_y/dalpha`` at zero slip, N/rad, at a load.
+
+        Parameters
+        ----------
+        fz : float or ndarray
+            Vertical wheel load, N.
+        """
         out = self.c_max * np.sin(2.0 * np.arctan(np.asarray(fz, dtype=float) / self.fz_c))
         return float(out) if np.ndim(out) == 0 else out
 
@@ -95,6 +107,15 @@ class TyreParams:
 
         ``fx`` (N) is the longitudinal force the tyre transmits at the same time; the lateral
         force is reduced by the friction ellipse ``sqrt(1 - (fx / D)^2)``.
+
+        Parameters
+        ----------
+        alpha : float or ndarray
+            Slip angle, rad (the sign of the force follows it).
+        fz : float or ndarray
+            Vertical wheel load, N (held at 1 N or more).
+        fx : float or ndarray
+            Longitudinal force transmitted at the same time, N.
         """
         alpha = np.asarray(alpha, dtype=float)
         fz = np.maximum(np.asarray(fz, dtype=float), 1.0)
@@ -107,7 +128,13 @@ class TyreParams:
         return float(out) if np.ndim(out) == 0 else out
 
     def peak_slip_angle(self, fz: float) -> float:
-        """Slip angle, rad, at which the pure lateral force peaks, at load ``fz`` (N)."""
+        """Slip angle, rad, at which the pure lateral force peaks (searched on 0..0.5 rad).
+
+        Parameters
+        ----------
+        fz : float
+            Vertical wheel load, N.
+        """
         alpha = np.linspace(0.0, 0.5, 5001)
         return float(alpha[int(np.argmax(self.lateral_force(alpha, fz)))])
 
@@ -289,8 +316,15 @@ class VehicleParams:
         return self.mass / self.wheelbase * (self.l_r / cf - self.l_f / cr)
 
     def steady_state_steer(self, radius: float, speed: float) -> float:
-        """Road-wheel angle, rad, for steady cornering on ``radius`` (m, positive to the left)
-        at ``speed`` (m/s), from the linear model."""
+        """Road-wheel angle, rad, for steady cornering, from the linear model.
+
+        Parameters
+        ----------
+        radius : float
+            Turn radius, m (positive: turning left).
+        speed : float
+            Forward speed, m/s.
+        """
         kappa = 1.0 / radius
         return (self.wheelbase + self.understeer_gradient() * speed ** 2) * kappa
 
@@ -320,17 +354,36 @@ class VehicleParams:
         return ms * h / (k_theta - ms * G * h)
 
     def drag_force(self, speed: float) -> float:
-        """Aerodynamic drag, N, at ``speed`` (m/s)."""
+        """Aerodynamic drag, N (opposing the motion: its sign follows ``speed``).
+
+        Parameters
+        ----------
+        speed : float
+            Forward speed, m/s.
+        """
         return 0.5 * self.air_density * self.drag_coefficient * self.frontal_area * speed * abs(
             speed)
 
     def with_friction(self, mu: float) -> VehicleParams:
-        """The same car on a road of peak friction ``mu`` (both axles)."""
+        """The same car on a road of another peak friction (both axles).
+
+        Parameters
+        ----------
+        mu : float
+            Peak friction coefficient at the nominal load (the tyres' ``mu0``), dimensionless.
+        """
         return replace(self, tyre_front=replace(self.tyre_front, mu0=mu),
                        tyre_rear=replace(self.tyre_rear, mu0=mu))
 
     def replace(self, **changes: object) -> VehicleParams:
-        """A copy with some fields changed."""
+        """A copy with some fields changed.
+
+        Parameters
+        ----------
+        **changes
+            Field names of :class:`VehicleParams` and their new values (SI units as documented
+            for each field).
+        """
         return replace(self, **changes)
 
     def ride_frequencies(self) -> tuple[float, float]:

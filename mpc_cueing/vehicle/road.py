@@ -63,7 +63,19 @@ ROAD_CLASSES: dict[str, float] = {
 
 
 def roughness(road_class: str | float) -> float:
-    """``G_q(n0)`` in m^3 for a class letter (``'A'``-``'H'``) or a number given in m^3."""
+    """The ISO 8608 roughness ``G_q(n0)`` of a road, m^3.
+
+    Parameters
+    ----------
+    road_class : str or float
+        A class letter ``'A'``-``'H'`` (the class's geometric mean), or ``G_q(n0)`` itself in
+        m^3 (finite, >= 0).
+
+    Raises
+    ------
+    ValueError
+        For an unknown letter or a negative or non-finite number.
+    """
     if isinstance(road_class, str):
         key = road_class.strip().upper()
         if key not in ROAD_CLASSES:
@@ -127,8 +139,15 @@ class RoadProfile:
         return self.ds * (self.left.shape[0] - 1)
 
     def height(self, s: np.ndarray, side: str) -> np.ndarray:
-        """Road height, m, of the ``'left'`` or ``'right'`` track at distances ``s`` (m),
-        linearly interpolated (held at the ends)."""
+        """Road height, m, of one track, linearly interpolated (held at the ends).
+
+        Parameters
+        ----------
+        s : ndarray
+            Distances along the path, m.
+        side : {'left', 'right'}
+            Which wheel track.
+        """
         track = self.left if side == "left" else self.right
         if side not in ("left", "right"):
             raise ValueError(f"side must be 'left' or 'right', got {side!r}")
@@ -137,7 +156,17 @@ class RoadProfile:
     def mean_height(self, s: np.ndarray, window: float | np.ndarray, side: str) -> np.ndarray:
         """Mean road height, m, of a track over ``[s - window/2, s + window/2]`` (m): the
         profile a tyre with a contact patch of that length feels (a moving-average enveloping
-        model), and an anti-aliasing filter when the profile is sampled in time."""
+        model), and an anti-aliasing filter when the profile is sampled in time.
+
+        Parameters
+        ----------
+        s : ndarray
+            Distances along the path, m.
+        window : float or ndarray
+            Averaging length, m, scalar or per sample (at least the profile's step).
+        side : {'left', 'right'}
+            Which wheel track.
+        """
         if side not in ("left", "right"):
             raise ValueError(f"side must be 'left' or 'right', got {side!r}")
         track = self.left if side == "left" else self.right
@@ -156,8 +185,18 @@ class RoadProfile:
                      window: float | np.ndarray = 0.0) -> np.ndarray:
         """Road height under the wheels fl, fr, rl, rr, m, shape (N, 4), when the CG is at
         distance ``s_cg`` (m) along the path; the front axle is ``l_f`` ahead, the rear ``l_r``
-        behind (path curvature between the axles is neglected). With ``window`` > 0 (m, scalar
-        or per sample) the profile is averaged over that length (:meth:`mean_height`)."""
+        behind (path curvature between the axles is neglected).
+
+        Parameters
+        ----------
+        s_cg : ndarray, shape (N,)
+            Distance of the CG along the path, m.
+        l_f, l_r : float
+            Distance of the front axle ahead of and the rear axle behind the CG, m.
+        window : float or ndarray
+            Contact-patch length, m, scalar or per sample: with ``window`` > 0 the profile is
+            averaged over it (:meth:`mean_height`); 0 samples the profile at a point.
+        """
         s_cg = np.asarray(s_cg, dtype=float)
         sf, sr = s_cg + l_f, s_cg - l_r
         if np.all(np.asarray(window) <= 0.0):
@@ -170,7 +209,17 @@ class RoadProfile:
 
 
 def flat_road(start: float, length: float, ds: float = 0.5) -> RoadProfile:
-    """A perfectly smooth road (zero height) from ``start`` over ``length`` metres."""
+    """A perfectly smooth road (zero height).
+
+    Parameters
+    ----------
+    start : float
+        Distance along the path where the profile begins, m.
+    length : float
+        Length covered, m.
+    ds : float
+        Sample step of the profile, m.
+    """
     m = int(math.ceil(length / ds)) + 2
     z = np.zeros(m)
     return RoadProfile(s0=start, ds=ds, left=z, right=z.copy(), gq=0.0)

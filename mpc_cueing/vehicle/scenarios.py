@@ -103,11 +103,29 @@ class ScenarioSpec:
         repr=False, compare=False)
 
     def run(self, dt: float = 0.01, params: VehicleParams = MID_SIZE_CAR) -> VehicleRun:
-        """Simulate the scenario (every quantity of the run, see :class:`VehicleRun`)."""
+        """Simulate the scenario (every quantity of the run, see :class:`VehicleRun`).
+
+        Parameters
+        ----------
+        dt : float
+            Sample step of the output, s (the vehicle model integrates at most 10 ms steps
+            inside it).
+        params : VehicleParams
+            The car.
+        """
         return self._build(self, dt, params)
 
     def trajectory(self, dt: float = 0.01, params: VehicleParams = MID_SIZE_CAR) -> Trajectory:
-        """The motion at the driver's head."""
+        """The motion at the driver's head (head frame, see :class:`Trajectory`).
+
+        Parameters
+        ----------
+        dt : float
+            Sample step of the output, s (the vehicle model integrates at most 10 ms steps
+            inside it).
+        params : VehicleParams
+            The car.
+        """
         return self.run(dt, params).trajectory
 
 
@@ -375,6 +393,12 @@ def test_signal(kind: str, channel: str, amplitude: float | None = None,
 def parse_test_signal(name: str) -> dict[str, object]:
     """Parse a test-signal name (``KIND:CHANNEL[:P1...]``) into :func:`test_signal` keywords.
 
+    Parameters
+    ----------
+    name : str
+        The name, e.g. ``step:f_x`` or ``sine:omega_z:0.5`` (the grammar is
+        :data:`TEST_SIGNAL_HELP`).
+
     Raises
     ------
     ValueError
@@ -429,6 +453,15 @@ def test_signal_names() -> list[str]:
 def run_scenario(name: str, dt: float = 0.01,
                  params: VehicleParams = MID_SIZE_CAR) -> VehicleRun:
     """Simulate a named vehicle scenario and return everything it produced.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`SCENARIOS`.
+    dt : float
+        Sample step of the output, s.
+    params : VehicleParams
+        The car.
 
     Raises
     ------

@@ -107,7 +107,13 @@ class RideModel:
         return np.sort(np.sqrt(np.abs(w2.real))) / (2.0 * np.pi)
 
     def equilibrium(self, u: np.ndarray) -> np.ndarray:
-        """Static state (q, q' = 0) for a constant input ``u``, shape (14,)."""
+        """Static state (q, q' = 0) for a constant input, shape (14,).
+
+        Parameters
+        ----------
+        u : ndarray, shape (6,)
+            Road heights fl, fr, rl, rr (m) and horizontal accelerations a_x, a_y (m/s^2).
+        """
         q = np.linalg.solve(self.stiffness, self.forcing @ np.asarray(u, dtype=float))
         return np.concatenate([q, np.zeros(N_DOF)])
 
