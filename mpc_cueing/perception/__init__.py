@@ -3,10 +3,12 @@
 Registered names (:func:`get_perception`):
 
 * ``identity`` -- perfect perception (:class:`IdentityPerception`);
-* ``reid-nahon`` -- Reid & Nahon (1985), seeds/000 Table II;
+* ``reid-nahon`` -- Reid & Nahon (1985), as tabulated in Capustiac et al., *A Human
+  Centered Control Strategy for a Driving Simulator*, Table II;
 * ``telban-cardullo`` -- Telban & Cardullo (2005), full canal with lead;
 * ``telban-cardullo-simplified`` -- Telban & Cardullo otolith with the canal as read in
-  seeds/003 eq. 3, ``5.73 * 80 s^2 / ((1 + 80 s)(1 + 5.73 s))``.
+  *Evaluating the Fidelity of a Scale Model Hexapod Motion Simulator*, eq. 3,
+  ``5.73 * 80 s^2 / ((1 + 80 s)(1 + 5.73 s))``.
 
 See :mod:`mpc_cueing.perception.vestibular` for the transfer functions and
 :mod:`mpc_cueing.perception.base` for the deviation-from-rest convention.

@@ -22,8 +22,9 @@ REST = np.array([0.0, 0.0, G, 0.0, 0.0, 0.0])
 
 #: Specific-force perception thresholds of Reid & Nahon (1985), x, y, z, m/s^2.
 SPECIFIC_FORCE_THRESHOLDS = (0.17, 0.17, 0.28)
-#: Angular-velocity perception thresholds, roll, pitch, yaw, deg/s (seeds/001 Table 2,
-#: seeds/003 after Telban & Cardullo 2005). Degrees only here, at the edge.
+#: Angular-velocity perception thresholds, roll, pitch, yaw, deg/s (Capustiac et al., *Motion
+#: Cueing: From Design until Implementation*, Table 2; *Evaluating the Fidelity of a Scale Model
+#: Hexapod Motion Simulator*, after Telban & Cardullo 2005). Degrees only here, at the edge.
 ROTATION_THRESHOLDS_DEG_S = (3.0, 3.6, 2.6)
 
 
@@ -34,7 +35,15 @@ def default_thresholds() -> np.ndarray:
 
 
 def deviation_from_rest(reference: np.ndarray) -> np.ndarray:
-    """``reference - (0, 0, g, 0, 0, 0)``, shape (N, 6) -> (N, 6)."""
+    """``reference - (0, 0, g, 0, 0, 0)``, shape (N, 6) -> (N, 6): what perception models see.
+
+    Parameters
+    ----------
+    reference : ndarray, shape (N, 6)
+        Specific force f_x, f_y, f_z (m/s^2, including gravity: (0, 0, +g) at rest) and
+        angular velocity omega_x, omega_y, omega_z (rad/s), in the body frame at the
+        driver's head (see CONVENTIONS.md).
+    """
     return np.asarray(reference, dtype=float) - REST
 
 
@@ -58,11 +67,28 @@ class PerceptionModel(ABC):
 
     @abstractmethod
     def perceive_array(self, reference: np.ndarray, dt: float) -> np.ndarray:
-        """Perceived deviation for a uniformly sampled (N, 6) reference (full specific force,
-        including gravity), starting in steady state for the first sample."""
+        """Perceived deviation for a uniformly sampled reference, shape (N, 6).
+
+        The model starts in steady state for the first sample.
+
+        Parameters
+        ----------
+        reference : ndarray, shape (N, 6)
+            Specific force f_x, f_y, f_z (m/s^2, including gravity: (0, 0, +g) at rest) and
+            angular velocity omega_x, omega_y, omega_z (rad/s), in the body frame at the
+            driver's head (see CONVENTIONS.md).
+        dt : float
+            Sample step of ``reference``, s.
+        """
 
     def perceive(self, trajectory: Trajectory) -> np.ndarray:
-        """Perceived signals of a uniform trajectory, shape (N, 6), deviation from rest."""
+        """Perceived signals of a uniform trajectory, shape (N, 6), deviation from rest.
+
+        Parameters
+        ----------
+        trajectory : Trajectory
+            Motion at the driver's head on a uniform time grid.
+        """
         return self.perceive_array(trajectory.reference, trajectory.dt)
 
     @property
@@ -76,6 +102,12 @@ class IdentityPerception(PerceptionModel):
 
     Thresholds default to the Reid & Nahon (1985) values used across the package
     (0.17, 0.17, 0.28 m/s^2; 3.0, 3.6, 2.6 deg/s), so scores stay in threshold units.
+
+    Parameters
+    ----------
+    thresholds : ndarray, shape (6,), optional
+        Perception thresholds, f_x, f_y, f_z in m/s^2 and omega_x, omega_y, omega_z in rad/s,
+        all positive; None for :func:`default_thresholds`.
     """
 
     name = "identity"
@@ -90,7 +122,17 @@ class IdentityPerception(PerceptionModel):
         self.peak_gain = np.ones(6)
 
     def perceive_array(self, reference: np.ndarray, dt: float) -> np.ndarray:
-        """``reference - (0, 0, g, 0, 0, 0)``: shape (N, 6) -> (N, 6); ``dt`` is unused."""
+        """``reference - (0, 0, g, 0, 0, 0)``: shape (N, 6) -> (N, 6).
+
+        Parameters
+        ----------
+        reference : ndarray, shape (N, 6)
+            Specific force f_x, f_y, f_z (m/s^2, including gravity: (0, 0, +g) at rest) and
+            angular velocity omega_x, omega_y, omega_z (rad/s), in the body frame at the
+            driver's head (see CONVENTIONS.md).
+        dt : float
+            Sample step, s; unused (perfect perception has no dynamics).
+        """
         reference = np.asarray(reference, dtype=float)
         if reference.ndim != 2 or reference.shape[1] != 6:
             raise ValueError(f"perceive: reference must have shape (N, 6), got {reference.shape}")

@@ -35,8 +35,24 @@ __all__ = ["FirstOrderBlock", "ChannelDynamics", "check_time_constant", "lead_la
 
 def check_time_constant(value: float, name: str, *, allow_zero: bool = False,
                         where: str = "") -> float:
-    """``value`` as a float if it is a finite time constant in s (positive, or also zero when
-    ``allow_zero``); otherwise a ``ValueError`` that names the parameter ``name``."""
+    """``value`` as a float if it is a finite time constant in s.
+
+    Parameters
+    ----------
+    value : float
+        The time constant to check, s.
+    name : str
+        Its parameter name, for the error message.
+    allow_zero : bool
+        Accept 0 as well (a block that is absent); otherwise it must be positive.
+    where : str
+        Prefix of the error message naming the model or file, or ``""``.
+
+    Raises
+    ------
+    ValueError
+        If ``value`` is not a number, not finite, or not positive (non-negative).
+    """
     prefix = f"{where}: " if where else ""
     try:
         v = float(value)
@@ -90,22 +106,54 @@ class FirstOrderBlock:
         return self.b1 / self.tau
 
     def response(self, s: np.ndarray) -> np.ndarray:
-        """``H(s)`` at complex ``s`` (any shape)."""
+        """``H(s)`` at complex ``s`` (any shape).
+
+        Parameters
+        ----------
+        s : ndarray of complex
+            Laplace variable, rad/s (``1j * omega`` for the frequency response).
+        """
         return (self.b1 * s + self.b0) / (self.tau * s + 1.0)
 
 
 def lead_lag(gain: float, lead: float, lag: float, label: str) -> FirstOrderBlock:
-    """``gain (lead s + 1) / (lag s + 1)``."""
+    """``gain (lead s + 1) / (lag s + 1)``.
+
+    Parameters
+    ----------
+    gain : float
+        Static gain, dimensionless (output unit per input unit).
+    lead, lag : float
+        Lead and lag time constants, s.
+    label : str
+        Name of the block in descriptions and error messages.
+    """
     return FirstOrderBlock(tau=lag, b1=gain * lead, b0=gain, label=label)
 
 
 def high_pass(tau: float, label: str) -> FirstOrderBlock:
-    """``tau s / (tau s + 1)`` (unit high-frequency gain)."""
+    """``tau s / (tau s + 1)`` (unit high-frequency gain).
+
+    Parameters
+    ----------
+    tau : float
+        Time constant, s.
+    label : str
+        Name of the block in descriptions and error messages.
+    """
     return FirstOrderBlock(tau=tau, b1=tau, b0=0.0, label=label)
 
 
 def low_pass(tau: float, label: str) -> FirstOrderBlock:
-    """``1 / (tau s + 1)`` (unit static gain)."""
+    """``1 / (tau s + 1)`` (unit static gain).
+
+    Parameters
+    ----------
+    tau : float
+        Time constant, s.
+    label : str
+        Name of the block in descriptions and error messages.
+    """
     return FirstOrderBlock(tau=tau, b1=0.0, b0=1.0, label=label)
 
 
@@ -170,7 +218,13 @@ class ChannelDynamics:
 
     # ------------------------------------------------------------------ gains and responses
     def response(self, s: np.ndarray) -> np.ndarray:
-        """``H(s)`` as the product of the block factors, evaluated at complex ``s``."""
+        """``H(s)`` as the product of the block factors, evaluated at complex ``s``.
+
+        Parameters
+        ----------
+        s : ndarray of complex
+            Laplace variable, rad/s (``1j * omega`` for the frequency response).
+        """
         s = np.asarray(s, dtype=complex)
         h = np.ones_like(s)
         for blk in self.blocks:
@@ -194,6 +248,12 @@ class ChannelDynamics:
         infinity. With ``omega_min, omega_max`` (rad/s): the maximum over that band.
         A log-spaced scan (1e-6 .. 1e6 rad/s by default), refined by a bounded scalar search
         around the best grid point; exact to about 1e-12 relative.
+
+        Parameters
+        ----------
+        omega_min, omega_max : float, optional
+            Band of the search, rad/s; None for 1e-6 and 1e6 rad/s and the limits at 0 and
+            infinity.
         """
         lo = -6.0 if omega_min is None else math.log10(omega_min)
         hi = 6.0 if omega_max is None else math.log10(omega_max)

@@ -30,7 +30,13 @@ def _check_dt(dt: Any) -> float:
 
 
 def check_hold(hold: Any) -> int:
-    """``hold`` as an int if it is one of :data:`HOLD_ORDERS`, else a ``ValueError``."""
+    """``hold`` as an int if it is one of :data:`HOLD_ORDERS`, else a ``ValueError``.
+
+    Parameters
+    ----------
+    hold : int
+        Order of the input's interpolation between samples (0: zero-order hold, 1: linear).
+    """
     if isinstance(hold, bool) or not isinstance(hold, (int, np.integer)) or int(
             hold) not in HOLD_ORDERS:
         raise ValueError(f"hold must be the order of the input's interpolation, one of "
@@ -57,6 +63,15 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
 
     When ``A`` is lower triangular the exact ``Ad`` is too; entries above the diagonal that
     ``expm`` leaves are round-off and are set to zero (after checking they are negligible).
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+        Continuous-time state matrix, 1/s.
+    B : ndarray, shape (n, m)
+        Continuous-time input matrix.
+    dt : float
+        Sample step, s (positive, finite).
     """
     dt = _check_dt(dt)
     n, m = B.shape

@@ -4,7 +4,8 @@
 Models (the registry names of :func:`mpc_cueing.perception.get_perception`)
 ---------------------------------------------------------------------------
 ``reid-nahon``
-    Reid & Nahon (1985), the parameters of seeds/000 Table II.
+    Reid & Nahon (1985), the parameters of Table II of Capustiac et al., *A Human Centered
+    Control Strategy for a Driving Simulator*.
     Otolith, every axis: ``K (tau_a s + 1) / ((tau_L s + 1)(tau_s s + 1))`` with K = 0.4,
     tau_a = 13.2 s, tau_L = 5.33 s, tau_s = 0.66 s. This is Young & Meiry's
     ``1.5 (s + 0.076) / ((s + 0.19)(s + 1.5))`` with rounded coefficients (within 0.7 % over
@@ -13,17 +14,18 @@ Models (the registry names of :func:`mpc_cueing.perception.get_perception`)
     (pitch), 10.2 s (yaw), T_s = 0.1 s, T_a = 30 s (adaptation). Within 3 dB of unity over
     0.1-1.5 Hz; -6.6 dB at 3 Hz.
 ``telban-cardullo``
-    Telban & Cardullo (2005), as used in seeds/003.
+    Telban & Cardullo (2005), as used in *Evaluating the Fidelity of a Scale Model Hexapod
+    Motion Simulator* (below: the scale-model hexapod paper).
     Otolith: ``K (tau_L s + 1) / ((tau_1 s + 1)(tau_2 s + 1))``, K = 0.4, tau_L = 10 s,
-    tau_1 = 5 s, tau_2 = 0.016 s (seeds/003 eq. 1-2 written in time-constant form, i.e.
+    tau_1 = 5 s, tau_2 = 0.016 s (the hexapod paper's eq. 1-2 written in time-constant form, i.e.
     ``0.4 (10 s + 1) / ((5 s + 1)(0.016 s + 1))``). Static gain 0.4, mid-band 0.8. The
-    seeds/003 normalising gain ``G_oto`` (0.0625 / 0.0569 m/s^2) is *not* applied: perceived
+    hexapod paper's normalising gain ``G_oto`` (0.0625 / 0.0569 m/s^2) is *not* applied: perceived
     signals are the published model outputs, in m/s^2.
     Canal: ``tau_a tau_1 s^2 (tau_L s + 1) / ((tau_a s + 1)(tau_1 s + 1)(tau_2 s + 1))``,
     tau_1 = 5.73 s, tau_2 = 0.005 s, tau_a = 80 s, tau_L = 0.06 s (the lead of the neural
     processing). Its gain rises to ``tau_L / tau_2 = 12`` at high frequency.
 ``telban-cardullo-simplified``
-    The Telban & Cardullo otolith with the canal read in seeds/003 eq. 3,
+    The Telban & Cardullo otolith with the canal read in the hexapod paper's eq. 3,
     ``5.73 * 80 s^2 / ((1 + 80 s)(1 + 5.73 s))`` (no lead, no short time constant: the
     printed form lost a power of s; with angular velocity in and out it is this).
 
@@ -41,13 +43,14 @@ the two before; ``hold=1`` is the first-order (triangle) hold, linear between th
 ``hold=0`` the zero-order hold, which lags the continuous response by half a sample. A
 sampled sinusoid's perceived response errs by about ``(omega dt)^2 / 12`` with the
 first-order hold; the lead of the Telban & Cardullo canal multiplies that by
-``|H - H(inf)| / |H|`` (up to about 8 at the top of the OMCT band), and at 50 Hz only the
-cubic hold keeps every model within 0.5 % of its transfer function over the 12 OMCT
-frequencies (``tests/test_perception.py``). The cubic hold keeps the two earlier samples of
-each channel as states.
+``|H - H(inf)| / |H|`` (several times over at the top of the OMCT band), and at 50 Hz only
+the cubic hold keeps every model close to its transfer function at every OMCT frequency (the
+tolerance ``tests/test_perception.py`` checks): hence the default. The cubic hold keeps the
+two earlier samples of each channel as states.
 
 Thresholds (``thresholds``, SI): 0.17, 0.17, 0.28 m/s^2 (Reid & Nahon 1985) and 3.0, 3.6,
-2.6 deg/s for roll, pitch, yaw (seeds/001 Table 2, seeds/003), held in rad/s.
+2.6 deg/s for roll, pitch, yaw (Capustiac et al., *Motion Cueing: From Design until
+Implementation*, Table 2; the hexapod paper), held in rad/s.
 """
 
 from __future__ import annotations
@@ -129,7 +132,8 @@ def otolith_reid_nahon(K: float = 0.4, tau_a: float = 13.2, tau_L: float = 5.33,
     tau_L : float
         Long lag time constant, s (5.33).
     tau_s : float
-        Short lag time constant, s (0.66; seeds/000 Table II, Reid & Nahon's value).
+        Short lag time constant, s (0.66; Capustiac et al., human-centred simulator, Table II,
+        Reid & Nahon's value).
 
     Blocks (states): ``otolith_lag`` = ``K (tau_a s + 1) / (tau_L s + 1)``, then
     ``otolith_short`` = ``1 / (tau_s s + 1)``.
@@ -176,7 +180,7 @@ def canal_reid_nahon(T_L: float = 6.1, T_s: float = 0.1, T_a: float = 30.0) -> C
 def otolith_telban_cardullo(K: float = 0.4, tau_L: float = 10.0, tau_1: float = 5.0,
                             tau_2: float = 0.016) -> ChannelDynamics:
     """Telban & Cardullo (2005) otolith, ``K (tau_L s + 1) / ((tau_1 s + 1)(tau_2 s + 1))``
-    (seeds/003 eq. 1-2; the normalising ``G_oto`` is not applied).
+    (the scale-model hexapod paper's eq. 1-2; the normalising ``G_oto`` is not applied).
 
     Parameters
     ----------
@@ -237,11 +241,19 @@ def canal_telban_cardullo(tau_1: float = 5.73, tau_2: float = 0.005, tau_a: floa
 
 
 def canal_telban_cardullo_simplified(tau_1: float = 5.73, tau_a: float = 80.0) -> ChannelDynamics:
-    """The canal as read in seeds/003 eq. 3, ``tau_1 tau_a s^2 / ((tau_a s + 1)(tau_1 s + 1))``
-    = ``5.73 * 80 s^2 / ((1 + 80 s)(1 + 5.73 s))``: Telban & Cardullo's canal without the
-    lead and the short time constant. Unit high-frequency gain.
+    """The canal as read in the scale-model hexapod paper, eq. 3,
+    ``tau_1 tau_a s^2 / ((tau_a s + 1)(tau_1 s + 1))`` = ``5.73 * 80 s^2 / ((1 + 80 s)(1 + 5.73
+    s))``: Telban & Cardullo's canal without the lead and the short time constant. Unit
+    high-frequency gain.
 
     Blocks (states): ``adaptation``, ``cupula``.
+
+    Parameters
+    ----------
+    tau_1 : float
+        Cupula (long) time constant, s.
+    tau_a : float
+        Adaptation time constant, s.
     """
     where = "telban-cardullo-simplified canal"
     tau_1 = check_time_constant(tau_1, "tau_1", where=where)
@@ -427,9 +439,15 @@ class VestibularModel(PerceptionModel):
         return np.array([d.hf_gain for d in self.dynamics])
 
     def peak_gain_in_band(self, omega_min: float, omega_max: float) -> np.ndarray:
-        """Maximum of ``|H(j omega)|`` per channel over ``omega_min <= omega <= omega_max``
-        (rad/s), shape (k,): an alternative to ``peak_gain`` for models whose gain keeps rising
-        beyond the band of interest (the Telban & Cardullo canal's lead)."""
+        """Maximum of ``|H(j omega)|`` per channel over ``omega_min <= omega <= omega_max``,
+        shape (k,): an alternative to ``peak_gain`` for models whose gain keeps rising beyond
+        the band of interest (the Telban & Cardullo canal's lead).
+
+        Parameters
+        ----------
+        omega_min, omega_max : float
+            The band, rad/s (``0 < omega_min < omega_max``).
+        """
         lo, hi = float(omega_min), float(omega_max)
         if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
             raise ValueError(f"peak_gain_in_band: need 0 < omega_min < omega_max (rad/s), "
@@ -675,8 +693,15 @@ class VestibularModel(PerceptionModel):
 
     def perceive(self, trajectory: Trajectory, *,
                  deadzone: bool | np.ndarray | Sequence[float] = False) -> np.ndarray:
-        """Perceived signals of a uniform trajectory, shape (N, k), deviation from rest
-        (see :meth:`perceive_array`)."""
+        """Perceived signals of a uniform trajectory, shape (N, k), deviation from rest.
+
+        Parameters
+        ----------
+        trajectory : Trajectory
+            Motion at the driver's head on a uniform time grid.
+        deadzone : bool or array_like, shape (k,)
+            The indifference threshold, as for :meth:`perceive_array`.
+        """
         return self.perceive_array(trajectory.reference, trajectory.dt, deadzone=deadzone)
 
     # ------------------------------------------------------------------ responses
@@ -791,7 +816,8 @@ def _per_axis(params: Mapping[str, Any] | None, allowed: Sequence[str], where: s
 def reid_nahon(otolith: Mapping[str, Any] | None = None, canal: Mapping[str, Any] | None = None,
                thresholds: np.ndarray | Sequence[float] | None = None,
                hold: int = DEFAULT_HOLD) -> VestibularModel:
-    """The Reid & Nahon (1985) model (seeds/000 Table II), registered as ``reid-nahon``.
+    """The Reid & Nahon (1985) model (Capustiac et al., human-centred simulator, Table II),
+    registered as ``reid-nahon``.
 
     Parameters
     ----------
@@ -844,7 +870,7 @@ def telban_cardullo_simplified(otolith: Mapping[str, Any] | None = None,
                                canal: Mapping[str, Any] | None = None,
                                thresholds: np.ndarray | Sequence[float] | None = None,
                                hold: int = DEFAULT_HOLD) -> VestibularModel:
-    """Telban & Cardullo otolith with the seeds/003 simplified canal
+    """Telban & Cardullo otolith with the simplified canal of the scale-model hexapod paper
     ``5.73 * 80 s^2 / ((1 + 80 s)(1 + 5.73 s))``, registered as
     ``telban-cardullo-simplified``.
 
