@@ -236,17 +236,37 @@ class Trajectory:
         return {k: getattr(self, k) for k in OPTIONAL_COLUMNS if getattr(self, k) is not None}
 
     def sample(self, k: int) -> Sample:
-        """Sample ``k`` as a :class:`Sample`."""
+        """One sample as a :class:`Sample` (copies, safe to modify).
+
+        Parameters
+        ----------
+        k : int
+            Index of the sample, 0-based.
+        """
         extras = {key: (a[k] if a.ndim == 1 else a[k].copy()) for key, a in self.optional().items()}
         return Sample(k=k, t=float(self.t[k]), f=self.f[k].copy(), omega=self.omega[k].copy(),
                       extras=extras)
 
     def replace(self, **changes: Any) -> Trajectory:
-        """A copy with some fields replaced (validated again)."""
+        """A copy with some fields replaced (validated again).
+
+        Parameters
+        ----------
+        **changes
+            Field names of :class:`Trajectory` and their new values.
+        """
         return replace(self, **changes)
 
     def slice(self, start: int, stop: int | None = None) -> Trajectory:
-        """Samples ``start:stop`` as a new trajectory (time is kept, not shifted)."""
+        """Samples ``start:stop`` as a new trajectory (time is kept, not shifted).
+
+        Parameters
+        ----------
+        start : int
+            Index of the first sample kept.
+        stop : int, optional
+            Index one past the last sample kept; None for the end.
+        """
         s = np.s_[start:stop]
         kw = {k: a[s] for k, a in self.optional().items()}
         return Trajectory(self.t[s], self.f[s], self.omega[s], name=self.name,
@@ -254,7 +274,18 @@ class Trajectory:
 
     @classmethod
     def from_reference(cls, t: np.ndarray, reference: np.ndarray, **kw: Any) -> Trajectory:
-        """Build from a (N, 6) array of the six channels."""
+        """Build from an array of the six channels.
+
+        Parameters
+        ----------
+        t : ndarray, shape (N,)
+            Time, s, strictly increasing.
+        reference : ndarray, shape (N, 6)
+            f_x, f_y, f_z (specific force, m/s^2, with gravity) and omega_x, omega_y, omega_z
+            (rad/s), in the body frame at the driver's head, ``CHANNELS`` order.
+        **kw
+            Further fields of :class:`Trajectory` (``name``, optional columns ...).
+        """
         reference = np.asarray(reference, dtype=float)
         if reference.ndim != 2 or reference.shape[1] != 6:
             raise TrajectoryError(f"reference must have shape (N, 6), got {reference.shape}")
@@ -262,7 +293,17 @@ class Trajectory:
 
     @classmethod
     def at_rest(cls, duration: float, dt: float = 0.01, name: str = "rest") -> Trajectory:
-        """A vehicle standing still and level: f = (0, 0, g), omega = 0."""
+        """A vehicle standing still and level: f = (0, 0, g), omega = 0.
+
+        Parameters
+        ----------
+        duration : float
+            Length, s.
+        dt : float
+            Sample step, s.
+        name : str
+            Name of the trajectory.
+        """
         n = int(round(duration / dt)) + 1
         t = np.arange(n) * dt
         f = np.tile([0.0, 0.0, G], (n, 1))
@@ -289,6 +330,16 @@ class Trajectory:
         """Write the trajectory CSV of ``CONVENTIONS.md`` (atomically: no half-written file).
 
         Values are written with 17 significant digits, so a read gives back the same floats.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The file to write; its folder must exist.
+
+        Returns
+        -------
+        Path
+            ``path``.
         """
         cols = self.columns()
         data = np.column_stack(list(cols.values()))
@@ -307,6 +358,16 @@ class Trajectory:
 
         Extra columns are ignored. Time must be strictly increasing; to read a raw log with
         jitter, repeated rows or gaps use :func:`load_telemetry`.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The CSV file.
+        allow_large : bool
+            Accept samples above 100 m/s^2 or 20 rad/s (crash data, simulator spikes);
+            otherwise they are refused.
+        name : str, optional
+            Name of the trajectory; None for the file's stem.
 
         Raises
         ------
@@ -354,6 +415,14 @@ class Trajectory:
         """This trajectory on the uniform grid ``t[0], t[0] + dt, ...`` (see :func:`resample_log`).
 
         Yaw in ``attitude`` is unwrapped before interpolation and wrapped back to (-pi, pi].
+
+        Parameters
+        ----------
+        dt : float
+            Step of the new grid, s.
+        antialias : bool
+            Low-pass the signals first when ``dt`` is coarser than the current step (see
+            :func:`resample_log`), so vibration does not fold into the cueing band.
         """
         cols = self.columns()
         names = [c for c in cols if c != "t"]
@@ -439,6 +508,20 @@ def atomic_write(path: str | os.PathLike[str], write: Any, mode: str = "w") -> P
     ``write(fh)`` fills the file; if it raises, nothing is left at ``path`` (and an existing
     file there is untouched). An ``OSError`` without a file name (a full disk) is raised again
     with ``path`` as its file name.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to write; its folder must exist. A device or pipe is written to directly.
+    write : callable
+        ``write(fh)``, given the open file.
+    mode : str
+        Mode of :func:`open`: ``"w"`` for text, ``"wb"`` for bytes.
+
+    Returns
+    -------
+    Path
+        ``path``.
     """
     path = Path(path)
     if path.parent and not path.parent.exists():
@@ -543,6 +626,16 @@ def resample_log(t: np.ndarray, values: np.ndarray, dt: float, *, antialias: boo
         The channels.
     dt : float
         Target step, s.
+    antialias : bool
+        Apply step 4; without it, vibration above the target Nyquist frequency folds into the
+        cueing band.
+    collapse_holds : int
+        Longest run of repeated rows dropped in step 2 (0: keep every row).
+    gap_factor : float
+        A gap longer than this many median steps is reported in ``report``.
+    max_gap : float, optional
+        Longest gap bridged by interpolation, s; a longer one raises
+        :class:`TrajectoryError`. None accepts any gap (still reported).
 
     Returns
     -------
@@ -682,7 +775,13 @@ class ColumnMap:
                                   f"{', '.join(missing)} (ours=theirs pairs)")
 
     def scale_for(self, ours: str) -> float:
-        """Factor from the foreign unit to SI for one of our columns."""
+        """Factor from the foreign unit to SI for one of our columns.
+
+        Parameters
+        ----------
+        ours : str
+            Our column name (``t``, ``f_x`` ... ``omega_z``, ``roll``, ``v_x`` ...).
+        """
         if ours == "t":
             return self.time_scale
         if ours.startswith("f_"):
@@ -716,6 +815,13 @@ def _fmt(x: float) -> str:
 def check_time_unit(t: np.ndarray, where: str) -> None:
     """Refuse a time column whose median step is not that of a motion log in seconds.
 
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        The time column after ``--time-scale``, s.
+    where : str
+        Name of the file (or source) for the error message.
+
     Raises
     ------
     TrajectoryError
@@ -748,6 +854,13 @@ def check_gravity(f: np.ndarray, where: str) -> None:
     The median over the log of each component is taken (robust to manoeuvres and spikes): a
     vehicle's f_z stays near +g on any road, so a median f_z near 1 means g units, near 0 a log
     with gravity removed, near -g a z axis pointing down.
+
+    Parameters
+    ----------
+    f : ndarray, shape (N, 3)
+        Specific force f_x, f_y, f_z after unit conversion, m/s^2, body frame.
+    where : str
+        Name of the file (or source) for the error message.
 
     Raises
     ------
