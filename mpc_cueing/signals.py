@@ -208,7 +208,13 @@ class Trajectory:
         return float(self.t[-1] - self.t[0])
 
     def is_uniform(self, rtol: float = 1e-6) -> bool:
-        """True when every time step equals the mean step within ``rtol``."""
+        """True when every time step equals the mean step within a relative tolerance.
+
+        Parameters
+        ----------
+        rtol : float
+            Allowed deviation of a step from the mean step, relative to the mean step.
+        """
         d = np.diff(self.t)
         return bool(np.all(np.abs(d - d.mean()) <= rtol * d.mean()))
 

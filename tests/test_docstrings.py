@@ -205,4 +205,5 @@ _RESULTS = _collect()
 def test_parameters_documented(module_name: str) -> None:
     """Each public function and class of the module documents each of its parameters."""
     failures = _RESULTS[module_name]
-    assert not failures, "\n".join(failures)
+    if failures:  # pytest.fail: the whole list, where a long assert message would be cut
+        pytest.fail("\n".join(failures), pytrace=False)

@@ -29,6 +29,15 @@ def merge_parameters(defaults: Mapping[str, Any], overrides: Mapping[str, Any] |
                      where: str = "") -> dict[str, Any]:
     """``defaults`` updated by ``overrides``, recursively; an unknown key is an error.
 
+    Parameters
+    ----------
+    defaults : mapping
+        The full parameter table with its default values (nested tables allowed); not changed.
+    overrides : mapping or None
+        Values to change, a subset of the keys of ``defaults`` (nested the same way).
+    where : str
+        Dotted key of the table being merged, for error messages (``""`` at the top).
+
     Raises
     ------
     ConfigError
@@ -62,6 +71,16 @@ def read_config(path: str | os.PathLike[str]) -> dict[str, Any]:
 
     A document with a ``parameters`` table (an export) yields that table; otherwise the whole
     document is the parameter table.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A ``.json`` file (read as JSON) or any other (read as TOML).
+
+    Raises
+    ------
+    ConfigError
+        If the file is missing, does not parse, or is not a table.
     """
     import json
 
@@ -136,7 +155,15 @@ class CueingAlgorithm(ABC):
         return copy.deepcopy(self._parameters)
 
     def reset(self, initial: Sample, state: PlatformState) -> None:  # noqa: B027
-        """Start in trim on the first sample, from the platform's state."""
+        """Start in trim on the first sample, from the platform's state.
+
+        Parameters
+        ----------
+        initial : Sample
+            The first reference sample.
+        state : PlatformState
+            The platform's state before the first step (normally at neutral).
+        """
 
     @abstractmethod
     def step(self, sample: Sample, preview: np.ndarray | None,
@@ -167,6 +194,18 @@ class CueingAlgorithm(ABC):
                   perception: PerceptionModel | None = None) -> CueingAlgorithm:
         """Inverse of :meth:`to_dict` (also accepts an export document).
 
+        Parameters
+        ----------
+        d : mapping
+            ``{"algorithm": name, "parameters": {...}}``; a missing ``algorithm`` means this
+            class, missing ``parameters`` the defaults.
+        platform : Platform
+            The platform it drives.
+        dt : float
+            Control step, s.
+        perception : PerceptionModel, optional
+            The perception model (the MPC optimises in its terms; filters ignore it).
+
         Raises
         ------
         ConfigError
@@ -180,7 +219,24 @@ class CueingAlgorithm(ABC):
     @classmethod
     def from_config(cls, path: str | os.PathLike[str], platform: Platform, dt: float = 0.01,
                     perception: PerceptionModel | None = None) -> CueingAlgorithm:
-        """Build from a ``--config`` file (TOML or an export)."""
+        """Build from a ``--config`` file (TOML or an export).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The configuration file (see :func:`read_config`).
+        platform : Platform
+            The platform it drives.
+        dt : float
+            Control step, s.
+        perception : PerceptionModel, optional
+            The perception model (the MPC optimises in its terms; filters ignore it).
+
+        Raises
+        ------
+        ConfigError
+            Prefixed by the file name.
+        """
         try:
             return cls(platform, dt, perception, read_config(path))
         except ConfigError as exc:
@@ -209,6 +265,16 @@ def platform_fingerprint(platform: Platform) -> str:
     Two platforms with one fingerprint move the same way under the same commands, so
     parameters tuned for one are valid for the other; a copy of a preset edited but still
     called by the preset's name gets another fingerprint.
+
+    Parameters
+    ----------
+    platform : Platform
+        The platform.
+
+    Returns
+    -------
+    str
+        ``"sha256:"`` and 16 hex digits.
     """
     import hashlib
     import json
@@ -235,7 +301,9 @@ def _differences(a: Mapping[str, Any], b: Mapping[str, Any], where: str = "") ->
 class TunedLookup:
     """The shipped tuned table for an algorithm on a platform, or why there is none.
 
-    Attributes
+    Each parameter is kept as the attribute of the same name.
+
+    Parameters
     ----------
     document : dict or None
         The tuned-gains document (its ``parameters`` are the table), None when none applies.
@@ -292,6 +360,13 @@ def find_tuned(algorithm: str, platform: Platform) -> TunedLookup:
     it. A platform called like a preset but edited (a smaller rig saved from
     ``mpc-cueing platform show hexapod`` and changed) gets no table, and
     :attr:`TunedLookup.reason` names the keys that differ.
+
+    Parameters
+    ----------
+    algorithm : str
+        Registry name of the algorithm (``classical``, ...).
+    platform : Platform
+        The platform the table must have been tuned for.
     """
     fp = platform_fingerprint(platform)
     named = None
@@ -336,6 +411,15 @@ def check_config_platform(doc: Mapping[str, Any], platform: Platform, where: str
 
     A document names its platform and (since the fingerprint exists) the platform's
     :func:`platform_fingerprint`; one without either (a plain parameter table) is accepted.
+
+    Parameters
+    ----------
+    doc : mapping
+        The export document (its ``platform`` and ``platform_fingerprint``).
+    platform : Platform
+        The platform it is about to be used on.
+    where : str
+        The document's file name, for the error message.
 
     Raises
     ------

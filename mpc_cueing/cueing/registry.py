@@ -27,7 +27,18 @@ def algorithm_names() -> list[str]:
 
 
 def algorithm_class(name: str) -> type[CueingAlgorithm]:
-    """The class registered under ``name``."""
+    """The class registered under a name (importing its module on first use).
+
+    Parameters
+    ----------
+    name : str
+        One of :func:`algorithm_names`.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown name, listing the known ones.
+    """
     try:
         module, cls = _ALGORITHMS[name]
     except KeyError:
@@ -47,6 +58,31 @@ def make_algorithm(name: str, platform: Platform, dt: float = 0.01,
     A config that is an export document must be for this algorithm and, unless
     ``allow_other_platform``, for this platform (:func:`~.base.check_config_platform`: its
     geometry and limits, not only its name).
+
+    Parameters
+    ----------
+    name : str
+        One of :func:`algorithm_names`.
+    platform : Platform
+        The platform it drives.
+    dt : float
+        Control step, s.
+    perception : PerceptionModel, optional
+        The perception model (the MPC optimises in its terms; filters ignore it).
+    parameters : dict, optional
+        Overrides of the algorithm's default parameters (nested tables, SI units).
+    config : str, optional
+        A configuration file (TOML, or an export document in JSON or TOML), instead of
+        ``parameters``.
+    allow_other_platform : bool
+        Use a ``config`` exported for another platform anyway (its parameters may not suit
+        this one's limits).
+
+    Raises
+    ------
+    ConfigError
+        For an unknown name, both ``parameters`` and ``config``, a ``config`` for another
+        algorithm or platform, or a bad parameter (naming the file and key).
     """
     cls = algorithm_class(name)
     if config is not None:

@@ -208,7 +208,13 @@ class ChannelDynamics:
         return A, B, cv.reshape(1, n), np.array([[dv]])
 
     def steady_state(self, u: float) -> np.ndarray:
-        """States ``(n,)`` in equilibrium with the constant input ``u`` (``A x + B u = 0``)."""
+        """States ``(n,)`` in equilibrium with a constant input (``A x + B u = 0``).
+
+        Parameters
+        ----------
+        u : float
+            The constant channel input, in its unit (m/s^2 for an otolith, rad/s for a canal).
+        """
         x = np.empty(self.order)
         v = float(u)
         for i, blk in enumerate(self.blocks):

@@ -282,6 +282,11 @@ class StateSpaceModel:
     def frequency_response(self, omega: np.ndarray) -> np.ndarray:
         """``C (s I - A)^-1 B + D`` per channel (the diagonal of the transfer matrix), with
         ``s = j omega`` (continuous) or ``s = exp(j omega dt)`` (discrete); shape (len(omega), m).
+
+        Parameters
+        ----------
+        omega : ndarray
+            Angular frequencies, rad/s (flattened).
         """
         omega = np.asarray(omega, dtype=float).ravel()
         s = 1j * omega if self.dt is None else np.exp(1j * omega * self.dt)

@@ -130,9 +130,14 @@ class VehicleRun:
     path: Path
 
     def wheel_positions(self, lateral: float | None = None) -> np.ndarray:
-        """World (x, y) of the points at the front and rear axle, ``lateral`` m (default half
-        the body width) left and right of the centre line: shape (N, 4, 2), order fl, fr, rl,
-        rr."""
+        """World (x, y) of points at the front and rear axle, left and right of the centre line:
+        shape (N, 4, 2), m, order fl, fr, rl, rr.
+
+        Parameters
+        ----------
+        lateral : float, optional
+            Distance of the points from the car's centre line, m; None for half the body width.
+        """
         p = self.params
         half = 0.5 * p.width if lateral is None else lateral
         c, s = np.cos(self.yaw), np.sin(self.yaw)

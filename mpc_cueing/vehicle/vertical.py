@@ -56,7 +56,13 @@ class RideModel:
 
     @classmethod
     def from_params(cls, p: VehicleParams) -> RideModel:
-        """Build the matrices from the car's parameters."""
+        """Build the matrices from the car's parameters.
+
+        Parameters
+        ----------
+        p : VehicleParams
+            The car (masses, geometry, springs, dampers, anti-roll bars, tyre stiffness).
+        """
         ms = p.sprung_mass
         corners = [(p.l_f, 0.5 * p.track_front), (p.l_f, -0.5 * p.track_front),
                    (-p.l_r, 0.5 * p.track_rear), (-p.l_r, -0.5 * p.track_rear)]
