@@ -20,14 +20,28 @@ _POSE_UNITS = ["m"] * 3 + ["deg"] * 3
 
 
 def new_figure(figsize: tuple[float, float]) -> Any:
-    """A matplotlib Figure not attached to any GUI (safe on headless machines and in threads)."""
+    """A matplotlib Figure not attached to any GUI (safe on headless machines and in threads).
+
+    Parameters
+    ----------
+    figsize : tuple of float
+        Width and height, inches.
+    """
     from matplotlib.figure import Figure
 
     return Figure(figsize=figsize, layout="constrained")
 
 
 def save_figure(fig: Any, path: str | os.PathLike[str]) -> None:
-    """Write ``fig`` as PNG through a temporary file (nothing half-written on failure)."""
+    """Write a figure as PNG through a temporary file (nothing half-written on failure).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : str or os.PathLike
+        The PNG file; its folder must exist.
+    """
     from .signals import atomic_write
 
     atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=110), mode="wb")
@@ -40,7 +54,16 @@ def plot_result(result: SimulationResult, path: str | os.PathLike[str] | None = 
     achieved pose per DOF with its limits (DOFs the platform lacks are omitted). Row 5: actuator
     stroke use (fraction of half-stroke from mid) and the algorithm's step time.
 
-    Returns the matplotlib Figure; writes a PNG when ``path`` is given.
+    Parameters
+    ----------
+    result : SimulationResult
+        The run (:func:`mpc_cueing.harness.simulate`).
+    path : str or os.PathLike, optional
+        Where to write the figure as PNG; None writes nothing.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
     fig = new_figure((15, 15))
     gs = fig.add_gridspec(5, 3)

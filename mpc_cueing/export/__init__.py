@@ -55,7 +55,17 @@ def resolve_parameters(algorithm: str, platform: Any,
     ``allow_other_platform``, whose platform must be ``platform``; or a plain TOML parameter
     table), else the shipped tuned table whose platform has ``platform``'s geometry and limits
     (:func:`mpc_cueing.cueing.base.find_tuned`), else None (the algorithm's defaults).
-    ``platform`` is a Platform (or a preset name or file).
+
+    Parameters
+    ----------
+    algorithm : str
+        Registry name of the algorithm.
+    platform : Platform or str
+        The platform, or a preset name or platform file.
+    config : str or os.PathLike, optional
+        An export document (JSON or TOML) or a plain TOML parameter table.
+    allow_other_platform : bool
+        Accept a ``config`` exported for another platform.
     """
     from ..cueing.base import ConfigError, check_config_platform, find_tuned, read_config
     from ..platforms import load_platform
@@ -82,13 +92,25 @@ def resolve_parameters(algorithm: str, platform: Any,
 
 
 def has_filters(alg: Any) -> bool:
-    """Whether :func:`filters_of` can write ``alg`` as C (it is made of linear filters)."""
+    """Whether :func:`filters_of` can write an algorithm as C (it is made of linear filters).
+
+    Parameters
+    ----------
+    alg : CueingAlgorithm
+        A built algorithm.
+    """
     return (hasattr(alg, "bank") and hasattr(alg.bank, "filters")) or hasattr(
         alg, "channel_filters")
 
 
 def c_exportable(platform: Any) -> list[str]:
-    """The registered algorithms that ``--format c`` exports on ``platform``."""
+    """The registered algorithms that ``--format c`` exports on a platform.
+
+    Parameters
+    ----------
+    platform : Platform
+        The platform (an algorithm that cannot be built for it is not listed).
+    """
     from ..cueing import algorithm_names, make_algorithm
 
     out = []
@@ -233,7 +255,13 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 
 def add_cli(sub: Any) -> None:
-    """Add the ``export`` subcommand to the ``mpc-cueing`` parser's subparsers."""
+    """Add the ``export`` subcommand to the ``mpc-cueing`` parser's subparsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        What ``ArgumentParser.add_subparsers()`` returned.
+    """
     p = sub.add_parser("export", help="write tuned parameters as JSON, TOML or C",
                        description=(
                            "Write an algorithm's parameters for a platform: the tuned-gains "

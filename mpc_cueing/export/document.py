@@ -46,7 +46,13 @@ _REQUIRED = ("algorithm", "parameters", "platform", "perception", "dt", "scenari
 
 def plain(value: Any) -> Any:
     """``value`` as plain JSON/TOML data: numpy scalars and arrays to floats and lists, tuples
-    to lists, None and non-finite floats dropped from tables (TOML has neither)."""
+    to lists, None and non-finite floats dropped from tables (TOML has neither).
+
+    Parameters
+    ----------
+    value : object
+        A mapping, sequence, numpy value or scalar, nested in any way.
+    """
     if isinstance(value, Mapping):
         out = {}
         for k, v in value.items():
@@ -121,7 +127,15 @@ def export_document(algorithm: str, parameters: Mapping[str, Any], *, platform: 
 
 
 def dumps(doc: Mapping[str, Any], fmt: str) -> str:
-    """The text of ``doc`` in ``fmt`` (``json`` or ``toml``)."""
+    """The text of a document as JSON or TOML.
+
+    Parameters
+    ----------
+    doc : mapping
+        The document (made plain by :func:`plain` first).
+    fmt : {"json", "toml"}
+        The format.
+    """
     data = plain(doc)
     if fmt == "json":
         return json.dumps(data, indent=2, allow_nan=False) + "\n"
@@ -137,7 +151,22 @@ def dumps(doc: Mapping[str, Any], fmt: str) -> str:
 
 def write_document(doc: Mapping[str, Any], path: str | os.PathLike[str],
                    fmt: str | None = None) -> Path:
-    """Write ``doc`` as JSON or TOML (``fmt``, default from the suffix), atomically."""
+    """Write a document as JSON or TOML, atomically.
+
+    Parameters
+    ----------
+    doc : mapping
+        The document (made plain by :func:`plain` first).
+    path : str or os.PathLike
+        The file; its folder must exist.
+    fmt : {"json", "toml"}, optional
+        The format; None for TOML when the suffix is ``.toml``, JSON otherwise.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     path = Path(path)
     if fmt is None:
         fmt = "toml" if path.suffix.lower() == ".toml" else "json"
@@ -147,6 +176,11 @@ def write_document(doc: Mapping[str, Any], path: str | os.PathLike[str],
 
 def load_document(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Read a tuned-gains document (JSON or TOML by suffix) and check its required keys.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file (``.toml`` read as TOML, anything else as JSON).
 
     Raises
     ------
