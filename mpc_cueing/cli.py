@@ -45,6 +45,16 @@ def load_input(args: argparse.Namespace) -> Any:
     Every ``--input`` goes through :func:`mpc_cueing.signals.load_telemetry`, whatever the
     flags: the same columns are kept, the same checks run, and what it had to do to the data
     (averaged timestamps, bridged gaps, resampling) is reported on stderr.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (the flags :func:`_add_input_args` adds, and ``--dt``).
+
+    Raises
+    ------
+    UserError
+        For a bad flag value, naming the flag.
     """
     from .signals import DEFAULT_MAX_GAP, ColumnMap, load_telemetry
 
@@ -170,7 +180,13 @@ class Outputs:
         self._pending: list[tuple[Path, Path]] = []
 
     def path(self, final: str | os.PathLike[str]) -> Path:
-        """The temporary path to write ``final`` to."""
+        """The temporary path to write a final file to (renamed into place on success).
+
+        Parameters
+        ----------
+        final : str or os.PathLike
+            The file the command is asked to write; a device or a pipe is returned as it is.
+        """
         import tempfile
 
         final = Path(final)
@@ -213,6 +229,19 @@ class Outputs:
 
 # ---------------------------------------------------------------------- commands
 def cmd_simulate(args: argparse.Namespace) -> int:
+    """``mpc-cueing simulate``: run an algorithm on a platform, write the output CSV and,
+    if asked, the metrics and the figure (all or none).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line of ``simulate``.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
     from .cueing import make_algorithm
     from .harness import result_summary, simulate
     from .perception import get_perception
@@ -239,6 +268,18 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_list(args: argparse.Namespace) -> int:
+    """``mpc-cueing list``: the algorithms, platforms, scenarios and perception models.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (no flags).
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
     from .cueing import algorithm_class, algorithm_names
     from .perception import perception_names
     from .platforms import load_platform, platform_names
@@ -265,6 +306,18 @@ def _print_scenarios() -> None:
 
 
 def cmd_scenarios(args: argparse.Namespace) -> int:
+    """``mpc-cueing scenarios``: the scenarios and the test-signal grammar.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (no flags).
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
     _print_scenarios()
     from . import vehicle
 
@@ -275,6 +328,18 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 
 def cmd_scenario(args: argparse.Namespace) -> int:
+    """``mpc-cueing scenario NAME --output FILE.csv``: write a scenario's trajectory CSV.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (``name``, ``dt``, ``output``).
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
     from .vehicle import make_scenario
 
     check_outputs({"--output": args.output})
@@ -285,6 +350,18 @@ def cmd_scenario(args: argparse.Namespace) -> int:
 
 
 def cmd_platform_show(args: argparse.Namespace) -> int:
+    """``mpc-cueing platform show NAME``: print a preset's platform file (TOML) to stdout.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (``name``).
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
     from .platforms import preset_toml
 
     sys.stdout.write(preset_toml(args.name))
@@ -292,6 +369,7 @@ def cmd_platform_show(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``mpc-cueing`` argument parser with every subcommand."""
     p = argparse.ArgumentParser(prog="mpc-cueing", description=(
         "Motion cueing for motion simulators: MPC (CasADi + OSQP) against classical washout "
         "and the literature's controllers, in perceived terms."))
@@ -362,7 +440,18 @@ def _show_warning(message: Any, category: Any, filename: str, lineno: int,
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``mpc-cueing`` console script."""
+    """Entry point of the ``mpc-cueing`` console script.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments after the program name; None for ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit status: 0 on success, non-zero with a one-line message on stderr otherwise.
+    """
     import warnings
 
     from .cueing.base import ConfigError
