@@ -260,8 +260,8 @@ def canal_telban_cardullo_simplified(tau_1: float = 5.73, tau_a: float = 80.0) -
     tau_a = check_time_constant(tau_a, "tau_a", where=where)
     return ChannelDynamics(
         (high_pass(tau_a, "adaptation"), high_pass(tau_1, "cupula")), "canal",
-        f"seeds/003 simplified canal {tau_1:g} * {tau_a:g} s^2 / ((1 + {tau_a:g} s)"
-        f"(1 + {tau_1:g} s))")
+        f"simplified canal (scale-model hexapod paper) {tau_1:g} * {tau_a:g} s^2 / "
+        f"((1 + {tau_a:g} s)(1 + {tau_1:g} s))")
 
 
 def _check_gain(value: Any, name: str, where: str) -> float:
