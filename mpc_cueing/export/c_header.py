@@ -23,7 +23,8 @@ Filter arithmetic: each section is one DF-II-transposed update, exactly what
     y = b0 x + z0;   z0 = b1 x - a1 y + z1;   z1 = b2 x - a2 y
 
 The Python algorithm runs the same transfer functions as state-space blocks; the two agree to
-about 1e-12 relative (the tests require 1e-9, compiling a C program with gcc).
+rounding error (``tests/test_export.py`` compiles a C program with gcc and bounds the
+difference).
 """
 
 from __future__ import annotations

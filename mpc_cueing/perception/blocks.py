@@ -253,7 +253,7 @@ class ChannelDynamics:
         Without bounds: the supremum over ``omega >= 0``, including the limits at 0 and
         infinity. With ``omega_min, omega_max`` (rad/s): the maximum over that band.
         A log-spaced scan (1e-6 .. 1e6 rad/s by default), refined by a bounded scalar search
-        around the best grid point; exact to about 1e-12 relative.
+        around the best grid point, so the peak is found to rounding error, not to the grid.
 
         Parameters
         ----------

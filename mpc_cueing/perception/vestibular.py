@@ -81,8 +81,9 @@ __all__ = ["VestibularModel", "CasadiModel", "DEFAULT_HOLD", "deadzone", "otolit
            "telban_cardullo_simplified", "MODEL_BUILDERS"]
 
 
-#: The hold order of the discrete models unless one is asked for (cubic interpolation of the
-#: input: within 0.5 % of the transfer functions at the OMCT frequencies, 50 and 100 Hz).
+#: The hold order of the discrete models unless one is asked for: cubic interpolation of the
+#: input, the lowest order that keeps every model close to its transfer function at the OMCT
+#: frequencies at 50 Hz as well as at 100 Hz (the tolerance ``tests/test_perception.py`` checks).
 DEFAULT_HOLD = 3
 
 
