@@ -1,11 +1,12 @@
 """Vertical (ride) model: body heave, roll and pitch on four suspended wheels.
 
-A linear seven-degree-of-freedom full-car model (the *direct* vertical model of seeds/000,
-eq. 13-16, with anti-roll bars added): the sprung body (heave ``z`` at the CG, up; roll
-``phi``; pitch ``theta``; ISO 8855 signs: positive roll lowers the right side, positive pitch
-lowers the nose) on four wheels (vertical travel ``z_fl, z_fr, z_rl, z_rr``), with a linear
-spring and damper per corner, an anti-roll bar per axle and a linear tyre spring to the road.
-The body attachment of the corner at ``(x_i, y_i)`` moves by ``z + y_i phi - x_i theta``.
+A linear seven-degree-of-freedom full-car model (the *direct* vertical model of Capustiac et
+al., *A Human Centered Control Strategy for a Driving Simulator*, eq. 13-16, with anti-roll bars
+added): the sprung body (heave ``z`` at the CG, up; roll ``phi``; pitch ``theta``; ISO 8855
+signs: positive roll lowers the right side, positive pitch lowers the nose) on four wheels
+(vertical travel ``z_fl, z_fr, z_rl, z_rr``), with a linear spring and damper per corner, an
+anti-roll bar per axle and a linear tyre spring to the road. The body attachment of the corner
+at ``(x_i, y_i)`` moves by ``z + y_i phi - x_i theta``.
 
 Inputs: the road height under each wheel (ISO 8608 roughness, :mod:`.road`) and the
 horizontal accelerations of the single-track model, which load the body through the inertial
@@ -55,7 +56,13 @@ class RideModel:
 
     @classmethod
     def from_params(cls, p: VehicleParams) -> RideModel:
-        """Build the matrices from the car's parameters."""
+        """Build the matrices from the car's parameters.
+
+        Parameters
+        ----------
+        p : VehicleParams
+            The car (masses, geometry, springs, dampers, anti-roll bars, tyre stiffness).
+        """
         ms = p.sprung_mass
         corners = [(p.l_f, 0.5 * p.track_front), (p.l_f, -0.5 * p.track_front),
                    (-p.l_r, 0.5 * p.track_rear), (-p.l_r, -0.5 * p.track_rear)]
@@ -106,7 +113,13 @@ class RideModel:
         return np.sort(np.sqrt(np.abs(w2.real))) / (2.0 * np.pi)
 
     def equilibrium(self, u: np.ndarray) -> np.ndarray:
-        """Static state (q, q' = 0) for a constant input ``u``, shape (14,)."""
+        """Static state (q, q' = 0) for a constant input, shape (14,).
+
+        Parameters
+        ----------
+        u : ndarray, shape (6,)
+            Road heights fl, fr, rl, rr (m) and horizontal accelerations a_x, a_y (m/s^2).
+        """
         q = np.linalg.solve(self.stiffness, self.forcing @ np.asarray(u, dtype=float))
         return np.concatenate([q, np.zeros(N_DOF)])
 
