@@ -1,8 +1,8 @@
 """Exact batch evaluation of the classical washout: the harness result without the step loop.
 
 The classical washout is linear filters plus a sequential tilt limiter, and with ideal
-actuators the harness passes its command through unchanged whenever the safety layer has
-nothing to clamp. So when no clamp is needed the closed-loop run equals:
+actuators the harness follows its command through the safety layer's tracking correction,
+with nothing else, whenever the safety layer has nothing to clamp. So when no clamp is needed the closed-loop run equals:
 
 1. every linear block (:class:`~mpc_cueing.cueing.filters.StateSpaceFilter`) run over the whole
    input at once with :func:`scipy.signal.lfilter` on its discrete transfer function, from the
@@ -10,7 +10,9 @@ nothing to clamp. So when no clamp is needed the closed-loop run equals:
    steady output is added back; a block with an integrator starts from zero state, as
    :meth:`StateSpaceFilter.reset` does);
 2. the algorithm's own tilt limiters stepped in a loop (the only sequential part);
-3. the pose, velocity and acceleration assembled exactly as :meth:`ClassicalWashout.step` does;
+3. the pose, velocity and acceleration assembled exactly as :meth:`ClassicalWashout.step` does,
+   then followed from neutral at rest by the safety layer's tracking acceleration, integrated
+   exactly (the achieved motion of an unclamped run; a short sequential loop);
 4. a vectorised copy of every test :meth:`Platform.project` makes (per-DOF velocity, braking
    bound, acceleration band and position; actuator stroke, chord and instantaneous speed and
    braking bound; the command's own velocity and acceleration against the limits), with a
@@ -41,6 +43,7 @@ from scipy import signal
 
 from ..constants import G
 from ..platforms.base import Platform
+from ..platforms.safety import integrate, tracking_acceleration
 
 if TYPE_CHECKING:
     from .engine import Evaluator
@@ -164,14 +167,33 @@ def classical_batch(alg: Any, reference: np.ndarray) -> tuple[np.ndarray, np.nda
     acc = np.column_stack([x[:, 2], y[:, 2], z[:, 2], ph_a + rr[:, 2], th_a + pr[:, 2],
                            yr[:, 2]])
     m = alg._mask
-    return pose * m, vel * m, acc * m
+    return _tracked(pose * m, vel * m, acc * m, alg.dt)
+
+
+def _tracked(pose: np.ndarray, vel: np.ndarray, acc: np.ndarray,
+             dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The achieved motion (pose, velocity, acceleration, each (N, 6)) of a command history
+    that the safety layer does not need to clamp: from neutral at rest, each step's tracking
+    acceleration (:func:`mpc_cueing.platforms.safety.tracking_acceleration`, what
+    :meth:`Platform.project` requests) integrated exactly, as the harness integrates it. The
+    classical's filter outputs are not exactly one trajectory, so the harness follows them
+    through the tracking correction, and so must the batch."""
+    n = pose.shape[0]
+    out_p, out_v, out_a = np.empty_like(pose), np.empty_like(vel), np.empty_like(acc)
+    p, v = np.zeros(6), np.zeros(6)
+    for k in range(n):
+        a, _ = tracking_acceleration(p, v, pose[k], vel[k], acc[k], dt)
+        p, v = integrate(p, v, a, dt)
+        out_p[k], out_v[k], out_a[k] = p, v, a
+    return out_p, out_v, out_a
 
 
 def step_loop(alg: Any, trajectory: Any, n: int | None = None
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The algorithm's own ``reset``/``step`` over the first ``n`` samples (all by default),
-    fed the state a clamp-free harness run would feed it (the previous command, at rest at
-    neutral first). Pose, velocity, acceleration (n, 6). The reference for the batch path."""
+    followed by the safety layer's tracking and fed the state a clamp-free harness run would
+    feed it (the achieved motion, at rest at neutral first). Achieved pose, velocity,
+    acceleration (n, 6). The reference for the batch path."""
     from ..platforms.base import PlatformState
 
     n = trajectory.n if n is None else min(n, trajectory.n)
@@ -180,10 +202,13 @@ def step_loop(alg: Any, trajectory: Any, n: int | None = None
     alg.reset(trajectory.sample(0), state)
     out = np.zeros((3, n, 6))
     no_lengths = np.zeros(0)
+    p, v = np.zeros(6), np.zeros(6)
     for k in range(n):
         cmd = alg.step(trajectory.sample(k), None, state)
-        out[0, k], out[1, k], out[2, k] = cmd.pose, cmd.velocity, cmd.acceleration
-        state = PlatformState(cmd.pose, cmd.velocity, cmd.acceleration, no_lengths)
+        a, _ = tracking_acceleration(p, v, cmd.pose, cmd.velocity, cmd.acceleration, alg.dt)
+        p, v = integrate(p, v, a, alg.dt)
+        out[0, k], out[1, k], out[2, k] = p, v, a
+        state = PlatformState(p.copy(), v.copy(), a.copy(), no_lengths)
     return out[0], out[1], out[2]
 
 
