@@ -61,33 +61,12 @@ class MPCCueing(CueingAlgorithm):
     first_block : float
         Length of the first block, s (a multiple of ``dt``; default 0.01); the others grow
         geometrically to fill the horizon (uniform when ``n_blocks * first_block ==
-        horizon``; see :func:`~mpc_cueing.cueing.mpc.model.make_blocks`). The default: 16
-        blocks from 1 step to 76 at 100 Hz over 3 s (96 inputs on six DOFs). Against a first
-        block of 0.02 s (``benchmarks/mpc_speed.py``, the same protocol, hexapod, Reid &
-        Nahon): the oracle over the offline design (0.02 s intervals) 1.03-1.13 x on the
-        seven scenarios against 1.02-1.12 x on six and 1.30 x on the bumpy road (a two-step
-        first block applies its mean over both steps and cannot follow the bumps); hold
-        0.653 x the classical against 0.641 x (the brake, step steer, city, lap and bumpy
-        road 1-6 % worse, the lane change and slalom 1-2 % better); worst step 7.1 against
-        6.2 ms, median 1.03-1.64 against 1.07-1.80 ms (at 50cef64 and 1305bed); first moves
-        within 0.03 % of ``a_max``, every solve certified. The 0.02 s block was chosen as
-        follows. Measured on the
-        hexapod with Reid & Nahon over the seven scenarios (hold / oracle geometric mean of
-        the score over the tuned classical's; oracle over the offline design), against the
-        earlier 2 s of 12 blocks from 0.1 s: 0.664 / 0.257 x against 0.690 / 0.316 x; city
-        1.12 x offline against 1.19 x (the longer horizon: the hexapod's yaw is planned
-        across the next turn), bumpy road 0.79 x against 3.19 x (the short first block: a
-        first block of 0.1 s applies its mean over the next 0.1 s, five samples early, and
-        cannot follow the road's bumps; and the oracle preview past the trajectory's end,
-        :func:`~mpc_cueing.harness.make_preview`); the bumpy road in hold 0.97 x against 0.88
-        x (offline designs at 0.05 s intervals; against the default 0.02 s of
-        :func:`solve_offline`, the bumpy road's oracle is 1.30 x offline with this default
-        and 1.11 x with a first block of 0.01 s, whose hold is 0.653 x, against 0.641 x, the
-        classical over the seven scenarios). The short first block had made the first move
-        inaccurate (lap, hold: 8 % of ``a_max``) with an inexact solve; the exact dual
-        active-set solve (DAQP, :mod:`mpc_cueing.qp.daqp_qpif`) removes that. Also
-        measured: 2 s of 16 blocks from 0.01 s (city 1.20 x offline), 3 s of 16 blocks from
-        0.01 s (bumpy road in hold 1.02 x the classical), 3 s of 18 blocks (no better).
+        horizon``; see :func:`~mpc_cueing.cueing.mpc.model.make_blocks`). The default is one
+        control step: a longer first block applies its mean acceleration over several steps,
+        early, and cannot follow short events such as a road's bumps, so the receding
+        horizon falls behind the offline design there; the blocks after it grow so that the
+        3 s horizon still plans across the next turn with few inputs (16 blocks, 96 inputs
+        on six DOFs). The comparisons behind this default are in ``benchmarks/README.md``.
     weights : table
         ``perceived`` (6 channel weights on the perceived error in perceived thresholds, per
         second), ``perceived_decay_time`` (s, a number or six, one per channel; when positive
