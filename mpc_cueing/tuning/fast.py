@@ -2,7 +2,8 @@
 
 The classical washout is linear filters plus a sequential tilt limiter, and with ideal
 actuators the harness follows its command through the safety layer's tracking correction,
-with nothing else, whenever the safety layer has nothing to clamp. So when no clamp is needed the closed-loop run equals:
+with nothing else, whenever the safety layer has nothing to clamp. So when no clamp is
+needed the closed-loop run equals:
 
 1. every linear block (:class:`~mpc_cueing.cueing.filters.StateSpaceFilter`) run over the whole
    input at once with :func:`scipy.signal.lfilter` on its discrete transfer function, from the
