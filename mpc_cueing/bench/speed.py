@@ -270,16 +270,7 @@ def _run_mpc(cfg: SpeedConfig, platform_name: str, parameters: dict[str, Any] | 
             recorders.append(r)
         if not recorders:
             return {"status": "error", "reason": "the MPC exposes no solver/QP to record"}
-    cpu_ms: list[float] = []
-    step = alg.step
-
-    def timed_step(sample: Any, preview: Any, state: Any) -> Any:
-        c0 = time.thread_time()
-        out = step(sample, preview, state)
-        cpu_ms.append((time.thread_time() - c0) * 1e3)
-        return out
-
-    alg.step = timed_step  # CPU time of each step, next to the harness's wall time
+    cpu_ms = _time_cpu(alg)  # CPU time of each step, next to the harness's wall time
     try:
         res = simulate(alg, platform, traj, perception, preview="hold", progress=False)
     except Exception as exc:  # noqa: BLE001 - recorded, the suite goes on
@@ -767,16 +758,7 @@ def _run_classical(cfg: SpeedConfig, platform_name: str) -> dict[str, Any]:
     traj = load_trajectory(cfg.scenario, cfg.dt, cfg.input_path, cfg.max_duration)
     platform, perception = load_platform(platform_name), get_perception(cfg.perception)
     alg = make_algorithm("classical", platform, traj.dt, perception)
-    cpu_ms: list[float] = []
-    step = alg.step
-
-    def timed_step(sample: Any, preview: Any, state: Any) -> Any:
-        c0 = time.thread_time()
-        out = step(sample, preview, state)
-        cpu_ms.append((time.thread_time() - c0) * 1e3)
-        return out
-
-    alg.step = timed_step
+    cpu_ms = _time_cpu(alg)
     res = simulate(alg, platform, traj, perception, preview="hold", progress=False)
     return {"step_ms": _stats(res.solve_ms, steps=True), "step_cpu_ms": _stats(cpu_ms,
                                                                                steps=True)}
@@ -990,3 +972,19 @@ def write_speed(doc: dict[str, Any], out_dir: str | Path, figures: bool = True,
         if f is not None:
             written.append(f)
     return written
+
+
+def _time_cpu(alg: Any) -> list[float]:
+    """Wrap ``alg.step`` so that each call appends its thread CPU time (ms) to the returned
+    list, which fills as the run goes."""
+    cpu_ms: list[float] = []
+    step = alg.step
+
+    def timed_step(sample: Any, preview: Any, state: Any) -> Any:
+        c0 = time.thread_time()
+        out = step(sample, preview, state)
+        cpu_ms.append((time.thread_time() - c0) * 1e3)
+        return out
+
+    alg.step = timed_step
+    return cpu_ms
