@@ -130,7 +130,8 @@ def export_algorithm(algorithm: str, platform: str | Any, output: str | os.PathL
                      fmt: str = "json", config: str | os.PathLike[str] | None = None,
                      dt: float | None = None, perception: str = "reid-nahon",
                      scenarios: Sequence[str] | None = None, prefix: str = "MC_",
-                     quiet: bool = True, allow_other_platform: bool = False) -> Path:
+                     quiet: bool = True, allow_other_platform: bool = False,
+                     solver: str | None = None) -> Path:
     """Export an algorithm's parameters for a platform.
 
     Parameters
@@ -159,6 +160,9 @@ def export_algorithm(algorithm: str, platform: str | Any, output: str | os.PathL
         Print where the parameters came from and their score on stderr when False.
     allow_other_platform : bool
         Accept a ``config`` tuned for another platform.
+    solver : {"daqp", "osqp"}, optional
+        The QP solver of the MPC's generated C (:mod:`.mpc_daqp_c`, :mod:`.mpc_codegen`);
+        default the controller's backend (``solver.backend``), DAQP unless it is OSQP.
 
     Returns
     -------
@@ -227,8 +231,14 @@ def export_algorithm(algorithm: str, platform: str | Any, output: str | os.PathL
         return write_document(d, out, fmt)
     if algorithm == "mpc":
         from .mpc_codegen import export_mpc_c
+        from .mpc_daqp_c import export_mpc_daqp_c
 
-        return export_mpc_c(alg, out, score=score, scenarios=scen)
+        backend = solver or ("osqp" if getattr(alg, "_backend", "daqp") == "osqp" else "daqp")
+        if backend not in ("daqp", "osqp"):
+            raise ValueError(f"--solver: the MPC's C is generated for 'daqp' or 'osqp', got "
+                             f"{backend!r}")
+        export = export_mpc_daqp_c if backend == "daqp" else export_mpc_c
+        return export(alg, out, score=score, scenarios=scen)
     return write_header(out, alg, platform=plat, score=score, scenarios=scen,
                         perception=model.name, prefix=prefix)
 
@@ -249,7 +259,8 @@ def _cmd_export(args: argparse.Namespace) -> int:
     path = export_algorithm(args.algorithm, args.platform, out, fmt=fmt, config=args.config,
                             dt=args.dt, perception=args.perception, scenarios=scen,
                             prefix=args.prefix, quiet=False,
-                            allow_other_platform=args.allow_other_platform)
+                            allow_other_platform=args.allow_other_platform,
+                            solver=args.solver)
     print(f"wrote {path}")
     return 0
 
@@ -283,4 +294,7 @@ def add_cli(sub: Any) -> None:
     p.add_argument("--prefix", default="MC_", help="C identifier prefix (default MC_)")
     p.add_argument("--allow-other-platform", action="store_true",
                    help="accept a --config tuned for another platform")
+    p.add_argument("--solver", choices=["daqp", "osqp"], default=None,
+                   help="QP solver of the MPC's generated C (default: the controller's "
+                        "backend, DAQP)")
     p.set_defaults(func=_cmd_export)

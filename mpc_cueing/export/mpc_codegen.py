@@ -1,5 +1,7 @@
 """Generated C of the MPC cueing controller: OSQP's code generation for the QP, CasADi's code
 generator for the model and vector-update functions, and a small hand-written step function.
+(:mod:`.mpc_daqp_c` generates the same controller on DAQP, the Python controller's default
+solver, and is the export's default.)
 
 What :func:`export_mpc_c` writes into a directory
 -------------------------------------------------
@@ -174,7 +176,8 @@ def _hexapod_geometry(platform: Any) -> tuple[np.ndarray, np.ndarray] | None:
     return plat, offset
 
 
-def actuator_functions(alg: Any, mode: str = "preview"
+def actuator_functions(alg: Any, mode: str = "preview",
+                       pattern: tuple[np.ndarray, np.ndarray] | None = None
                        ) -> tuple[list[Any], dict[str, Any]] | None:
     """CasADi functions of the actuator-row linearisation of a hexapod MPC (None when the QP
     has no actuator rows or the platform is not a hexapod):
@@ -191,6 +194,9 @@ def actuator_functions(alg: Any, mode: str = "preview"
       u_act)``: their bounds (rows ``info["row0"]`` on), as
       :meth:`CondensedQP.actuator_rows` computes them (the speed rows exact at the
       prediction).
+
+    ``pattern`` (rows, cols) orders the entries of ``A`` (CSC order of a sparse solver's
+    pattern); by default that of ``mode``'s OSQP solver.
     """
     import casadi as ca
 
@@ -265,9 +271,10 @@ def actuator_functions(alg: Any, mode: str = "preview"
     rows_spd = [ca.mtimes(ca.diag(ca.DM(1.0 / spd)), ca.mtimes(J(k, jac_v), ca.DM(Gv[k])))
                 for k in range(npt)]
     A_act = ca.vertcat(*rows_len, *rows_spd)  # (2 npt na, nu)
-    solver = _inner_solver(alg, mode)
-    pattern_rows = np.asarray(solver._pattern.rows)
-    pattern_cols = np.asarray(solver._pattern.cols)
+    if pattern is None:
+        solver = _inner_solver(alg, mode)
+        pattern = (np.asarray(solver._pattern.rows), np.asarray(solver._pattern.cols))
+    pattern_rows, pattern_cols = (np.asarray(v) for v in pattern)
     sel = np.flatnonzero((pattern_rows >= gl.start) & (pattern_rows < gv.stop)
                          & (pattern_cols < nu))
     entries = [A_act[int(pattern_rows[i]) - gl.start, int(pattern_cols[i])] for i in sel]
@@ -293,7 +300,7 @@ def actuator_functions(alg: Any, mode: str = "preview"
                       ["l_act", "u_act"])
     outer = _solver_of(alg, mode)
     A_now = outer.whitened_A if T is not None else alg._A
-    ax0 = np.asarray(solver._pattern.values(A_now), dtype=float)
+    ax0 = np.asarray(A_now, dtype=float)[pattern_rows, pattern_cols]
     info = {"ax_idx": sel, "row0": gl.start, "n_rows": gv.stop - gl.start, "npt": npt,
             "na": na, "ax0": ax0,
             "relin": int(alg.parameters.get("constraints", {}).get("relinearise_every", 1))}
@@ -689,8 +696,10 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     osqp_dir = out / "osqp"
-    if osqp_dir.exists():
-        shutil.rmtree(osqp_dir)
+    for stale in (osqp_dir, out / "daqp"):  # (a DAQP export's solver too)
+        if stale.exists():
+            shutil.rmtree(stale)
+    (out / "mc_mpc_daqp_data.h").unlink(missing_ok=True)
     inner = _inner_solver(alg, mode)
     # the target solves in one stage, to the tight tolerance (the DAQP finish is Python's)
     saved = inner.tight_settings()

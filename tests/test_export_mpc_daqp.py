@@ -1,0 +1,81 @@
+"""The MPC's generated C on DAQP (the vendored DAQP sources + CasADi codegen + the step),
+compiled with gcc, reproduces the Python controller on its DAQP backend: the same exit flags,
+DAQP iterations and first moves, step for step."""
+
+from __future__ import annotations
+
+import re
+import shutil
+from importlib.metadata import version
+
+import numpy as np
+import pytest
+
+from mpc_cueing.cueing.mpc import controller as mpc_controller
+from mpc_cueing.export.mpc_daqp_c import DAQP_SOURCES
+from mpc_cueing.export.mpc_verify import build_and_run, moving_reference, record_python_run
+from mpc_cueing.perception import get_perception
+from mpc_cueing.platforms import load_platform
+
+#: the DAQP version of the vendored C sources
+VENDORED = re.search(r"daqp-([0-9.]+)\.tar\.gz", (DAQP_SOURCES / "SOURCE.md").read_text())[1]
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("make") is None,
+                                reason="gcc/make not installed")
+
+PARAMS = {"horizon": 1.0, "n_blocks": 10, "first_block": 0.05,
+          "constraints": {"actuators": False, "points": 6},
+          # the generated controller keeps the neutral-yaw linearisation
+          "linearisation": {"yaw_step": 0.0},
+          "solver": {"backend": "daqp", "max_time_ms": 0.0}}
+
+
+@pytest.mark.parametrize("name,actuators,mode", [
+    ("rpz-3dof", False, "preview"), ("hexapod", True, "hold")])
+def test_generated_daqp_mpc_reproduces_the_python_controller(tmp_path, name, actuators, mode):
+    """Exit flags, iterations and first moves within 1e-9 of the acceleration limit."""
+    from mpc_cueing.export.mpc_daqp_c import MPC_DAQP_TEST_PROGRAM, export_mpc_daqp_c
+
+    plat = load_platform(name)
+    per = get_perception("reid-nahon")
+    params = {**PARAMS, "constraints": {**PARAMS["constraints"], "actuators": actuators}}
+    out = export_mpc_daqp_c(mpc_controller.MPCCueing(plat, 0.01, per, params),
+                            tmp_path / "gen", mode=mode)
+    header = (out / "mc_mpc.h").read_text()
+    assert '#define MC_MPC_SOLVER "daqp"' in header and "OSQP" not in header
+    assert not (out / "osqp").exists()
+    assert (out / "daqp" / "src" / "daqp.c").exists() and (out / "daqp" / "LICENSE").exists()
+    assert (out / "mc_mpc_act_data.h").exists() == actuators
+
+    n = 120
+    ref = moving_reference(n)
+    alg = mpc_controller.MPCCueing(plat, 0.01, per, params)
+    py = record_python_run(alg, plat, ref, per, "oracle" if mode == "preview" else "hold")
+    rows = build_and_run(out, MPC_DAQP_TEST_PROGRAM, [out, out / "daqp" / "include"], ref,
+                         py.state, hold=mode == "hold")
+    c_moves = np.array([[float(v) for v in r[4:]] for r in rows])
+    assert c_moves.shape == (n, alg.model.nd)
+    want = mode if (mode == "preview" or alg._solver_hold is not None) else "preview"
+    k = next((i for i, t in enumerate(py.used) if t != want), n)
+    assert k >= n - alg.H
+    assert all(int(r[0]) == 1 for r in rows[:k])  # DAQP's "optimal"
+    if version("daqp") == VENDORED:  # the same solver code: the same path to the answer
+        assert [int(r[1]) for r in rows[:k]] == py.iterations[:k]
+    amax = np.asarray(alg._amax, dtype=float)
+    err = np.abs(c_moves[:k] - np.array(py.moves[:k])) / amax
+    assert np.max(err) <= 1e-9
+    # the plan moved the platform: the comparison is not one of zeros
+    assert np.max(np.abs(np.array(py.moves[:k])) / amax) > 0.05
+
+
+def test_daqp_export_refuses_what_it_does_not_generate(tmp_path):
+    from mpc_cueing.export.mpc_daqp_c import export_mpc_daqp_c
+
+    plat = load_platform("rpz-3dof")
+    alg = mpc_controller.MPCCueing(plat, 0.01, get_perception("reid-nahon"), PARAMS)
+    with pytest.raises(ValueError, match="mode must be"):
+        export_mpc_daqp_c(alg, tmp_path / "x", mode="oracle")
+    dec = mpc_controller.MPCCueing(plat, 0.01, get_perception("reid-nahon"),
+                                   {**PARAMS, "predictor": {"kind": "decay"}})
+    with pytest.raises(ValueError, match="'preview' predictor"):
+        export_mpc_daqp_c(dec, tmp_path / "y")
