@@ -55,7 +55,7 @@ def test_generated_mpc_reproduces_the_first_moves(tmp_path, name, actuators, mod
     # the steps the Python controller solved with the exported QP (in preview mode, an
     # oracle window that has become constant at the end of the input switches it to its
     # hold QP, which this export does not hold)
-    want = mode if (mode == "preview" or alg._solver_hold is not None) else "preview"
+    want = mode if (mode == "preview" or alg.qp_hold is not None) else "preview"
     k = next((i for i, t in enumerate(py.used) if t != want), n)
     assert k >= n - alg.H
     assert [int(r[1]) for r in rows[:k]] == py.iterations[:k]  # the same OSQP iterations

@@ -55,13 +55,13 @@ def test_generated_daqp_mpc_reproduces_the_python_controller(tmp_path, name, act
                          py.state, hold=mode == "hold")
     c_moves = np.array([[float(v) for v in r[4:]] for r in rows])
     assert c_moves.shape == (n, alg.model.nd)
-    want = mode if (mode == "preview" or alg._solver_hold is not None) else "preview"
+    want = mode if (mode == "preview" or alg.qp_hold is not None) else "preview"
     k = next((i for i, t in enumerate(py.used) if t != want), n)
     assert k >= n - alg.H
     assert all(int(r[0]) == 1 for r in rows[:k])  # DAQP's "optimal"
     if version("daqp") == VENDORED:  # the same solver code: the same path to the answer
         assert [int(r[1]) for r in rows[:k]] == py.iterations[:k]
-    amax = np.asarray(alg._amax, dtype=float)
+    amax = np.asarray(alg.acceleration_limits, dtype=float)
     err = np.abs(c_moves[:k] - np.array(py.moves[:k])) / amax
     assert np.max(err) <= 1e-9
     # the plan moved the platform: the comparison is not one of zeros

@@ -50,17 +50,18 @@ class FirstMoveCheck:
         self.cpu_ms: list[float] = []
         self._k = 0
         l0, u0 = alg.qp.bounds(np.zeros(2 * alg.model.nd))
-        for qp, solver in ((alg.qp, alg._solver), (alg.qp_hold, alg._solver_hold)):
-            if qp is not None and solver is not None:
-                self._wrap(qp, solver, np.clip(l0, -1e30, 1e30), np.clip(u0, -1e30, 1e30))
+        for qp, mode in ((alg.qp, "preview"), (alg.qp_hold, "hold")):
+            if qp is not None:
+                self._wrap(qp, alg.solver(mode), np.clip(l0, -1e30, 1e30),
+                           np.clip(u0, -1e30, 1e30))
 
     def _wrap(self, qp: Any, solver: Any, l0: np.ndarray, u0: np.ndarray) -> None:
         ref = PIQPSolver(REFERENCE_SETTINGS)
-        ref.setup(qp.P, np.zeros(qp.n), self.alg._A, l0, u0, A_mask=qp.A_mask,
+        ref.setup(qp.P, np.zeros(qp.n), self.alg.constraint_matrix, l0, u0, A_mask=qp.A_mask,
                   P_mask=qp.P_mask)
         inner_update, inner_solve = solver.update, solver.solve
         last: dict[str, Any] = {}
-        dense = {"P": np.array(qp.P, float), "A": np.array(self.alg._A, float),
+        dense = {"P": np.array(qp.P, float), "A": np.array(self.alg.constraint_matrix, float),
                  "q": np.zeros(qp.n), "l": l0.copy(), "u": u0.copy()}
 
         def update(q: Any = None, l: Any = None, u: Any = None, A: Any = None,

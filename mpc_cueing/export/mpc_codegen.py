@@ -96,8 +96,7 @@ def _cost_qp(alg: Any, mode: str) -> Any:
 def _solver_of(alg: Any, mode: str) -> Any:
     """``mode``'s solver as the generated code has it: OSQP (whitened or not), without the
     Python controller's PIQP rescue (:mod:`~mpc_cueing.cueing.mpc.rescue`)."""
-    solver = (alg._solver_hold if mode == "hold" and getattr(alg, "qp_hold", None) is not None
-              else alg._solver)
+    solver = alg.solver(mode)
     return getattr(solver, "first", solver)
 
 
@@ -299,7 +298,7 @@ def actuator_functions(alg: Any, mode: str = "preview",
                       ["s0", "p_bar", "lengths", "jac", "jac_v", "jac_v_now", "v_bar"],
                       ["l_act", "u_act"])
     outer = _solver_of(alg, mode)
-    A_now = outer.whitened_A if T is not None else alg._A
+    A_now = outer.whitened_A if T is not None else alg.constraint_matrix
     ax0 = np.asarray(A_now, dtype=float)[pattern_rows, pattern_cols]
     info = {"ax_idx": sel, "row0": gl.start, "n_rows": gv.stop - gl.start, "npt": npt,
             "na": na, "ax0": ax0,
@@ -676,23 +675,23 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
 
     if alg.qp is None:
         raise ValueError("the MPC C export needs a configured MPC controller")
-    if getattr(alg, "_backend", "osqp") != "osqp":
+    if alg.backend != "osqp":
         # the generated solver is OSQP's: the same controller on the OSQP backend
         params = alg.parameters
         params["solver"]["backend"] = "osqp"
         alg = type(alg)(alg.platform, alg.dt, alg.perception, params)
-    if getattr(alg, "_predictor", "preview") != "preview":
+    if alg.predictor_kind != "preview":
         raise ValueError(f"the MPC C export covers the 'preview' predictor (the caller passes "
                          f"the preview, or NULL to hold the sample); got "
-                         f"{alg._predictor!r}")
+                         f"{alg.predictor_kind!r}")
     if mode is None:
         mode = "hold" if getattr(alg, "qp_hold", None) is not None else "preview"
     if mode not in ("hold", "preview"):
         raise ValueError(f"mode must be 'hold' or 'preview', got {mode!r}")
-    if alg.qp.yaw_dependent and getattr(alg, "_yaw_step", 0.0):
+    if alg.yaw_step:
         warnings.warn("the generated MPC is linearised about neutral yaw; it reproduces the "
                       "controller with linearisation.yaw_step = 0, not this one's "
-                      f"{alg._yaw_step} rad relinearisation", UserWarning, stacklevel=2)
+                      f"{alg.yaw_step} rad relinearisation", UserWarning, stacklevel=2)
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     osqp_dir = out / "osqp"
@@ -741,7 +740,8 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
             "/* actuator-row data of the generated MPC (mpc_cueing) */\n"
             f"static const double MC_MPC_AX0[MC_MPC_AX_NNZ] = {_array(info['ax0'])};\n"
             f"static const OSQPInt MC_MPC_AX_ACT_IDX[MC_MPC_AX_NACT] = {{{idx}}};\n")
-    blend = bool(getattr(alg, "_hold_blend", False)) and mode == "hold"
+    prediction = alg.hold_prediction() if mode == "hold" else None
+    blend = prediction is not None
     h = h.replace("#define MC_MPC_DT", f"#define MC_MPC_HOLD_BLEND {int(blend)}\n#define MC_MPC_DT")
     pred = out / "mc_mpc_predictor.h"
     if blend:
@@ -749,9 +749,9 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
 
         pred.write_text(
             "/* the blend prediction of a held preview (mpc_cueing; MPCCueing._blend) */\n"
-            f"static const double MC_MPC_LP_GAIN[6] = {_array(np.asarray(alg._lp_gain))};\n"
+            f"static const double MC_MPC_LP_GAIN[6] = {_array(prediction[0])};\n"
             "static const double MC_MPC_DECAY[6 * MC_MPC_H_SAMPLES] = "
-            f"{_array(np.asarray(alg._decay).ravel())};\n")
+            f"{_array(prediction[1].ravel())};\n")
     elif pred.exists():
         pred.unlink()
     head, _, tail = h.rpartition("#endif\n")

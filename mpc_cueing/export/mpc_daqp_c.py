@@ -284,7 +284,7 @@ def _data_header(alg: Any, inner: Any, rows: np.ndarray, cols: np.ndarray) -> st
     n = H.shape[0]
     h_idx = np.flatnonzero(H.ravel())
     st = inner._st
-    budget = float(getattr(alg, "_max_time", 0.0) or 0.0)
+    budget = alg.time_budget
     dense = rows.astype(np.int64) * n + cols
     lines = [
         "/* The whitened QP at setup and the DAQP settings (mpc_cueing; mpc_daqp_c.py) */",
@@ -345,21 +345,21 @@ def export_mpc_daqp_c(alg: Any, outdir: str | os.PathLike[str], *,
 
     if getattr(alg, "qp", None) is None:
         raise ValueError("the MPC C export needs a configured MPC controller")
-    if getattr(alg, "_backend", "daqp") != "daqp":
+    if alg.backend != "daqp":
         params = alg.parameters
         params["solver"]["backend"] = "daqp"
         alg = type(alg)(alg.platform, alg.dt, alg.perception, params)
-    if getattr(alg, "_predictor", "preview") != "preview":
+    if alg.predictor_kind != "preview":
         raise ValueError(f"the MPC C export covers the 'preview' predictor (the caller passes "
-                         f"the preview, or NULL to hold the sample); got {alg._predictor!r}")
+                         f"the preview, or NULL to hold the sample); got {alg.predictor_kind!r}")
     if mode is None:
         mode = "hold" if getattr(alg, "qp_hold", None) is not None else "preview"
     if mode not in ("hold", "preview"):
         raise ValueError(f"mode must be 'hold' or 'preview', got {mode!r}")
-    if alg.qp.yaw_dependent and getattr(alg, "_yaw_step", 0.0):
+    if alg.yaw_step:
         warnings.warn("the generated MPC is linearised about neutral yaw; it reproduces the "
                       "controller with linearisation.yaw_step = 0, not this one's "
-                      f"{alg._yaw_step} rad relinearisation", UserWarning, stacklevel=2)
+                      f"{alg.yaw_step} rad relinearisation", UserWarning, stacklevel=2)
     outer, inner = _daqp_solver(alg, mode)
     rows, cols = _pattern(inner, outer)
     out = Path(outdir)
@@ -392,7 +392,8 @@ def export_mpc_daqp_c(alg: Any, outdir: str | os.PathLike[str], *,
     info = act[1] if act is not None else None
     h = cg._h_text(alg, score, list(scenarios or []), info)
     h = _replace_all(h, _HEADER_REPLACEMENTS, "header")
-    blend = bool(getattr(alg, "_hold_blend", False)) and mode == "hold"
+    prediction = alg.hold_prediction() if mode == "hold" else None
+    blend = prediction is not None
     h = h.replace("#define MC_MPC_DT", f"#define MC_MPC_MODE \"{mode}\"\n"
                   f"#define MC_MPC_SOLVER \"daqp\"\n#define MC_MPC_HOLD_BLEND {int(blend)}\n"
                   "#define MC_MPC_DT")
@@ -414,9 +415,9 @@ def export_mpc_daqp_c(alg: Any, outdir: str | os.PathLike[str], *,
     if blend:
         pred.write_text(
             "/* the blend prediction of a held preview (mpc_cueing; MPCCueing._blend) */\n"
-            f"static const double MC_MPC_LP_GAIN[6] = {_array(np.asarray(alg._lp_gain))};\n"
+            f"static const double MC_MPC_LP_GAIN[6] = {_array(prediction[0])};\n"
             "static const double MC_MPC_DECAY[6 * MC_MPC_H_SAMPLES] = "
-            f"{_array(np.asarray(alg._decay).ravel())};\n")
+            f"{_array(prediction[1].ravel())};\n")
     elif pred.exists():
         pred.unlink()
     c_text = _replace_all(cg._C_TEXT, _REPLACEMENTS, "step template")

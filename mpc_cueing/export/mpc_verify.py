@@ -112,21 +112,22 @@ def record_python_run(alg: Any, plat: Any, ref: np.ndarray, per: Any, preview: s
             iters.append(res.iterations)
             xs.append(res.x)
             used.append(tag)
-            core = alg._cores.get(tag)  # (the two-stage solvers only)
+            core = alg.two_stage_core(tag)
             certified.append(int(core.finished) if core else 0)
             stages.append(core.stages if core else 1)
             return res
 
         solver.solve = recording_solve
 
-    recording(alg._solver, "preview")
-    if alg._solver_hold is not None:
-        recording(alg._solver_hold, "hold")
+    recording(alg.solver("preview"), "preview")
+    if alg.qp_hold is not None:
+        recording(alg.solver("hold"), "hold")
     step = alg.step
 
     def recording_step(*args):
         cmd = step(*args)
-        codes.append(2 if alg._x is None else (0 if alg._x is xs[-1] else 1))
+        kept = alg.last_solution
+        codes.append(2 if kept is None else (0 if kept is xs[-1] else 1))
         return cmd
 
     alg.step = recording_step

@@ -840,6 +840,91 @@ class MPCCueing(CueingAlgorithm):
                               "p99": float(np.percentile(cpu, 99)), "max": float(cpu.max())}
         return d
 
+    # ------------------------------------------------------------------ for tools
+    # What the C export, the verification replay and the benchmarks read of a built
+    # controller: read-only views, so that no tool reaches into the step's private state.
+    def solver(self, mode: str = "preview") -> QPSolver:
+        """The QP solver the step calls for ``mode``.
+
+        Parameters
+        ----------
+        mode : {"preview", "hold"}
+            ``preview``: the base QP's; ``hold``: the hold QP's (the base QP's when the
+            controller has no hold QP).
+
+        Returns
+        -------
+        QPSolver
+            As the step calls it: whitened (:class:`~.whiten.WhitenedSolver`) and with its
+            rescue when those are on.
+        """
+        if mode not in ("preview", "hold"):
+            raise ValueError(f"mode must be 'preview' or 'hold', got {mode!r}")
+        if mode == "hold" and self._solver_hold is not None:
+            return self._solver_hold
+        assert self._solver is not None
+        return self._solver
+
+    def two_stage_core(self, mode: str = "preview") -> Any:
+        """The two-stage (OSQP, then DAQP's finish) solver of ``mode``, or None when that QP
+        is not solved in two stages (see :meth:`solver` for ``mode``)."""
+        return self._cores.get("hold" if mode == "hold" and self._solver_hold is not None
+                               else "preview")
+
+    @property
+    def backend(self) -> str:
+        """The QP backend (``solver.backend``: ``daqp``, ``osqp`` or ``piqp``)."""
+        return str(self._backend)
+
+    @property
+    def constraint_matrix(self) -> np.ndarray:
+        """``A`` of the QP in the original variables, with the actuator rows as last
+        relinearised (rows scaled to their limits; read-only view)."""
+        v = self._A.view()
+        v.flags.writeable = False
+        return v
+
+    @property
+    def last_solution(self) -> np.ndarray | None:
+        """The last solution the controller accepted (the QP's variables), or None after a
+        reset or a washout fallback: what it linearises the actuator rows about."""
+        return self._x
+
+    @property
+    def acceleration_limits(self) -> np.ndarray:
+        """The acceleration limits of the MPC's DOFs (m/s^2, rad/s^2), the box of its input."""
+        return np.array(self._amax, dtype=float)
+
+    @property
+    def time_budget(self) -> float:
+        """The time budget of a solve, s (``solver.max_time_ms``; 0: none)."""
+        return float(self._max_time)
+
+    @property
+    def yaw_step(self) -> float:
+        """The yaw change that relinearises the cost, rad (0: never; the QP does not
+        depend on yaw, or ``linearisation.yaw_step`` is 0)."""
+        return float(self._yaw_step)
+
+    @property
+    def predictor_kind(self) -> str:
+        """``predictor.kind``: how the reference over the horizon is predicted."""
+        return str(self._predictor)
+
+    def hold_prediction(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The blend prediction that replaces a held preview, or None when there is none.
+
+        Returns
+        -------
+        (lp_gain, decay) or None
+            ``lp_gain`` (6,): the one-step gains of the low-pass of the reference deviation;
+            ``decay`` (H, 6): the weight of the current deviation over the low-passed one at
+            each horizon sample. The prediction is ``lp + decay * (dev - lp)``.
+        """
+        if not self._hold_blend:
+            return None
+        return np.array(self._lp_gain, dtype=float), np.array(self._decay, dtype=float)
+
 
 # ---------------------------------------------------------------------- helpers
 def _osqp_of(solver: Any) -> OSQPSolver | None:
