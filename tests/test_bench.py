@@ -197,6 +197,38 @@ def test_user_telemetry_runs_the_same_comparison(tmp_path):
     assert doc["machine"]["cores"] >= 1
 
 
+def test_merge_keeps_an_earlier_run_for_the_cases_not_rerun(tmp_path, capsys):
+    """Rerun one platform of a report: the other platform's runs come from the earlier
+    fidelity.json, unchanged, and the rerun platform's are this run's."""
+    csv = tmp_path / "log.csv"
+    t = np.arange(0, 4, DT)
+    Trajectory(t, np.column_stack([np.sin(t), 0 * t, G + 0 * t]), np.zeros((t.size, 3))).to_csv(
+        csv)
+    first, second = tmp_path / "first", tmp_path / "second"
+    base = ["bench", "--input", str(csv), "--quiet", "--no-figures"]
+    assert main(base + ["--platform", "ideal-6dof,rpz-3dof", "--algorithm", "neutral,classical",
+                        "--output-dir", str(first)]) == 0
+    old = json.loads((first / "fidelity.json").read_text())
+    assert main(base + ["--platform", "rpz-3dof", "--algorithm", "classical",
+                        "--merge", str(first / "fidelity.json"),
+                        "--output-dir", str(second)]) == 0
+    new = json.loads((second / "fidelity.json").read_text())
+    key = lambda r: (r["case"]["platform"], r["case"]["variant"], r["case"]["scenario"])  # noqa: E731
+    assert sorted(map(key, new["runs"])) == sorted(map(key, old["runs"]))
+    by_old, by_new = ({key(r): r for r in d["runs"]} for d in (old, new))
+    for k, r in by_new.items():
+        kept = k[0] == "ideal-6dof" or k[1] == "neutral"
+        assert (r["wall_s"] == by_old[k]["wall_s"]) == kept, k  # kept: the earlier record
+        assert r["metrics"]["score"] == pytest.approx(by_old[k]["metrics"]["score"], rel=1e-9)
+    assert set(new["summary"]) == {"ideal-6dof", "rpz-3dof"}
+    assert "kept from an earlier run" in (second / "fidelity.md").read_text()
+    capsys.readouterr()
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"runs": 3}')
+    assert main(base + ["--merge", str(bad), "--output-dir", str(tmp_path / "x")]) == 2
+    assert "bad.json" in capsys.readouterr().err
+
+
 def test_unknown_names_are_reported_not_fatal(tmp_path):
     csv = tmp_path / "x.csv"
     Trajectory.at_rest(1.0).to_csv(csv)

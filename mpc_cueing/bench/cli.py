@@ -111,6 +111,10 @@ def add_cli(sub: Any) -> None:
     p.add_argument("--no-fidelity", action="store_true",
                    help="skip the fidelity suite (with --omct and/or --speed)")
     p.add_argument("--no-figures", action="store_true", help="tables and JSON only")
+    p.add_argument("--merge", metavar="FIDELITY.json",
+                   help="keep an earlier run's results for the cases (platform, row, "
+                        "scenario) this run does not make, and report them together: rerun "
+                        "one platform or row and rewrite the whole report")
     p.add_argument("--dpi", type=int, default=72, help="PNG resolution (default 72)")
     add_engine_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -197,7 +201,12 @@ def _bench(args: argparse.Namespace, suite: Any, out: Path, engine: Any) -> int:
         from .fidelity import headline_table, run_fidelity, write_fidelity
 
         print(f"fidelity suite '{suite.name}' ...", file=sys.stderr)
-        doc = run_fidelity(suite, progress=progress, engine=engine)
+        keep = []
+        if args.merge:
+            from .runner import load_results
+
+            keep = load_results(args.merge)
+        doc = run_fidelity(suite, progress=progress, engine=engine, keep=keep)
         written += write_fidelity(doc, out, figures=not args.no_figures, dpi=args.dpi,
                                   jobs=jobs)
         print(headline_table(doc["summary"]))

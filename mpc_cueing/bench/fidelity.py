@@ -484,11 +484,14 @@ def targets_table(platform: str, plat: dict[str, Any]) -> str | None:
 
 # ---------------------------------------------------------------------- the run
 def run_fidelity(suite: FidelitySuite, jobs: int = 1, progress: bool | None = None,
-                 engine: Any = None) -> dict[str, Any]:
+                 engine: Any = None, keep: Sequence[CaseResult] = ()) -> dict[str, Any]:
     """Plan and run a suite; returns the document :func:`write_fidelity` writes.
 
     Runs on ``engine`` (:class:`mpc_cueing.sweeps.Engine`), else on the enclosing one, else
-    as :func:`~mpc_cueing.bench.runner.run_cases` does with ``jobs``.
+    as :func:`~mpc_cueing.bench.runner.run_cases` does with ``jobs``. ``keep``: results of an
+    earlier run (:func:`~mpc_cueing.bench.runner.load_results`) reported with this run's for
+    the cases (platform, row, scenario) this run does not make; they carry no traces, so the
+    figures are of this run's platforms only.
 
     Returns
     -------
@@ -505,6 +508,9 @@ def run_fidelity(suite: FidelitySuite, jobs: int = 1, progress: bool | None = No
 
     results = run_cases(cases, jobs=jobs, progress=progress, desc=f"fidelity ({suite.name})",
                         engine=engine)
+    made = {r.case.key for r in results}
+    kept = [r for r in keep if r.case.key not in made]
+    results = list(results) + kept
     wall = time.perf_counter() - t0
     eng = engine or current_engine()
     where = (eng.description if eng is not None
@@ -512,7 +518,8 @@ def run_fidelity(suite: FidelitySuite, jobs: int = 1, progress: bool | None = No
     return {"suite": suite, "skipped": skipped, "results": results,
             "summary": summarize(results, suite.baseline), "wall_s": wall,
             "jobs": eng.n_workers if eng is not None else jobs, "engine": where,
-            "machine": machine_description(), "load": [load_start, _load()]}
+            "machine": machine_description(), "load": [load_start, _load()],
+            "kept": len(kept)}
 
 
 def fidelity_markdown(doc: dict[str, Any]) -> str:
@@ -522,12 +529,14 @@ def fidelity_markdown(doc: dict[str, Any]) -> str:
     n_ok = sum(r.status == "ok" for r in res)
     n_na = sum(r.status == "n/a" for r in res)
     n_err = sum(r.status == "error" for r in res)
+    kept = (f" {doc['kept']} of them kept from an earlier run (`--merge`): their wall time "
+            "is not in this one's." if doc.get("kept") else "")
     lines = [f"# Fidelity benchmark ({suite.name})\n",
              f"Perception model `{suite.perception}`, dt = {suite.dt} s. {len(res)} runs "
              f"({n_ok} ok, {n_na} not applicable, {n_err} errors) in {doc['wall_s']:.1f} s "
              f"wall time, {doc.get('engine', str(doc['jobs']) + ' process(es)')}"
              + (f" (load average {doc['load'][0]} at the start, {doc['load'][1]} at the end)."
-                if doc.get("load") and None not in doc["load"] else "."),
+                if doc.get("load") and None not in doc["load"] else ".") + kept,
              "score: RMS over the six channels of the perceived error in perceived thresholds "
              "(lower is better; `neutral`, a motionless platform, is the floor to beat). "
              "Ratios below 1 beat the baseline.\n",

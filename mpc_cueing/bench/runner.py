@@ -17,13 +17,14 @@ import time
 import traceback
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 __all__ = ["Variant", "Case", "CaseResult", "run_case", "run_cases", "load_trajectory",
            "uses_preview", "MAX_TRACE_POINTS", "failed_result", "tuned_overrides",
-           "searched_overrides"]
+           "searched_overrides", "load_results"]
 
 #: The signals kept per run for the figures are decimated to at most this many samples.
 MAX_TRACE_POINTS = 2500
@@ -465,6 +466,65 @@ def failed_result(failure: Any) -> Any:
     reason = f"{failure.reason} (failed {failure.attempts} times on the engine; {case!r})"
     failed = getattr(case, "failed", None)
     return failed(reason) if callable(failed) else {"status": "error", "reason": reason}
+
+
+def _variant_from_label(algorithm: str, preview: str | None, label: str) -> Variant:
+    """The :class:`Variant` of a row label (``mpc (hold, H=200)``: the tag after the preview);
+    its parameter overrides are not in a label and stay empty."""
+    inner = label[len(algorithm) + 2:-1] if label != algorithm else ""
+    parts = [s for s in inner.split(", ") if s] if inner else []
+    if preview and parts and parts[0] == preview:
+        parts = parts[1:]
+    return Variant(algorithm, preview, (), ", ".join(parts))
+
+
+def load_results(path: str | Path) -> list[CaseResult]:
+    """The runs of an earlier ``fidelity.json`` (:func:`~.fidelity.write_fidelity`), as
+    :class:`CaseResult` records without traces.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``fidelity.json`` written by ``mpc-cueing bench``.
+
+    Returns
+    -------
+    list of CaseResult
+        One per run, keyed as the run was (:attr:`Case.key`); the variants' parameter
+        overrides are not restored (only their labels are in the file).
+
+    Raises
+    ------
+    ValueError
+        If the file is not such a document (it names the file and what is missing).
+    """
+    import json
+
+    p = Path(path)
+    try:
+        doc = json.loads(p.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{p}: not a readable fidelity.json ({exc})") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("runs"), list):
+        raise ValueError(f"{p}: not a fidelity.json of mpc-cueing bench (no 'runs' list)")
+    out = []
+    for i, r in enumerate(doc["runs"]):
+        try:
+            c = dict(r["case"])
+            variant = _variant_from_label(c.pop("algorithm"), c.pop("preview"),
+                                          c.pop("variant"))
+            c.pop("variant", None)
+            if c.get("window") is not None:
+                c["window"] = tuple(c["window"])
+            case = Case(variant=variant, **{k: c[k] for k in (
+                "platform", "scenario", "perception", "dt", "input_path", "max_duration",
+                "window", "keep_trace", "tuned") if k in c})
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"{p}: run {i} is not a bench record ({exc})") from None
+        out.append(CaseResult(case, r["status"], r.get("reason", ""), r.get("metrics"), None,
+                              float(r.get("wall_s", 0.0)), float(r.get("build_s", 0.0)),
+                              dict(r.get("extra", {}))))
+    return out
 
 
 def ok_results(results: Iterable[CaseResult]) -> list[CaseResult]:
