@@ -46,7 +46,6 @@ PENDING = {
     "mpc_cueing.bench*",
     "mpc_cueing.tuning*",
     "mpc_cueing.sweeps*",
-    "mpc_cueing.runtime*",
     "mpc_cueing.export.mpc_codegen",
     "mpc_cueing.export.polish_c",
 }

@@ -18,7 +18,16 @@ __all__ = ["add_cli", "build_runtime", "cmd_run", "cmd_replay"]
 
 
 def add_cli(sub: Any) -> None:
-    """Add ``run`` and ``replay`` to the ``mpc-cueing`` subparsers ``sub``."""
+    """Add the ``run`` and ``replay`` subcommands to the ``mpc-cueing`` command line.
+
+    Each subcommand's parser stores its handler (:func:`cmd_run`, :func:`cmd_replay`) as
+    ``func`` in the parsed namespace, which the main command calls.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The main parser's subparsers (what ``ArgumentParser.add_subparsers`` returns).
+    """
     p = sub.add_parser("run", help="drive a rig live from a simulator's telemetry",
                        description="Telemetry in (UDP), one cueing step per tick of the "
                        "platform's clock, set-points out (UDP or serial), safely: it starts "
@@ -75,7 +84,28 @@ def add_cli(sub: Any) -> None:
 
 
 def build_runtime(args: argparse.Namespace) -> Any:
-    """The :class:`~mpc_cueing.runtime.loop.Runtime` of ``run``'s arguments."""
+    """Build the :class:`~mpc_cueing.runtime.loop.Runtime` that ``mpc-cueing run`` drives.
+
+    Loads the platform, the perception model and the algorithm, opens the telemetry
+    receiver, the set-point sender, the optional control socket and the optional recorder.
+    Times given on the command line in ms are converted to s here.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments of ``run`` (see :func:`add_cli`).
+
+    Returns
+    -------
+    Runtime
+        The runtime, parked, with its sockets open; call its ``run`` method to start it.
+
+    Raises
+    ------
+    ValueError
+        If ``--dt`` or ``--duration`` is not positive, an endpoint does not parse, the folder
+        of ``--record`` does not exist, or ``--control`` is not on loopback.
+    """
     from ..cueing import make_algorithm
     from ..perception import get_perception
     from ..platforms import load_platform
@@ -120,6 +150,26 @@ def build_runtime(args: argparse.Namespace) -> Any:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    """Run ``mpc-cueing run``: drive the rig until the duration ends, a stop or a signal.
+
+    Prints a one-line banner to stderr and, at the end, the run's summary as one JSON line
+    to stdout.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments of ``run`` (see :func:`add_cli`).
+
+    Returns
+    -------
+    int
+        The exit status: 0 on a clean end, 1 if the summary reports an error.
+
+    Raises
+    ------
+    ValueError
+        On bad arguments (see :func:`build_runtime`).
+    """
     rt = build_runtime(args)
     where = f"listening on {args.listen} ({args.format}), sending to {args.send} " \
             f"({args.send_format})"
@@ -133,6 +183,25 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
+    """Run ``mpc-cueing replay``: stream a trajectory file or scenario as UDP telemetry.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments of ``replay``: ``input`` (trajectory CSV) or ``scenario``
+        (with its sample step ``dt``, s), ``to`` (``udp://HOST:PORT``), ``format`` and
+        ``speed`` (times real time).
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+
+    Raises
+    ------
+    ValueError
+        If ``--to`` does not parse, or not exactly one of a file and ``--scenario`` is given.
+    """
     from ..signals import Trajectory
     from .replay import replay
     from .transport import parse_endpoint

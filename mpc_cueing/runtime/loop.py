@@ -76,7 +76,21 @@ class RuntimeOptions:
     max_park_s : float
         A stop exits after this long parking even if the rig is not at neutral yet.
     status_interval_s : float, optional
-        Status line period on stderr; None for none.
+        Status line period on stderr, s; None for none.
+    actuator : str
+        The platform's actuator model between the safe command and the achieved state
+        (:meth:`~mpc_cueing.platforms.base.Platform.actuator_model`; ``ideal`` tracks the
+        safe command exactly). With ``ideal`` the set-point's actuator lengths are those of
+        the achieved state; otherwise the inverse kinematics of the safe pose.
+    preview_mode : {"hold", "oracle", "decay"}
+        How a previewing algorithm's window is filled from the present sample (the future
+        is unknown live; :func:`~mpc_cueing.harness.make_preview`).
+
+    Raises
+    ------
+    ValueError
+        If a time is negative, ``timeout_s`` is not positive, or ``reject_limit`` or
+        ``engage_after`` is below 1.
     """
 
     timeout_s: float = 0.1
@@ -170,7 +184,20 @@ class Runtime:
 
     # ------------------------------------------------------------------ commands
     def request(self, command: str) -> None:
-        """Ask for ``park``, ``engage`` or ``stop`` (thread- and signal-safe)."""
+        """Ask the loop for ``park``, ``engage`` or ``stop``; it acts on it at its next tick.
+
+        Safe to call from another thread.
+
+        Parameters
+        ----------
+        command : {"park", "engage", "stop"}
+            One of :data:`~mpc_cueing.runtime.transport.CONTROL_COMMANDS`.
+
+        Raises
+        ------
+        ValueError
+            If ``command`` is not one of them.
+        """
         if command not in CONTROL_COMMANDS:
             raise ValueError(f"unknown command {command!r}; expected one of "
                              f"{', '.join(CONTROL_COMMANDS)}")

@@ -32,12 +32,19 @@ class ParkPath:
     Parameters
     ----------
     platform : Platform
+        The rig; its DOF velocity and acceleration limits bound the path (where a limit is
+        infinite, a fallback of 0.5 m/s or rad/s and 2 m/s^2 or rad/s^2 stands in).
     dt : float
         Control step, s.
     fraction : float
         Share of the velocity and acceleration limits the path uses (0 < fraction <= 1).
     tolerance : float
         Below this distance (m, rad) and speed (m/s, rad/s) on every DOF the rig is parked.
+
+    Raises
+    ------
+    ValueError
+        If ``fraction`` is not in (0, 1].
     """
 
     def __init__(self, platform: Platform, dt: float, fraction: float = 0.5,
@@ -55,13 +62,37 @@ class ParkPath:
         self.tolerance = tolerance
 
     def parked(self, state: PlatformState) -> bool:
-        """At neutral and at rest (within the tolerance)."""
+        """Whether the rig is at neutral and at rest, within the tolerance on every DOF.
+
+        Parameters
+        ----------
+        state : PlatformState
+            The achieved state (pose relative to neutral, m and rad; velocity, m/s and rad/s).
+
+        Returns
+        -------
+        bool
+            True when every DOF's distance and speed are within ``tolerance``.
+        """
         return bool(np.all(np.abs(state.pose) <= self.tolerance)
                     and np.all(np.abs(state.velocity) <= self.tolerance))
 
     def step(self, state: PlatformState) -> PlatformCommand:
-        """The next park command from ``state`` (the achieved one, or the safety layer's
-        reference for lagging actuators)."""
+        """The next park command: one step of the accelerate-cruise-brake profile per DOF.
+
+        Parameters
+        ----------
+        state : PlatformState
+            The achieved state; when it carries the safety layer's ``reference`` (lagging
+            actuators), the path continues from that reference instead, so that it plans
+            from what was commanded.
+
+        Returns
+        -------
+        PlatformCommand
+            Pose (m, rad, relative to neutral), velocity and acceleration of the next step,
+            which the loop passes through the platform's safety projection.
+        """
         ref = state.reference if state.reference is not None else state
         p0 = np.asarray(ref.pose, float)
         v0 = np.asarray(ref.velocity, float)
@@ -88,8 +119,24 @@ class ParkPath:
 
 
 def fade_weight(elapsed: float, duration: float) -> float:
-    """The fade-in's weight after ``elapsed`` s of ``duration``: a smoothstep from 0 to 1
-    (zero slope at both ends, so the reference the algorithm sees has no kink)."""
+    """The fade-in's weight: a smoothstep from 0 to 1 over the fade's duration.
+
+    Zero slope at both ends, so the reference the algorithm sees has no kink when the fade
+    starts or ends.
+
+    Parameters
+    ----------
+    elapsed : float
+        Time since the fade began, s.
+    duration : float
+        Length of the fade, s; 0 or less means no fade (weight 1 at once).
+
+    Returns
+    -------
+    float
+        The weight ``3 s^2 - 2 s^3`` of ``s = elapsed / duration``, 0 before the fade and 1
+        after it.
+    """
     if duration <= 0 or elapsed >= duration:
         return 1.0
     if elapsed <= 0:

@@ -38,7 +38,27 @@ __all__ = ["Recorder"]
 
 
 class Recorder:
-    """Writes the record CSV, a row per cycle; flushed about once a second."""
+    """Writes the session record CSV (columns in the module docstring), a row per cycle.
+
+    The file is opened and its header written at construction; rows are buffered and
+    flushed every 100 rows (once a second at 100 Hz), so a crash loses at most that many.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The CSV to write (overwritten if it exists); its folder must exist.
+    n_actuators : int
+        Number of actuator columns ``act_1..act_n``.
+    extras : tuple of str
+        Optional trajectory columns to record after the channels, by their key in
+        :data:`~mpc_cueing.constants.OPTIONAL_COLUMNS` (``attitude``, ``v_x``, ...); keys not
+        there are ignored, and the columns keep that table's order.
+
+    Raises
+    ------
+    ValueError
+        If the folder of ``path`` does not exist.
+    """
 
     def __init__(self, path: str | os.PathLike[str], n_actuators: int,
                  extras: tuple[str, ...] = ()) -> None:
@@ -68,6 +88,50 @@ class Recorder:
               wall: float, late_ms: float, solve_ms: float, cycle_ms: float,
               latency_ms: float, rejected: int, overruns: int, misses: int,
               events: list[str]) -> None:
+        """Append one cycle's row.
+
+        Parameters
+        ----------
+        t : float
+            The loop's time ``k dt``, s.
+        fed : ndarray, shape (6,)
+            Reference the algorithm was fed (after the fade-in): specific force, m/s^2, and
+            angular velocity, rad/s, body frame at the head.
+        extras : dict
+            The optional columns fed with it, by key; a missing key is written as zeros.
+        state : str
+            The loop's state (``parked``, ``engaging``, ``running``, ``parking``).
+        tel_t : float
+            Telemetry time read (the playhead), s; NaN when none was read.
+        tel_how : str
+            How it was read (``exact``, ``interp``, ``held``, ``early``, ``none``).
+        tel : ndarray, shape (6,)
+            The telemetry before the fade, in the channels' units.
+        command : ndarray, shape (6,)
+            The pose commanded (algorithm or park path), m and rad, relative to neutral.
+        pose, velocity, acceleration : ndarray, shape (6,)
+            The set-point sent (the safe pose relative to neutral, m and rad) and its first
+            and second derivatives (m/s, rad/s; m/s^2, rad/s^2).
+        lengths : ndarray, shape (n_actuators,)
+            The set-point's actuator lengths, m (strokes or joint coordinates).
+        seq : int
+            The packet's sequence number.
+        wall : float
+            Monotonic time of the cycle's start, s from the run's start.
+        late_ms : float
+            How late the cycle started after its tick, ms.
+        solve_ms : float
+            The algorithm step's time, ms.
+        cycle_ms : float
+            The whole cycle, ms.
+        latency_ms : float
+            From the arrival of the newest telemetry packet used to the set-point leaving,
+            ms; NaN when none was used.
+        rejected, overruns, misses : int
+            Running totals of rejected samples, overruns and deadline misses.
+        events : list of str
+            This cycle's events, written ``;``-separated.
+        """
         vals: list[float] = [t, *fed.tolist()]
         for k in self.extras:
             width = len(OPTIONAL_COLUMNS[k])
@@ -85,4 +149,5 @@ class Recorder:
             self._fh.flush()
 
     def close(self) -> None:
+        """Flush and close the file."""
         self._fh.close()

@@ -18,10 +18,33 @@ __all__ = ["replay", "packets"]
 
 
 def packets(traj: Trajectory, fmt: str = "csv", header_every: int = 100) -> list[bytes]:
-    """The datagram of every sample of ``traj`` in ``fmt`` (a CSV header line is sent with
-    the first sample and every ``header_every`` samples, so a receiver started late learns
-    the column order). OutSim's world velocity and position are integrated from the
-    trajectory (forward speed ``v_x`` if present, attitude if present, else level)."""
+    """The datagram of every sample of a trajectory in a telemetry format.
+
+    For ``csv`` a header line goes with the first sample and every ``header_every`` samples,
+    so a receiver started late learns the column order. For ``outsim`` the world velocity
+    and position are integrated from the trajectory (forward speed ``v_x`` if present,
+    attitude if present, else level), since OutSim carries them and the trajectory does not.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        The motion at the driver's head (specific force, m/s^2, and angular velocity, rad/s,
+        body frame) and its optional columns.
+    fmt : str
+        One of :data:`~mpc_cueing.runtime.telemetry.TELEMETRY_FORMATS`.
+    header_every : int
+        Samples between two CSV header lines (``csv`` only).
+
+    Returns
+    -------
+    list of bytes
+        One datagram per sample, in time order.
+
+    Raises
+    ------
+    ValueError
+        If ``fmt`` is not a telemetry format.
+    """
     if fmt not in TELEMETRY_FORMATS:
         raise ValueError(f"--format: unknown telemetry format {fmt!r}; expected one of "
                          f"{', '.join(TELEMETRY_FORMATS)}")
@@ -53,15 +76,37 @@ def packets(traj: Trajectory, fmt: str = "csv", header_every: int = 100) -> list
 
 def replay(traj: Trajectory, host: str, port: int, fmt: str = "csv", speed: float = 1.0,
            stop: threading.Event | None = None, cut_at: float | None = None) -> int:
-    """Send ``traj`` to ``host:port``, each sample at its time divided by ``speed`` after the
-    start (monotonic clock). Returns the number of packets sent.
+    """Stream a trajectory as UDP telemetry in real time (or ``speed`` times faster).
+
+    Each sample is sent at its time divided by ``speed`` after the start, on the monotonic
+    clock. A datagram the network stack refuses is skipped, not retried.
 
     Parameters
     ----------
+    traj : Trajectory
+        The motion to send (see :func:`packets`).
+    host : str
+        Destination address (IPv4, or IPv6 if it contains ``:``).
+    port : int
+        Destination UDP port.
+    fmt : str
+        One of :data:`~mpc_cueing.runtime.telemetry.TELEMETRY_FORMATS`.
+    speed : float
+        Times real time (positive).
     stop : threading.Event, optional
         Set it to end the replay early.
     cut_at : float, optional
         Stop sending at this trajectory time, s (a telemetry cut).
+
+    Returns
+    -------
+    int
+        Number of packets sent.
+
+    Raises
+    ------
+    ValueError
+        If ``speed`` is not a positive finite number or ``fmt`` is not a telemetry format.
     """
     if not speed > 0 or not math.isfinite(speed):
         raise ValueError(f"--speed must be a positive number, got {speed}")

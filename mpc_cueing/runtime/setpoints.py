@@ -34,7 +34,32 @@ def _check(fmt: str) -> None:
 
 def encode_setpoint(fmt: str, seq: int, t: float, pose: np.ndarray,
                     lengths: np.ndarray) -> bytes:
-    """The packet of one set-point (see the module docstring)."""
+    """The packet of one set-point, in one of the formats of the module docstring.
+
+    Parameters
+    ----------
+    fmt : str
+        One of :data:`SETPOINT_FORMATS`.
+    seq : int
+        Sequence number; taken modulo 2^32.
+    t : float
+        The loop's time, s from the start of the run.
+    pose : ndarray, shape (6,)
+        Pose relative to neutral (x, y, z in m; roll, pitch, yaw in rad); sent by the
+        ``pose-*`` formats.
+    lengths : ndarray, shape (n,)
+        Actuator lengths, m (strokes or joint coordinates); sent by the ``legs-*`` formats.
+
+    Returns
+    -------
+    bytes
+        The packet: an ASCII line or the binary record.
+
+    Raises
+    ------
+    ValueError
+        If ``fmt`` is not a set-point format.
+    """
     _check(fmt)
     values = np.asarray(pose if fmt.startswith("pose") else lengths, dtype=float).reshape(-1)
     seq &= 0xFFFFFFFF
@@ -45,12 +70,29 @@ def encode_setpoint(fmt: str, seq: int, t: float, pose: np.ndarray,
 
 
 def decode_setpoint(fmt: str, data: bytes) -> tuple[int, float, np.ndarray]:
-    """``(seq, t, values)`` of one packet: what a rig controller reads.
+    """Read one set-point packet back: what a rig controller does with it.
+
+    Parameters
+    ----------
+    fmt : str
+        One of :data:`SETPOINT_FORMATS`, the format the packet was sent in.
+    data : bytes
+        The packet.
+
+    Returns
+    -------
+    seq : int
+        Sequence number.
+    t : float
+        The loop's time, s.
+    values : ndarray
+        The pose (6,; m, rad) or the actuator lengths (n,; m). Binary packets carry
+        float32, so values are exact to float32 only.
 
     Raises
     ------
     ValueError
-        On a packet that is not of ``fmt``.
+        If ``fmt`` is not a set-point format or the packet is not of ``fmt``.
     """
     _check(fmt)
     if fmt.endswith("text"):

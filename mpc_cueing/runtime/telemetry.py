@@ -77,6 +77,9 @@ class Telemetry:
         Optional columns (``attitude`` (3,), ``heave``, ``v_x``, ``beta``, ``road`` (4,)).
     position : ndarray (3,), optional
         World position (m), OutSim only: the teleport check uses it.
+    velocity : ndarray (3,), optional
+        World velocity (m/s, ISO world frame), OutSim only: the teleport check bounds the
+        distance a sample may move by it.
     arrival : float
         Monotonic arrival time of the packet, s.
     """
@@ -96,8 +99,14 @@ class TelemetryParser:
     Parameters
     ----------
     fmt : {"csv", "json", "outsim"}
+        The telemetry format (see the module docstring).
     outsim_angvel : {"world", "body"}
         Frame of OutSim's ``AngVel`` (see the module docstring).
+
+    Raises
+    ------
+    ValueError
+        If ``fmt`` or ``outsim_angvel`` is not one of the values above.
     """
 
     def __init__(self, fmt: str = "csv", outsim_angvel: str = "world") -> None:
@@ -111,7 +120,30 @@ class TelemetryParser:
         self.order: tuple[str, ...] = DEFAULT_ORDER
 
     def parse(self, data: bytes, arrival: float = 0.0) -> list[Telemetry]:
-        """The samples of one datagram; raises :class:`TelemetryFormatError` on garbage."""
+        """The samples of one datagram, converted to the toolkit's frames.
+
+        A CSV header line changes the column order for the lines after it and yields no
+        sample.
+
+        Parameters
+        ----------
+        data : bytes
+            One UDP datagram (several lines for the text formats, one packet for OutSim).
+        arrival : float
+            Monotonic arrival time of the datagram, s; stamped on every sample.
+
+        Returns
+        -------
+        list of Telemetry
+            The samples, in the order they appear (possibly none).
+
+        Raises
+        ------
+        TelemetryFormatError
+            If the datagram is not of the parser's format (not text, a field not a number,
+            the wrong field count, a header lacking a required column, a packet of the wrong
+            size).
+        """
         if self.fmt == "outsim":
             return [self._outsim(data, arrival)]
         try:
@@ -213,8 +245,26 @@ def _from_row(row: dict[str, float], arrival: float) -> Telemetry:
 # ---------------------------------------------------------------------- encoding (replay)
 def encode_csv(t: float, reference: np.ndarray, extras: dict[str, Any] | None = None,
                header: bool = False) -> bytes:
-    """One CSV line (with the header line first if ``header``); 17 significant digits, so
-    the receiver reads back the same floats."""
+    """One CSV telemetry line; 17 significant digits, so the receiver reads the same floats.
+
+    Parameters
+    ----------
+    t : float
+        The sample's time, s.
+    reference : ndarray, shape (6,)
+        Specific force at the head (m/s^2, with gravity) and angular velocity (rad/s), body
+        frame.
+    extras : dict, optional
+        Optional columns by their key in :data:`~mpc_cueing.constants.OPTIONAL_COLUMNS`
+        (``attitude``, ``v_x``, ...); written after the channels in that table's order.
+    header : bool
+        Put the header line (the column names) before the values.
+
+    Returns
+    -------
+    bytes
+        The line (or the header line and the line), ASCII, newline-terminated.
+    """
     names, values = list(DEFAULT_ORDER), [t, *np.asarray(reference, float).tolist()]
     for key, cols in OPTIONAL_COLUMNS.items():
         if extras and key in extras:
@@ -225,7 +275,24 @@ def encode_csv(t: float, reference: np.ndarray, extras: dict[str, Any] | None = 
 
 
 def encode_json(t: float, reference: np.ndarray, extras: dict[str, Any] | None = None) -> bytes:
-    """One JSON line."""
+    """One JSON telemetry line: an object keyed by the column names.
+
+    Parameters
+    ----------
+    t : float
+        The sample's time, s.
+    reference : ndarray, shape (6,)
+        Specific force at the head (m/s^2, with gravity) and angular velocity (rad/s), body
+        frame.
+    extras : dict, optional
+        Optional columns by their key in :data:`~mpc_cueing.constants.OPTIONAL_COLUMNS`,
+        written under their column names.
+
+    Returns
+    -------
+    bytes
+        The JSON object, newline-terminated.
+    """
     obj: dict[str, float] = {"t": float(t)}
     obj.update(zip(CHANNELS, np.asarray(reference, float).tolist(), strict=True))
     for key, cols in OPTIONAL_COLUMNS.items():
@@ -249,7 +316,16 @@ def encode_outsim(t: float, reference: np.ndarray, attitude: np.ndarray | None =
     attitude : ndarray (3,), optional
         ``(roll, pitch, yaw)`` ISO, rad (default level, heading 0).
     velocity, position : ndarray (3,), optional
-        World velocity (m/s) and position (m), ISO world frame.
+        World velocity (m/s) and position (m), ISO world frame (default zero).
+    ident : int, optional
+        The optional ``ID`` field; without it the packet is 64 bytes, with it 68.
+    angvel_frame : {"world", "body"}
+        Frame ``AngVel`` is sent in (what the receiving parser's ``outsim_angvel`` expects).
+
+    Returns
+    -------
+    bytes
+        The packet, little-endian.
     """
     att = np.zeros(3) if attitude is None else np.asarray(attitude, float)
     rot = rotation_matrix(att)
@@ -280,12 +356,31 @@ class InputGate:
     older than the last is ``"reordered"``: not a rejection; the loop slots it into the
     resampler if the playhead has not passed it yet, else counts it ``late``.
 
+    Parameters
+    ----------
+    allow_large : bool
+        Accept samples above the plausibility bounds (specific force and angular velocity).
+    max_force_jump : float
+        Largest change of any specific-force component from the last accepted sample,
+        m/s^2.
+    max_rate_jump : float
+        Largest change of any angular-velocity component from the last accepted sample,
+        rad/s.
+    max_teleport : float
+        Distance, m, a sample's world position may move beyond twice what the larger of the
+        two samples' speeds allows in the time between them (OutSim only).
+    reorder_window : float
+        How far back in time, s, a sample may be and still count as reordered rather than
+        rejected as ``backwards``.
+
     Attributes
     ----------
     counts : dict
         Rejections by reason.
     consecutive : int
         Rejections since the last accepted sample (the loop parks when it grows).
+    accepted : int
+        Samples accepted so far.
     """
 
     def __init__(self, allow_large: bool = False, max_force_jump: float = 60.0,
@@ -307,16 +402,43 @@ class InputGate:
         self.consecutive = 0
 
     def reject(self, reason: str) -> str:
+        """Count a rejection (also those the loop makes itself: garbage, missing columns).
+
+        Parameters
+        ----------
+        reason : str
+            The reason's name, the key it is counted under in ``counts``.
+
+        Returns
+        -------
+        str
+            ``reason``, so a check can ``return self.reject(...)``.
+        """
         self.counts[reason] = self.counts.get(reason, 0) + 1
         self.consecutive += 1
         return reason
 
     @property
     def rejected(self) -> int:
+        """All rejections so far."""
         return sum(self.counts.values())
 
     def check(self, s: Telemetry) -> str | None:
-        """None if ``s`` is accepted (it becomes the last sample), else the reason."""
+        """Check a parsed sample against the rules of the class docstring.
+
+        Parameters
+        ----------
+        s : Telemetry
+            The sample.
+
+        Returns
+        -------
+        str or None
+            None if the sample is accepted (it becomes the last sample); ``"reordered"`` for
+            a valid sample a little older than the last (not counted as a rejection); else
+            the rejection's reason (``nonfinite``, ``implausible``, ``duplicate``,
+            ``backwards``, ``jump``, ``teleport``), which is counted.
+        """
         values = [s.t, *s.reference.tolist()]
         for v in s.extras.values():
             values.extend(np.atleast_1d(np.asarray(v, float)).tolist())
@@ -363,21 +485,47 @@ class Resampler:
     the newest is held. The loop's playhead moves by exactly ``dt`` per step, so telemetry at
     the loop's own rate is read sample for sample, whatever the packets' jitter (up to the
     loop's buffer delay).
+
+    Parameters
+    ----------
+    keep : int
+        Samples held; the oldest is dropped past it.
     """
 
     def __init__(self, keep: int = 256) -> None:
         self._buf: deque[Telemetry] = deque(maxlen=keep)
 
     def clear(self) -> None:
+        """Drop every sample held (a new time base)."""
         self._buf.clear()
 
     def push(self, s: Telemetry) -> None:
-        """Add an accepted sample (its time is after every sample held)."""
+        """Add an accepted sample at the newest end.
+
+        Parameters
+        ----------
+        s : Telemetry
+            The sample; its time must be after every sample held (the gate ensures it).
+        """
         self._buf.append(s)
 
     def insert(self, s: Telemetry, after: float) -> bool:
-        """Slot in a sample that arrived out of order, if its time is after ``after`` (the
-        playhead: what was read is never rewritten) and not already held; False if not."""
+        """Slot in a sample that arrived out of order, in time order.
+
+        Parameters
+        ----------
+        s : Telemetry
+            The sample, older than the newest held.
+        after : float
+            The playhead, s: a sample at or before it is refused, since what was read is
+            never rewritten.
+
+        Returns
+        -------
+        bool
+            True if inserted; False if its time is not after ``after``, not before the
+            newest, or already held.
+        """
         buf = self._buf
         if s.t <= after or not buf or s.t >= buf[-1].t:
             return False
@@ -396,15 +544,39 @@ class Resampler:
 
     @property
     def newest(self) -> Telemetry | None:
+        """The newest sample held, or None."""
         return self._buf[-1] if self._buf else None
 
     def __len__(self) -> int:
         return len(self._buf)
 
     def at(self, t: float) -> tuple[np.ndarray, dict[str, Any], str, Telemetry]:
-        """``(reference, extras, how, source)`` at time ``t``: ``how`` is ``exact``,
-        ``interp``, ``held`` (past the newest) or ``early`` (before the oldest: the oldest);
-        ``source`` is the newest sample held (its arrival dates the value for the latency)."""
+        """The telemetry at a playhead time, interpolated linearly between samples.
+
+        Parameters
+        ----------
+        t : float
+            The playhead, s (the source's time base); within a nanosecond of a sample it
+            reads that sample.
+
+        Returns
+        -------
+        reference : ndarray, shape (6,)
+            Specific force (m/s^2) and angular velocity (rad/s) at ``t``.
+        extras : dict
+            The optional columns at ``t`` (those both neighbours carry, when interpolated).
+        how : str
+            ``exact``, ``interp``, ``held`` (past the newest: the newest) or ``early``
+            (before the oldest: the oldest).
+        source : Telemetry
+            The newest sample the value depends on (its arrival dates the value for the
+            latency).
+
+        Raises
+        ------
+        LookupError
+            If no sample is held.
+        """
         buf = self._buf
         if not buf:
             raise LookupError("no telemetry")

@@ -20,8 +20,21 @@ _LOOPBACK = ("127.0.0.1", "localhost", "::1")
 
 @dataclass(frozen=True)
 class Endpoint:
-    """A parsed address: ``scheme`` ``udp`` (``host``, ``port``) or ``serial`` (``path``,
-    ``baud``)."""
+    """A parsed address (see :func:`parse_endpoint`).
+
+    Attributes
+    ----------
+    scheme : {"udp", "serial"}
+        The kind of address.
+    host : str
+        Host name or IP address (``udp``).
+    port : int
+        UDP port (``udp``; 0 asks the system for a free one when binding).
+    path : str
+        Serial device, e.g. ``/dev/ttyUSB0`` (``serial``).
+    baud : int
+        Serial line speed, bit/s (``serial``).
+    """
 
     scheme: str
     host: str = ""
@@ -31,7 +44,28 @@ class Endpoint:
 
 
 def parse_endpoint(url: str, what: str, serial_ok: bool = False) -> Endpoint:
-    """Parse ``url`` for the flag ``what`` (named in the error)."""
+    """Parse an address URL: ``udp://HOST:PORT`` or ``serial:///dev/ttyX?baud=N``.
+
+    Parameters
+    ----------
+    url : str
+        The address.
+    what : str
+        The command-line flag it came from, named in the error message.
+    serial_ok : bool
+        Accept ``serial://`` addresses (only set-points may go to a serial port).
+
+    Returns
+    -------
+    Endpoint
+        The parsed address; a serial one without ``baud`` has 115200.
+
+    Raises
+    ------
+    ValueError
+        If the URL is not one of the accepted forms, lacks a host or port, or has a baud
+        rate that is not a positive integer.
+    """
     u = urlparse(url)
     if u.scheme == "udp":
         try:
@@ -57,7 +91,25 @@ def parse_endpoint(url: str, what: str, serial_ok: bool = False) -> Endpoint:
 
 
 class UdpReceiver:
-    """A bound, non-blocking UDP socket (port 0: any free port, see :attr:`port`)."""
+    """A bound, non-blocking UDP socket with a large receive buffer.
+
+    Parameters
+    ----------
+    host : str
+        Address to bind (IPv4, or IPv6 if it contains ``:``).
+    port : int
+        Port to bind; 0 for any free port (see :attr:`port`).
+    loopback_only : bool
+        Refuse a host that is not loopback (the control socket accepts commands from
+        whoever can reach it).
+    what : str
+        The command-line flag the address came from, named in error messages.
+
+    Raises
+    ------
+    ValueError
+        If ``loopback_only`` and the host is not loopback, or the socket cannot be bound.
+    """
 
     def __init__(self, host: str, port: int, loopback_only: bool = False,
                  what: str = "--listen") -> None:
@@ -76,13 +128,32 @@ class UdpReceiver:
 
     @property
     def port(self) -> int:
+        """The port bound (the one the system chose for port 0)."""
         return int(self.sock.getsockname()[1])
 
     def fileno(self) -> int:
+        """The socket's file descriptor (for ``selectors``).
+
+        Returns
+        -------
+        int
+            The descriptor.
+        """
         return self.sock.fileno()
 
     def read_all(self, limit: int = 1000) -> list[bytes]:
-        """Every datagram waiting (at most ``limit``)."""
+        """Every datagram waiting, without blocking.
+
+        Parameters
+        ----------
+        limit : int
+            Most datagrams read in one call, so a flood cannot hold the loop.
+
+        Returns
+        -------
+        list of bytes
+            The datagrams in arrival order (possibly none).
+        """
         out = []
         for _ in range(limit):
             try:
@@ -94,11 +165,20 @@ class UdpReceiver:
         return out
 
     def close(self) -> None:
+        """Close the socket."""
         self.sock.close()
 
 
 class UdpSender:
-    """Datagrams to one address; a failed send is counted, never raised."""
+    """Datagrams to one address; a failed send is counted, never raised.
+
+    Parameters
+    ----------
+    host : str
+        Destination address (IPv4, or IPv6 if it contains ``:``).
+    port : int
+        Destination UDP port.
+    """
 
     def __init__(self, host: str, port: int) -> None:
         family = socket.AF_INET6 if ":" in host else socket.AF_INET
@@ -108,6 +188,18 @@ class UdpSender:
         self.errors = 0
 
     def send(self, data: bytes) -> bool:
+        """Send one datagram without blocking.
+
+        Parameters
+        ----------
+        data : bytes
+            The packet.
+
+        Returns
+        -------
+        bool
+            False (and ``errors`` counts one more) if the system refused it.
+        """
         try:
             self.sock.sendto(data, self.address)
             return True
@@ -116,12 +208,26 @@ class UdpSender:
             return False
 
     def close(self) -> None:
+        """Close the socket."""
         self.sock.close()
 
 
 class SerialSender:
     """A serial port through pyserial, written without blocking the loop: a packet that does
-    not fit in the driver's buffer is dropped and counted."""
+    not fit in the driver's buffer is dropped and counted.
+
+    Parameters
+    ----------
+    path : str
+        The serial device, e.g. ``/dev/ttyUSB0``.
+    baud : int
+        Line speed, bit/s.
+
+    Raises
+    ------
+    ValueError
+        If pyserial is not installed or the port cannot be opened.
+    """
 
     def __init__(self, path: str, baud: int) -> None:
         try:
@@ -138,6 +244,18 @@ class SerialSender:
         self.errors = 0
 
     def send(self, data: bytes) -> bool:
+        """Write one packet without blocking.
+
+        Parameters
+        ----------
+        data : bytes
+            The packet.
+
+        Returns
+        -------
+        bool
+            False (and ``errors`` counts one more) if the write failed or was partial.
+        """
         try:
             n = self.port.write(data)
         except self._timeout_exc:
@@ -152,11 +270,28 @@ class SerialSender:
         return True
 
     def close(self) -> None:
+        """Close the port."""
         self.port.close()
 
 
 def open_sender(url: str) -> UdpSender | SerialSender:
-    """The sender of ``--send``."""
+    """Open the set-point sender of ``--send``.
+
+    Parameters
+    ----------
+    url : str
+        ``udp://HOST:PORT`` or ``serial:///dev/ttyX?baud=N``.
+
+    Returns
+    -------
+    UdpSender or SerialSender
+        The open sender.
+
+    Raises
+    ------
+    ValueError
+        If the URL does not parse or the serial port cannot be opened.
+    """
     ep = parse_endpoint(url, "--send", serial_ok=True)
     if ep.scheme == "udp":
         return UdpSender(ep.host, ep.port)
