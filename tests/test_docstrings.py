@@ -45,7 +45,6 @@ PENDING = {
     "mpc_cueing.qp*",
     "mpc_cueing.bench*",
     "mpc_cueing.tuning*",
-    "mpc_cueing.sweeps*",
     "mpc_cueing.export.mpc_codegen",
     "mpc_cueing.export.polish_c",
 }

@@ -69,6 +69,7 @@ class TaskFailure:
     reason : str
         The last attempt's exception, ``"worker lost: ..."`` when its process died.
     attempts : int
+        Attempts made (:data:`ATTEMPTS` when the item ran out of them).
     """
 
     index: int
@@ -78,14 +79,32 @@ class TaskFailure:
 
 
 class LineProgress:
-    """A stand-in for a tqdm bar on a log file or a pipe: ``desc: k/N done, T s`` lines, at most
-    one every ``every`` seconds and always the last."""
+    """A stand-in for a tqdm bar on a log file or a pipe: ``desc: k/N done, T s`` lines.
+
+    At most one line every ``every`` seconds, and always the last, on stderr.
+
+    Parameters
+    ----------
+    total : int
+        Items the sweep has.
+    desc : str
+        Label at the start of each line.
+    every : float
+        Least time between two lines, s.
+    """
 
     def __init__(self, total: int, desc: str, every: float = 10.0) -> None:
         self.total, self.desc, self.n, self.every = total, desc, 0, every
         self.t0 = self.last = time.perf_counter()
 
     def update(self, k: int = 1) -> None:
+        """Count items done, and print a line if one is due.
+
+        Parameters
+        ----------
+        k : int
+            Items done since the last call.
+        """
         self.n += k
         now = time.perf_counter()
         if now - self.last >= self.every or self.n >= self.total:
@@ -94,7 +113,7 @@ class LineProgress:
                   file=sys.stderr, flush=True)
 
     def close(self) -> None:
-        pass
+        """Nothing to release (tqdm's interface); the last line was printed by ``update``."""
 
 
 def _bar(total: int, desc: str, progress: bool | None) -> Any:
@@ -167,6 +186,12 @@ class Engine:
 
     Use as a context manager (``with Engine(workers=2) as eng: eng.map(...)``); the cluster is
     started on entry and shut down on exit (a remote cluster is only disconnected from).
+
+    Raises
+    ------
+    ConfigError
+        If ``workers`` is not a whole number >= 1, ``scheduler`` is blank, or a cluster is
+        asked for without Dask's ``distributed`` installed.
     """
 
     def __init__(self, workers: int = 1, scheduler: str | None = None,
@@ -289,11 +314,22 @@ class Engine:
         on_failure : callable, optional
             Maps a :class:`TaskFailure` to the result recorded in its place (default: the
             failure itself). Every failure is also appended to :attr:`failures`.
+        shared : object, optional
+            A picklable value passed to every call as ``fn(shared, item)`` when
+            ``use_shared``; on a cluster it is scattered once to every worker instead of
+            being sent with each item (a platform, a scenario set).
+        use_shared : bool
+            Call ``fn(shared, item)`` instead of ``fn(item)``.
 
         Returns
         -------
         list
             One result per item, in the items' order.
+
+        Raises
+        ------
+        ValueError
+            If ``order`` is not a permutation of the items' indices.
         """
         n = len(items)
         idx = list(order) if order is not None else list(range(n))
