@@ -42,7 +42,6 @@ PENDING = {
     "mpc_cueing.cueing.simple",
     "mpc_cueing.cueing.papers*",
     "mpc_cueing.cueing.mpc*",
-    "mpc_cueing.qp*",
     "mpc_cueing.bench*",
     "mpc_cueing.tuning*",
     "mpc_cueing.export.mpc_codegen",

@@ -38,13 +38,31 @@ DEFAULTS: dict[str, dict[str, Any]] = {"daqp": DAQP_DEFAULTS, "osqp": OSQP_DEFAU
 
 
 def installed_backends() -> list[str]:
-    """The backends whose package can be imported here."""
+    """The backends whose package can be imported here.
+
+    Returns
+    -------
+    list of str
+        Their names, in the order of :data:`BACKENDS`.
+    """
     return [name for name, (_, pkg) in BACKENDS.items()
             if importlib.util.find_spec(pkg) is not None]
 
 
 def make_backend(name: str, settings: Any = None) -> QPSolver:
-    """A backend by name with ``settings`` (a table over its defaults).
+    """A QP backend by name, with its settings over the defaults.
+
+    Parameters
+    ----------
+    name : {"daqp", "osqp", "piqp"}
+        The backend (a key of :data:`BACKENDS`).
+    settings : mapping or BackendSettings, optional
+        The backend's settings by name (some of them; the rest at their defaults).
+
+    Returns
+    -------
+    QPSolver
+        The backend, not set up yet.
 
     Raises
     ------

@@ -48,6 +48,7 @@ class QPResult:
     status : str
         One of :data:`STATUSES`.
     iterations : int
+        Iterations the backend took (every stage's, for a staged solve).
     solve_time : float
         Solver-reported time, s.
     y : ndarray or None
@@ -102,7 +103,25 @@ class BackendSettings:
 
     @classmethod
     def from_mapping(cls: type[S], table: Any = None) -> S:
-        """The settings of ``table`` (a mapping of some of the fields) over the defaults."""
+        """The settings of a (partial) table, over the defaults.
+
+        Parameters
+        ----------
+        table : mapping, optional
+            Some of the fields by name (a TOML table, the controller's ``solver.<backend>``);
+            None for the defaults.
+
+        Returns
+        -------
+        BackendSettings
+            The settings, checked.
+
+        Raises
+        ------
+        ValueError
+            If a key is not a setting, or a value is of the wrong kind or out of range
+            (naming it).
+        """
         table = dict(table or {})
         names = {f.name for f in fields(cls)}
         bad = sorted(set(table) - names)
@@ -147,19 +166,58 @@ class SparsePattern:
         self.indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
 
     def values(self, dense: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """The CSC data of ``dense`` (C-contiguous) on the pattern (into ``out`` if given)."""
+        """The CSC data vector of a dense matrix on the pattern, in the pattern's order.
+
+        Parameters
+        ----------
+        dense : ndarray, shape (m, n)
+            The matrix (entries off the pattern are ignored).
+        out : ndarray, shape (nnz,), optional
+            Where to write the values (no allocation per step).
+
+        Returns
+        -------
+        ndarray, shape (nnz,)
+            The values at the pattern's entries, column by column (``out`` if given).
+        """
         d = np.ascontiguousarray(dense).reshape(-1)
         return np.take(d, self._flat, out=out)
 
     def matrix(self, dense: np.ndarray) -> sp.csc_matrix:
-        """``dense`` as a CSC matrix with exactly this pattern."""
+        """A dense matrix as a CSC matrix with exactly this pattern (explicit zeros kept).
+
+        Parameters
+        ----------
+        dense : ndarray, shape (m, n)
+            The matrix (entries off the pattern are dropped).
+
+        Returns
+        -------
+        scipy.sparse.csc_matrix
+            The matrix on the pattern.
+        """
         return sp.csc_matrix((self.values(dense), self.rows.astype(np.int64), self.indptr),
                              shape=self.shape)
 
 
 def upper_pattern(P: np.ndarray, P_mask: np.ndarray | None) -> SparsePattern:
-    """The upper-triangular structure of ``P``: ``P_mask``'s, else ``P``'s nonzeros (the
-    diagonal always: a proximal or ADMM solver may add to it)."""
+    """The upper-triangular structure of a Hessian, for the sparse solvers.
+
+    The diagonal is always in it: a proximal or ADMM solver may add to it.
+
+    Parameters
+    ----------
+    P : ndarray, shape (n, n)
+        The (symmetric) Hessian.
+    P_mask : ndarray of bool, shape (n, n), optional
+        The structural nonzeros to use (the entries that may ever be nonzero in an update);
+        default: the nonzeros of ``P``.
+
+    Returns
+    -------
+    SparsePattern
+        The upper triangle of the structure, diagonal included.
+    """
     mask = (np.asarray(P) != 0) if P_mask is None else np.asarray(P_mask, dtype=bool)
     mask = np.triu(mask) | np.eye(mask.shape[0], dtype=bool)
     return SparsePattern(mask)
@@ -183,27 +241,87 @@ class QPSolver(ABC):
     @abstractmethod
     def setup(self, P: np.ndarray, q: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray,
               A_mask: np.ndarray | None = None, P_mask: np.ndarray | None = None) -> None:
-        """Build the solver for dense ``P`` (symmetric), ``A`` with the structure ``A_mask``
-        (default: the nonzeros of ``A``) and ``P`` with the upper-triangular structure
-        ``P_mask`` (default: the nonzeros of ``P``'s upper triangle)."""
+        """Build the solver for ``min 1/2 x' P x + q' x`` subject to ``l <= A x <= u``.
+
+        The structures fixed here (``A_mask``, ``P_mask``) are the ones later updates of the
+        values of ``A`` and ``P`` must stay on.
+
+        Parameters
+        ----------
+        P : ndarray, shape (n, n)
+            Hessian, dense and symmetric (positive definite for an active-set backend).
+        q : ndarray, shape (n,)
+            Linear cost.
+        A : ndarray, shape (m, n)
+            Constraint matrix, dense.
+        l, u : ndarray, shape (m,)
+            Lower and upper bounds of the rows (``l == u``: an equality row; an infinite or
+            very large magnitude: no bound on that side).
+        A_mask : ndarray of bool, shape (m, n), optional
+            Structural nonzeros of ``A`` (the entries an update may make nonzero); default:
+            the nonzeros of ``A``.
+        P_mask : ndarray of bool, shape (n, n), optional
+            Structural nonzeros of ``P`` (its upper triangle is used); default: the nonzeros
+            of ``P``.
+
+        Raises
+        ------
+        ValueError
+            If the backend refuses the problem (DAQP: a Hessian that is not positive
+            definite).
+        """
 
     @abstractmethod
     def update(self, q: np.ndarray | None = None, l: np.ndarray | None = None,
                u: np.ndarray | None = None, A: np.ndarray | None = None,
                P: np.ndarray | None = None) -> None:
-        """Change the vectors, and the values of ``A`` and ``P`` (dense, on the setup's
-        structures)."""
+        """Change the problem's data; what is None stays as it was.
+
+        Parameters
+        ----------
+        q : ndarray, shape (n,), optional
+            New linear cost.
+        l, u : ndarray, shape (m,), optional
+            New row bounds.
+        A : ndarray, shape (m, n), optional
+            New constraint values, dense, on the structure given at setup.
+        P : ndarray, shape (n, n), optional
+            New Hessian values, dense and symmetric, on the structure given at setup.
+        """
 
     @abstractmethod
     def solve(self) -> QPResult:
-        """Solve the current problem (warm started where the backend can)."""
+        """Solve the current problem (warm started where the backend can).
+
+        Returns
+        -------
+        QPResult
+            The solution, its normalised status, iterations and solve time.
+        """
 
     def warm_start(self, x: np.ndarray, y: np.ndarray | None = None) -> None:  # noqa: B027
-        """Start the next solve from ``x`` (and duals ``y``) where supported."""
+        """Start the next solve from a primal point and, if given, multipliers.
+
+        A backend that cannot warm start ignores it.
+
+        Parameters
+        ----------
+        x : ndarray, shape (n,)
+            Primal point.
+        y : ndarray, shape (m,), optional
+            Row multipliers, OSQP's sign (positive at an active upper bound, negative at a
+            lower one).
+        """
 
     def reset(self) -> None:  # noqa: B027
         """Forget every iterate and working set, so that the next solve starts clean (after
         a failure whose iterate must not seed the next solve)."""
 
     def set_time_limit(self, seconds: float) -> None:  # noqa: B027
-        """Bound each solve's time with the backend's own limit (0: none)."""
+        """Bound each solve's time with the backend's own limit.
+
+        Parameters
+        ----------
+        seconds : float
+            The limit, s; 0 for none. A solve that hits it returns ``time_limit``.
+        """

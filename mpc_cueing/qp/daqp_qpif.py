@@ -73,9 +73,23 @@ DAQP_DEFAULTS: dict[str, Any] = DAQPSettings().as_dict()
 
 
 def sense_from_duals(y: np.ndarray, eq: np.ndarray) -> np.ndarray:
-    """DAQP's ``sense`` of a working set guessed from multipliers ``y`` (OSQP's sign): rows
-    with a positive multiplier active at the upper bound, negative at the lower, equality
-    rows (``eq``) always active."""
+    """DAQP's ``sense`` of a working set guessed from multipliers (OSQP's sign).
+
+    Rows with a positive multiplier are active at the upper bound, with a negative one at
+    the lower bound; equality rows are always active (and immutable).
+
+    Parameters
+    ----------
+    y : ndarray, shape (m,)
+        Row multipliers, OSQP's sign (positive at an active upper bound).
+    eq : ndarray of bool, shape (m,)
+        The equality rows.
+
+    Returns
+    -------
+    ndarray of intc, shape (m,)
+        DAQP's ``sense`` bits per row (``ACTIVE``, ``LOWER``, ``IMMUTABLE``).
+    """
     s = np.where(y > 0, ACTIVE, np.where(y < 0, ACTIVE | LOWER, 0))
     s = np.where(eq, ACTIVE | IMMUTABLE, s)
     return s.astype(np.intc)
@@ -89,6 +103,16 @@ class DAQPSolver(QPSolver):
     it by their set, with a primal point only by the rows that point holds at a bound.
     An initial set with dependent rows (DAQP's exit ``-6``) is retried from the equality
     rows alone, within the same solve.
+
+    Parameters
+    ----------
+    settings : mapping or DAQPSettings, optional
+        DAQP's settings (some of :class:`DAQPSettings`' fields; the rest at their defaults).
+
+    Raises
+    ------
+    ValueError
+        If a setting is unknown or out of range.
     """
 
     name = "daqp"

@@ -82,7 +82,19 @@ OSQP_DEFAULTS: dict[str, Any] = OSQPSettings().as_dict()
 
 
 def status_map(osqp: Any) -> dict[Any, str]:
-    """OSQP's statuses on the normalised ones."""
+    """OSQP's statuses on the normalised ones.
+
+    Parameters
+    ----------
+    osqp : module
+        The imported ``osqp`` package (its ``SolverStatus`` enum).
+
+    Returns
+    -------
+    dict
+        OSQP's status values to names of :data:`~mpc_cueing.qp.base.STATUSES`; a status not
+        in it is ``failed``.
+    """
     S = osqp.SolverStatus
     return {S.OSQP_SOLVED: "solved", S.OSQP_SOLVED_INACCURATE: "solved_inaccurate",
             S.OSQP_MAX_ITER_REACHED: "max_iter", S.OSQP_TIME_LIMIT_REACHED: "time_limit",
@@ -99,6 +111,17 @@ class OSQPSolver(QPSolver):
     status at the tight tolerance, or, when the iterations ran out at the coarse one,
     ``solved_inaccurate`` if that was within ten times the tight tolerance (OSQP's own
     meaning of the word) and ``max_iter`` if not.
+
+    Parameters
+    ----------
+    settings : mapping or OSQPSettings, optional
+        OSQP's and the two stages' settings (some of :class:`OSQPSettings`' fields; the rest
+        at their defaults).
+
+    Raises
+    ------
+    ValueError
+        If a setting is unknown or out of range.
     """
 
     name = "osqp"
@@ -187,15 +210,26 @@ class OSQPSolver(QPSolver):
             self.finisher.reset()
 
     def tight_settings(self) -> dict[str, Any]:
-        """Put the solver at its tight tolerance, one stage, and return what
-        :meth:`restore_settings` needs to undo it."""
+        """Put the solver at its tight tolerance, in one stage (for a check or a reference).
+
+        Returns
+        -------
+        dict
+            What :meth:`restore_settings` needs to undo it (empty for a one-stage solver).
+        """
         if not self._two_stage:
             return {}
         self._solver.update_settings(**self._tight)
         return dict(self._coarse)
 
     def restore_settings(self, saved: dict[str, Any]) -> None:
-        """Undo :meth:`tight_settings`."""
+        """Undo :meth:`tight_settings`.
+
+        Parameters
+        ----------
+        saved : dict
+            What :meth:`tight_settings` returned.
+        """
         if saved:
             self._solver.update_settings(**saved)
 

@@ -58,13 +58,39 @@ PIQP_DEFAULTS: dict[str, Any] = PIQPSettings().as_dict()
 
 
 def status_map(piqp: Any) -> dict[Any, str]:
-    """PIQP's statuses on the normalised ones."""
+    """PIQP's statuses on the normalised ones.
+
+    Parameters
+    ----------
+    piqp : module
+        The imported ``piqp`` package (its status constants).
+
+    Returns
+    -------
+    dict
+        PIQP's statuses to names of :data:`~mpc_cueing.qp.base.STATUSES`; a status not in
+        it is ``failed``.
+    """
     return {piqp.PIQP_SOLVED: "solved", piqp.PIQP_MAX_ITER_REACHED: "max_iter",
             piqp.PIQP_PRIMAL_INFEASIBLE: "infeasible", piqp.PIQP_DUAL_INFEASIBLE: "infeasible"}
 
 
 class PIQPSolver(QPSolver):
-    """PIQP behind :class:`~mpc_cueing.qp.base.QPSolver` (see the module docstring)."""
+    """PIQP behind :class:`~mpc_cueing.qp.base.QPSolver` (see the module docstring).
+
+    PIQP takes no warm start (the interior point starts from its own point).
+
+    Parameters
+    ----------
+    settings : mapping or PIQPSettings, optional
+        PIQP's settings and its KKT solver's choice (some of :class:`PIQPSettings`' fields;
+        the rest at their defaults).
+
+    Raises
+    ------
+    ValueError
+        If a setting is unknown or out of range.
+    """
 
     name = "piqp"
 
@@ -94,6 +120,16 @@ class PIQPSolver(QPSolver):
         self.y = np.zeros(self.m)
 
     def set_time_limit(self, seconds: float) -> None:
+        """Mark a solve that took longer than a limit as ``time_limit``.
+
+        PIQP is not interrupted: the limit is checked on the solve's measured time after it
+        returns, so the caller learns that the answer came too late.
+
+        Parameters
+        ----------
+        seconds : float
+            The limit, s; 0 for none.
+        """
         self._time_limit = float(seconds)
 
     @staticmethod
