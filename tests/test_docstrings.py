@@ -43,7 +43,6 @@ PENDING = {
     "mpc_cueing.cueing.papers*",
     "mpc_cueing.cueing.mpc*",
     "mpc_cueing.bench*",
-    "mpc_cueing.tuning*",
     "mpc_cueing.export.mpc_codegen",
     "mpc_cueing.export.polish_c",
 }

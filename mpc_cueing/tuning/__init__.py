@@ -67,9 +67,23 @@ def _as_platform(platform: Any) -> Any:
 
 
 def tuned_path(algorithm: str, platform: Any) -> Any:
-    """The package-data file of the shipped tuned table that applies to ``platform`` (a
-    Platform, or a preset name or file), or None; see
-    :func:`mpc_cueing.cueing.base.find_tuned`."""
+    """The package-data file of the shipped tuned table that applies to a platform.
+
+    See :func:`mpc_cueing.cueing.base.find_tuned`: the match is by the platform's geometry
+    and limits, not its name.
+
+    Parameters
+    ----------
+    algorithm : str
+        Registry name of the algorithm (``classical``, ...).
+    platform : Platform or str
+        The platform, or a preset name or TOML file (one that does not load matches none).
+
+    Returns
+    -------
+    importlib.resources.abc.Traversable or None
+        The file, or None when no shipped table applies.
+    """
     from ..cueing.base import find_tuned
 
     plat = _as_platform(platform)
@@ -77,8 +91,22 @@ def tuned_path(algorithm: str, platform: Any) -> Any:
 
 
 def tuned_document(algorithm: str, platform: Any) -> dict[str, Any] | None:
-    """The shipped export document for ``algorithm`` whose platform has ``platform``'s
-    geometry and limits (a Platform, or a preset name or file), or None when none applies."""
+    """The shipped export document for an algorithm whose platform matches a platform.
+
+    Parameters
+    ----------
+    algorithm : str
+        Registry name of the algorithm (``classical``, ...).
+    platform : Platform or str
+        The platform, or a preset name or TOML file; matched by geometry and limits
+        (:func:`mpc_cueing.cueing.base.find_tuned`).
+
+    Returns
+    -------
+    dict or None
+        The export document (algorithm, parameters in SI, platform, perception, sample
+        time, scenarios, score), or None when none applies.
+    """
     from ..cueing.base import find_tuned
 
     plat = _as_platform(platform)
@@ -86,12 +114,24 @@ def tuned_document(algorithm: str, platform: Any) -> dict[str, Any] | None:
 
 
 def tuned_parameters(algorithm: str, platform: Any) -> dict[str, Any] | None:
-    """The shipped tuned parameter table (nested dict, SI) of ``algorithm`` on ``platform`` (a
-    Platform, or a preset name or file), or None when none applies.
+    """The shipped tuned parameter table of an algorithm on a platform.
 
     This is what ``--algorithm classical`` uses by default (the one lookup,
     :func:`mpc_cueing.cueing.base.find_tuned`: by the platform's geometry and limits, not its
     name).
+
+    Parameters
+    ----------
+    algorithm : str
+        Registry name of the algorithm (``classical``, ...).
+    platform : Platform or str
+        The platform, or a preset name or TOML file.
+
+    Returns
+    -------
+    dict or None
+        The parameters (a nested dict, SI; a copy the caller may change), or None when no
+        shipped table applies.
     """
     doc = tuned_document(algorithm, platform)
     if doc is None:
@@ -110,6 +150,18 @@ def start_parameters(algorithm: str, platform: Any) -> list[dict[str, Any]]:
     design :func:`~mpc_cueing.cueing.papers.rpz_washout.design_washout_filter` (``zeta = 2``,
     half the axis's half-range, the Table 2 thresholds: 0.01 g and 0.1 m/s) for the axes the
     platform has.
+
+    Parameters
+    ----------
+    algorithm : str
+        Registry name of the algorithm; only ``classical`` has analytic starts.
+    platform : Platform
+        The platform the search tunes for (its limits set the designs).
+
+    Returns
+    -------
+    list of dict
+        Parameter tables (nested, SI), best guess first; empty for other algorithms.
     """
     if algorithm != "classical":
         return []
@@ -159,9 +211,32 @@ def default_parameters(algorithm: str, platform: Any, dt: float, perception: Any
 # ---------------------------------------------------------------------- by names
 def load_scenarios(names: Sequence[str], dt: float = 0.01,
                    duration: float | None = None) -> tuple[list[Any], list[str]]:
-    """Trajectories of built-in scenarios (or CSV files) at ``dt``, each cut to its first
-    ``duration`` seconds when given (a label ``name[0:30s]``, as this function writes it, cuts
-    that scenario to 30 s). Returns (trajectories, labels)."""
+    """Trajectories of built-in scenarios or CSV files, on a uniform grid, optionally cut.
+
+    A label ``name[0:30s]``, as this function writes it, cuts that scenario to 30 s, so that
+    the labels of a tuned document load the same trajectories again.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Scenario names, trajectory CSV files (``*.csv``) or labels ``name[0:Ts]``.
+    dt : float
+        Sample time, s.
+    duration : float, optional
+        Keep only the first ``duration`` s of each (a label's own cut wins).
+
+    Returns
+    -------
+    trajectories : list of Trajectory
+        The trajectories, named by their labels.
+    labels : list of str
+        Their labels (``name`` or ``name[0:Ts]`` when cut).
+
+    Raises
+    ------
+    ValueError
+        If a name is not a scenario, or a CSV file does not read as a trajectory.
+    """
     import re
 
     from ..signals import load_telemetry
@@ -199,8 +274,28 @@ START_OFFSETS: tuple[float, ...] = (0.25, 0.5, 0.75)
 
 def offset_slices(trajectories: Sequence[Any], fractions: Sequence[float] = START_OFFSETS
                   ) -> list[Any]:
-    """Each trajectory started at each fraction of its length (to its end), named
-    ``name@<start>s``: runs the tuned parameters must keep feasible (not scored)."""
+    """Each trajectory started at each fraction of its length, to its end.
+
+    The runs the tuned parameters must keep feasible (not scored): a drive may be joined
+    mid-way. A slice of fewer than 10 samples is left out.
+
+    Parameters
+    ----------
+    trajectories : sequence of Trajectory
+        The training trajectories.
+    fractions : sequence of float
+        Where the slices start, as fractions of each trajectory in (0, 1).
+
+    Returns
+    -------
+    list of Trajectory
+        The slices, named ``name@<start>s`` (start time in s).
+
+    Raises
+    ------
+    ValueError
+        If a fraction is not in (0, 1).
+    """
     out = []
     for traj in trajectories:
         for f in fractions:
@@ -349,7 +444,13 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
 
 def add_cli(sub: Any) -> None:
-    """Add the ``tune`` subcommand to the ``mpc-cueing`` parser's subparsers."""
+    """Add the ``tune`` subcommand to the ``mpc-cueing`` command line.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The main parser's subparsers (what ``ArgumentParser.add_subparsers`` returns).
+    """
     p = sub.add_parser("tune", help="tune an algorithm's parameters for a platform",
                        description=(
                            "Differential evolution over the algorithm's bounded parameters, "

@@ -61,8 +61,19 @@ AlgorithmFactory = Callable[[Platform, float, PerceptionModel, dict[str, Any]], 
 
 
 def parse_weights(spec: str | Mapping[str, float] | Sequence[float] | None) -> np.ndarray:
-    """Channel weights (6,) from ``"f_x=2,omega_y=0.5"``, a dict by channel name, or 6 numbers;
-    unnamed channels weigh 1.
+    """Channel weights of the tuning score, from text, a table by channel or six numbers.
+
+    Parameters
+    ----------
+    spec : str, mapping, sequence of float or None
+        ``"f_x=2,omega_y=0.5"`` (the ``--weights`` flag), a dict by channel name, or six
+        numbers in the channel order (f_x, f_y, f_z, omega_x, omega_y, omega_z); None or an
+        empty string for all 1. Channels not named weigh 1.
+
+    Returns
+    -------
+    ndarray, shape (6,)
+        The weights, in the channel order.
 
     Raises
     ------
@@ -99,9 +110,24 @@ def parse_weights(spec: str | Mapping[str, float] | Sequence[float] | None) -> n
 
 
 def peak_use(result: Any) -> dict[str, float]:
-    """Peak use (fraction of the limit, 1 = at the limit) of every limit in a run: per DOF
-    position (``x``, ``roll``...), velocity (``x.velocity``...) and acceleration, and over the
-    actuators their length (``actuator.length``) and speed (``actuator.speed``)."""
+    """Peak use of every limit in a run, as a fraction of the limit (1 = at the limit).
+
+    Per DOF the platform has: position (``x``, ``roll``...; against the bound on the side
+    the pose went to), velocity (``x.velocity``...) and acceleration; over the actuators,
+    their length from mid-stroke against the half-stroke (``actuator.length``) and speed
+    (``actuator.speed``). Infinite limits are left out.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A harness run (:func:`mpc_cueing.harness.simulate`): its platform, poses, velocities,
+        accelerations and actuator lengths.
+
+    Returns
+    -------
+    dict of str to float
+        Peak use by limit name.
+    """
     plat = result.platform
     lim = plat.limits
     out: dict[str, float] = {}
@@ -177,6 +203,7 @@ class Evaluator:
     algorithm : str
         Registered algorithm name (or any label when ``factory`` is given).
     platform : Platform
+        The platform tuned for (its limits define feasibility).
     scenarios : sequence of Trajectory
         Uniformly sampled at the control step; their ``name`` labels the scores.
     perception : PerceptionModel
@@ -199,6 +226,12 @@ class Evaluator:
         More runs that must be feasible too but do not enter the score (e.g. the scenarios
         started mid-drive: :func:`mpc_cueing.tuning.offset_slices`), so that the tuned
         parameters are not feasible only for the exact training inputs.
+
+    Raises
+    ------
+    ConfigError
+        If there is no scenario, the scenarios or constraint runs have different sample
+        times, the weights are bad, or ``fast`` is asked for where there is no fast path.
     """
 
     def __init__(self, algorithm: str, platform: Platform, scenarios: Sequence[Trajectory],
@@ -244,7 +277,23 @@ class Evaluator:
 
     # ------------------------------------------------------------------ building
     def build(self, parameters: Mapping[str, Any] | None) -> CueingAlgorithm:
-        """The algorithm with ``parameters`` for this platform, step and perception."""
+        """The algorithm with some parameters, for this platform, step and perception.
+
+        Parameters
+        ----------
+        parameters : mapping, optional
+            Overrides of the algorithm's defaults (nested, SI); copied.
+
+        Returns
+        -------
+        CueingAlgorithm
+            A fresh instance.
+
+        Raises
+        ------
+        ConfigError
+            If the algorithm rejects the parameters.
+        """
         params = copy.deepcopy(dict(parameters or {}))
         if self.factory is not None:
             return self.factory(self.platform, self.dt, self.perception, params)
@@ -259,8 +308,21 @@ class Evaluator:
 
     def simulate(self, parameters: Mapping[str, Any] | None,
                  constraints: bool = False) -> list[Any]:
-        """Full harness runs, one :class:`~mpc_cueing.harness.SimulationResult` per scenario
-        (then per constraint run, with ``constraints``)."""
+        """Full harness runs of a parameter set, a fresh algorithm for each run.
+
+        Parameters
+        ----------
+        parameters : mapping, optional
+            Overrides of the algorithm's defaults (nested, SI).
+        constraints : bool
+            Run the constraint runs too, after the scenarios.
+
+        Returns
+        -------
+        list of SimulationResult
+            One :class:`~mpc_cueing.harness.SimulationResult` per scenario (then per
+            constraint run).
+        """
         from ..harness import simulate
 
         out = []
@@ -346,8 +408,22 @@ class Evaluator:
         return Evaluation(objective, feasible, scores, weighted, n_viol, n_clamp, chans, use)
 
     def objective(self, parameters: Mapping[str, Any] | None) -> float:
-        """:attr:`Evaluation.objective` of ``parameters``; a parameter set the algorithm rejects
-        (:class:`ConfigError`) is infeasible."""
+        """The value the optimiser minimises: :attr:`Evaluation.objective` of a parameter set.
+
+        A parameter set the algorithm rejects (:class:`ConfigError`, or a numerical failure
+        while building or running it) gets twice the infeasible penalty instead of raising,
+        so the search goes on.
+
+        Parameters
+        ----------
+        parameters : mapping, optional
+            Overrides of the algorithm's defaults (nested, SI).
+
+        Returns
+        -------
+        float
+            The objective (lower is better).
+        """
         try:
             return self.evaluate(parameters).objective
         except (ConfigError, ValueError, np.linalg.LinAlgError, FloatingPointError):
@@ -447,6 +523,10 @@ class TuneResult:
     settings : dict
         seed, popsize, maxiter, workers, fast.
     message : str
+        The optimiser's message.
+    platform_object : Platform, optional
+        The platform itself (``platform`` holds its name), for exports that need its
+        geometry; not shown in the repr.
     """
 
     algorithm: str
@@ -560,6 +640,10 @@ def tune(evaluator: Evaluator, space: ParameterSpace | None = None, *, seed: int
         More designed members (the next ones of the initial population).
     defaults : dict, optional
         The untuned parameters the result is compared with (default: the algorithm's).
+    mutation : tuple of float
+        scipy's differential weight range ``(min, max)`` (dithered per generation).
+    recombination : float
+        scipy's crossover probability, in [0, 1].
     tol : float
         scipy's relative convergence tolerance (0: run every generation).
     progress : bool, optional
@@ -578,6 +662,12 @@ def tune(evaluator: Evaluator, space: ParameterSpace | None = None, *, seed: int
     Returns
     -------
     TuneResult
+        The best parameters, their scores and limit use, and the search's record.
+
+    Raises
+    ------
+    ConfigError
+        If ``popsize`` is below 5.
     """
     from ._threads import single_threaded_blas
 

@@ -59,13 +59,16 @@ MARGIN = 1e-9
 class FastRun:
     """One scenario evaluated by the batch path.
 
-    Attributes
+    Parameters
     ----------
     perceived : ndarray, shape (N, 6)
-        The simulator's perceived motion (meaningful when ``bad_steps == 0``).
+        The simulator's perceived motion at the head (meaningful when ``bad_steps == 0``):
+        the perception model's outputs of specific force and angular velocity.
     bad_steps : int
         Steps the safety layer would have clamped.
     pose, velocity, acceleration : ndarray, shape (N, 6)
+        The achieved pose relative to neutral (m, rad) and its first and second
+        derivatives (m/s, rad/s; m/s^2, rad/s^2).
     """
 
     __slots__ = ("perceived", "bad_steps", "pose", "velocity", "acceleration")
@@ -130,9 +133,25 @@ _BIASED_BLOCKS = (0, 1, 2, 5, 6, 7)
 
 
 def classical_inputs(alg: Any, reference: np.ndarray) -> np.ndarray:
-    """The eight block inputs (N, 8) of a :class:`ClassicalWashout` over a reference (N, 6):
-    ``f_x, f_y, f_z - g``, the scaled tilt forces, the three rates, each high-pass channel
-    minus its first value (its trim point)."""
+    """The eight filter-block inputs of a classical washout over a whole reference.
+
+    ``f_x, f_y, f_z - g``, the scaled tilt forces (x, y), the three rates; each block with
+    a steady state is fed its deviation from its first input (its trim point), as the
+    algorithm's reset trims it.
+
+    Parameters
+    ----------
+    alg : ClassicalWashout
+        The algorithm (its tilt scale is read).
+    reference : ndarray, shape (N, 6)
+        Specific force at the head (m/s^2, with gravity) and angular velocity (rad/s), body
+        frame.
+
+    Returns
+    -------
+    ndarray, shape (N, 8)
+        The inputs, one column per block of the algorithm's filter bank.
+    """
     f, w = reference[:, :3], reference[:, 3:]
     ts = alg._tilt_scale
     u = np.column_stack([f[:, 0], f[:, 1], f[:, 2] - G, ts * f[:, 0], ts * f[:, 1], w[:, 0],
@@ -143,8 +162,30 @@ def classical_inputs(alg: Any, reference: np.ndarray) -> np.ndarray:
 
 
 def classical_batch(alg: Any, reference: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pose, velocity and acceleration commands (N, 6) of a :class:`ClassicalWashout` over a
-    reference (N, 6), as its step loop would produce from its reset at neutral."""
+    """The achieved motion of a classical washout over a reference, without the step loop.
+
+    The filters run over the whole input at once, the tilt limiters in a loop, and the
+    command is followed from neutral at rest by the safety layer's tracking correction, as
+    a clamp-free harness run from the algorithm's reset at neutral.
+
+    Parameters
+    ----------
+    alg : ClassicalWashout
+        The algorithm; its state is left untouched.
+    reference : ndarray, shape (N, 6)
+        Specific force at the head (m/s^2, with gravity) and angular velocity (rad/s), body
+        frame, on the algorithm's grid.
+
+    Returns
+    -------
+    pose, velocity, acceleration : ndarray, shape (N, 6)
+        The achieved pose relative to neutral (m, rad) and its derivatives.
+
+    Raises
+    ------
+    TypeError
+        If ``alg`` is not a :class:`~mpc_cueing.cueing.classical.ClassicalWashout`.
+    """
     from ..cueing.classical import ClassicalWashout
 
     if not isinstance(alg, ClassicalWashout):
@@ -191,10 +232,26 @@ def _tracked(pose: np.ndarray, vel: np.ndarray, acc: np.ndarray,
 
 def step_loop(alg: Any, trajectory: Any, n: int | None = None
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The algorithm's own ``reset``/``step`` over the first ``n`` samples (all by default),
-    followed by the safety layer's tracking and fed the state a clamp-free harness run would
-    feed it (the achieved motion, at rest at neutral first). Achieved pose, velocity,
-    acceleration (n, 6). The reference for the batch path."""
+    """The algorithm's own ``reset``/``step`` over the first samples: the batch's reference.
+
+    Each command is followed by the safety layer's tracking correction, and the algorithm
+    is fed the state a clamp-free harness run would feed it (the achieved motion, at rest
+    at neutral first).
+
+    Parameters
+    ----------
+    alg : CueingAlgorithm
+        The algorithm, built for its platform (reset here).
+    trajectory : Trajectory
+        The vehicle's motion, on the algorithm's grid.
+    n : int, optional
+        Samples to run (default all).
+
+    Returns
+    -------
+    pose, velocity, acceleration : ndarray, shape (n, 6)
+        The achieved pose relative to neutral (m, rad) and its derivatives.
+    """
     from ..platforms.base import PlatformState
 
     n = trajectory.n if n is None else min(n, trajectory.n)
@@ -225,9 +282,32 @@ def _braking(distance: np.ndarray, amax: np.ndarray | float, dt: float) -> np.nd
 
 def feasibility_failures(platform: Platform, pose: np.ndarray, vel: np.ndarray,
                          acc: np.ndarray, dt: float, margin: float = MARGIN) -> np.ndarray:
-    """Which steps (bool (N,)) the safety layer would change, for a command history that starts
-    from the neutral state at rest (the harness's start), all tests of
-    :meth:`Platform.project` vectorised, each tightened by ``margin`` (relative)."""
+    """Which steps of a command history the safety layer would change.
+
+    All tests of :meth:`Platform.project` vectorised, for a history that starts from the
+    neutral state at rest (the harness's start), each tightened by ``margin``.
+
+    Parameters
+    ----------
+    platform : Platform
+        The rig whose DOF and actuator limits are tested.
+    pose : ndarray, shape (N, 6)
+        Pose relative to neutral, m and rad.
+    vel : ndarray, shape (N, 6)
+        Its velocity, m/s and rad/s.
+    acc : ndarray, shape (N, 6)
+        Its acceleration, m/s^2 and rad/s^2.
+    dt : float
+        Control step, s.
+    margin : float
+        Relative margin every limit is tightened by, so that rounding never lets through a
+        step the harness would clamp.
+
+    Returns
+    -------
+    ndarray of bool, shape (N,)
+        True at the steps that would be clamped.
+    """
     n = pose.shape[0]
     s = 1.0 - margin
     lim = platform.limits
@@ -319,6 +399,20 @@ _FAST: dict[str, Callable[[Evaluator, Mapping[str, Any] | None], list[FastRun]]]
 
 
 def fast_path(algorithm: str, platform: Platform) -> Callable[..., list[FastRun]] | None:
-    """The batch evaluator of ``algorithm`` (None when it has none)."""
+    """The batch evaluator of an algorithm, if it has one.
+
+    Parameters
+    ----------
+    algorithm : str
+        Registry name (only ``classical`` has one).
+    platform : Platform
+        The platform (no path depends on it yet; part of the interface).
+
+    Returns
+    -------
+    callable or None
+        ``evaluate(evaluator, parameters) -> list of FastRun`` (the scenarios, then the
+        constraint runs), or None.
+    """
     del platform
     return _FAST.get(algorithm)

@@ -41,12 +41,26 @@ def tuned_folder() -> Path:
 
 
 def rescore(folder: Path, algorithm: str = "classical") -> list[str]:
-    """Re-run every shipped table of ``algorithm`` in ``folder`` through the harness with the
-    current code and rewrite its ``score``, ``scores`` and feasibility record (the parameters
-    are kept) and the preset's fingerprint (:func:`~mpc_cueing.cueing.base.platform_fingerprint`:
-    the table applies to platforms of that geometry and limits), so that ``--config`` round
-    trips stay exact after a change of the algorithm or the platforms. Returns one summary line
-    per table."""
+    """Re-score the shipped tables of an algorithm with the current code, in place.
+
+    Every table is run through the harness again and its ``score``, ``scores`` and
+    feasibility record (the parameters are kept) and the preset's fingerprint
+    (:func:`~mpc_cueing.cueing.base.platform_fingerprint`: the table applies to platforms of
+    that geometry and limits) are rewritten, so that ``--config`` round trips stay exact
+    after a change of the algorithm or the platforms.
+
+    Parameters
+    ----------
+    folder : Path
+        Folder of the tables (``<platform>-<algorithm>.json``).
+    algorithm : str
+        Registry name of the algorithm whose tables are re-scored.
+
+    Returns
+    -------
+    list of str
+        One summary line per table (old and new score, feasibility).
+    """
     from ..cueing.base import platform_fingerprint
     from ..export import load_document, write_document
     from ..perception import get_perception
@@ -75,7 +89,20 @@ def rescore(folder: Path, algorithm: str = "classical") -> list[str]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point: tune and write one table per platform."""
+    """Entry point of ``python -m mpc_cueing.tuning.ship``: tune and write one table per platform.
+
+    A platform with no feasible parameters gets no table (said on stderr).
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments (default ``sys.argv[1:]``); see the module docstring.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
     p = argparse.ArgumentParser(prog="python -m mpc_cueing.tuning.ship")
     p.add_argument("--algorithm", default="classical")
     p.add_argument("--platforms", default=",".join(SHIP_PLATFORMS))

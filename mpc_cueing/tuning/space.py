@@ -63,7 +63,27 @@ class Bound:
 
     @classmethod
     def parse(cls, spec: Bound | Sequence[Any] | Mapping[str, Any]) -> Bound:
-        """From a Bound, ``(low, high[, scale[, needs]])`` or ``{"low", "high", ...}``."""
+        """A bound from its written forms.
+
+        Parameters
+        ----------
+        spec : Bound, sequence or mapping
+            A Bound (returned as is), ``(low, high[, scale[, needs]])`` or a table with
+            ``low``, ``high`` and optionally ``scale`` and ``needs``.
+
+        Returns
+        -------
+        Bound
+            The bound, checked.
+
+        Raises
+        ------
+        ValueError
+            If the sequence has the wrong length or the bound is not valid (``low < high``,
+            finite; ``low > 0`` on a log axis; a known scale).
+        KeyError
+            If a table lacks ``low`` or ``high``.
+        """
         if isinstance(spec, Bound):
             return spec
         if isinstance(spec, Mapping):
@@ -84,12 +104,34 @@ class Bound:
         return float(self.low), float(self.high)
 
     def to_z(self, value: float) -> float:
-        """The optimiser coordinate of ``value``, clipped into the bounds."""
+        """The optimiser coordinate of a parameter value.
+
+        Parameters
+        ----------
+        value : float
+            The parameter value, SI; clipped into the bounds first.
+
+        Returns
+        -------
+        float
+            The coordinate (``log10`` of the value on a log axis).
+        """
         v = min(max(float(value), self.low), self.high)
         return math.log10(v) if self.scale == "log" else v
 
     def from_z(self, z: float) -> float | int:
-        """The parameter value of optimiser coordinate ``z`` (clipped into the bounds)."""
+        """The parameter value of an optimiser coordinate.
+
+        Parameters
+        ----------
+        z : float
+            The coordinate; clipped into the bounds of the search axis first.
+
+        Returns
+        -------
+        float or int
+            The value, SI (rounded to an integer on an ``int`` axis).
+        """
         lo, hi = self.z_bounds
         z = min(max(float(z), lo), hi)
         if self.scale == "log":
@@ -112,8 +154,25 @@ def _parts(key: str) -> list[str | int]:
 
 
 def get_dotted(params: Mapping[str, Any], key: str) -> Any:
-    """``params["a"]["b"]`` for ``key = "a.b"`` (``"a.b[2]"`` indexes a list); KeyError
-    naming the key when absent."""
+    """A nested parameter by its dotted key: ``params["a"]["b"]`` for ``"a.b"``.
+
+    Parameters
+    ----------
+    params : mapping
+        Nested parameter tables.
+    key : str
+        Dotted key; ``"a.b[2]"`` indexes a list or tuple.
+
+    Returns
+    -------
+    object
+        The value.
+
+    Raises
+    ------
+    KeyError
+        If the key is absent or malformed, naming it.
+    """
     node: Any = params
     for part in _parts(key):
         if isinstance(part, int):
@@ -126,8 +185,25 @@ def get_dotted(params: Mapping[str, Any], key: str) -> Any:
 
 
 def set_dotted(params: dict[str, Any], key: str, value: Any) -> None:
-    """Set ``params["a"]["b"] = value`` for ``key = "a.b"`` (``"a.b[2]"``: element 2 of an
-    existing list), creating tables as needed."""
+    """Set a nested parameter by its dotted key: ``params["a"]["b"] = value`` for ``"a.b"``.
+
+    Missing tables are created; ``"a.b[2]"`` sets element 2 of a list, padding it with 0.0
+    if shorter.
+
+    Parameters
+    ----------
+    params : dict
+        Nested parameter tables, changed in place.
+    key : str
+        Dotted key.
+    value : object
+        The value to set.
+
+    Raises
+    ------
+    KeyError
+        If the key is malformed, or it would set an element of a tuple.
+    """
     parts = _parts(key)
     node: Any = params
     for part, nxt in zip(parts[:-1], parts[1:], strict=True):
@@ -175,6 +251,7 @@ class ParameterSpace:
 
     @property
     def dim(self) -> int:
+        """Number of searched parameters."""
         return len(self.bounds)
 
     def scipy_bounds(self) -> list[tuple[float, float]]:
@@ -186,7 +263,23 @@ class ParameterSpace:
         return np.array([b.scale == "int" for b in self.bounds.values()])
 
     def decode(self, z: Sequence[float] | np.ndarray) -> dict[str, Any]:
-        """The nested parameter dict of optimiser vector ``z`` (base parameters included)."""
+        """The nested parameter table of an optimiser vector.
+
+        Parameters
+        ----------
+        z : array_like, shape (dim,)
+            Optimiser coordinates, in search order.
+
+        Returns
+        -------
+        dict
+            The base parameters with the decoded ones set (nested, SI).
+
+        Raises
+        ------
+        ValueError
+            If ``z`` does not have ``dim`` coordinates.
+        """
         z = np.asarray(z, dtype=float).reshape(-1)
         if z.shape[0] != self.dim:
             raise ValueError(f"expected {self.dim} coordinates, got {z.shape[0]}")
@@ -196,8 +289,19 @@ class ParameterSpace:
         return out
 
     def encode(self, params: Mapping[str, Any]) -> np.ndarray:
-        """The optimiser vector of a parameter dict (keys it lacks take the bound's middle;
-        values are clipped into the bounds)."""
+        """The optimiser vector of a parameter table.
+
+        Parameters
+        ----------
+        params : mapping
+            Nested parameters (SI). A searched key it lacks takes the middle of its bound on
+            the search axis; values are clipped into the bounds.
+
+        Returns
+        -------
+        ndarray, shape (dim,)
+            The coordinates, in search order.
+        """
         z = []
         for key, b in self.bounds.items():
             try:
@@ -210,13 +314,45 @@ class ParameterSpace:
         return np.array(z)
 
     def restrict(self, dofs: Iterable[str]) -> ParameterSpace:
-        """The space without the keys whose ``needs`` no DOF of ``dofs`` satisfies."""
+        """The space without the keys that matter for none of a platform's DOFs.
+
+        Parameters
+        ----------
+        dofs : iterable of str
+            The platform's DOF names (``x``, ..., ``yaw``).
+
+        Returns
+        -------
+        ParameterSpace
+            The keys whose ``needs`` is empty or shares a DOF with ``dofs``.
+
+        Raises
+        ------
+        ValueError
+            If no key is left.
+        """
         dofs = set(dofs)
         kept = {k: b for k, b in self.bounds.items() if not b.needs or dofs & set(b.needs)}
         return ParameterSpace(kept, self.base)
 
     def without(self, keys: Iterable[str]) -> ParameterSpace:
-        """The space with ``keys`` (or every key under a prefix ``tilt.``) not searched."""
+        """The space with some keys no longer searched.
+
+        Parameters
+        ----------
+        keys : iterable of str
+            Dotted keys, or prefixes ending in ``.`` (``tilt.``) for every key under them.
+
+        Returns
+        -------
+        ParameterSpace
+            The remaining keys, on the same base.
+
+        Raises
+        ------
+        ValueError
+            If no key is left.
+        """
         keys = list(keys)
 
         def dropped(k: str) -> bool:
