@@ -42,7 +42,8 @@ PENDING = {
     "mpc_cueing.cueing.simple",
     "mpc_cueing.cueing.papers*",
     "mpc_cueing.cueing.mpc*",
-    "mpc_cueing.bench*",
+    "mpc_cueing.bench.fidelity",
+    "mpc_cueing.bench.report",
     "mpc_cueing.export.mpc_codegen",
     "mpc_cueing.export.polish_c",
 }

@@ -14,8 +14,18 @@ __all__ = ["add_cli", "cmd_bench", "split_names", "add_engine_options", "engine_
 
 
 def add_engine_options(p: argparse.ArgumentParser, jobs_alias: bool = True) -> None:
-    """``--workers N`` / ``--scheduler ADDRESS`` (the sweep engine, :mod:`mpc_cueing.sweeps`)
-    and the deprecated ``--jobs N`` (an alias of ``--workers``)."""
+    """Add the sweep engine's options to a parser (:mod:`mpc_cueing.sweeps`).
+
+    ``--workers N`` and ``--scheduler ADDRESS``, and the deprecated, hidden ``--jobs N`` (an
+    alias of ``--workers``).
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The subcommand's parser.
+    jobs_alias : bool
+        Add the ``--jobs`` alias too.
+    """
     g = p.add_argument_group("engine (Dask; pip install \"mpc-cueing[distributed]\")")
     g.add_argument("--workers", type=int, default=None, metavar="N",
                    help="run on a local Dask cluster of N worker processes (default 1: "
@@ -28,8 +38,28 @@ def add_engine_options(p: argparse.ArgumentParser, jobs_alias: bool = True) -> N
 
 
 def engine_from_args(args: argparse.Namespace) -> Any:
-    """The :class:`~mpc_cueing.sweeps.Engine` the options ask for (not started). ``--jobs N``
-    is read as ``--workers N`` with a deprecation warning."""
+    """The sweep engine the command-line options ask for (not started).
+
+    ``--jobs N`` is read as ``--workers N`` with a deprecation warning on stderr;
+    ``--workers -1`` is every core.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments with the options of :func:`add_engine_options` (missing ones are
+        taken as not given).
+
+    Returns
+    -------
+    Engine
+        The :class:`~mpc_cueing.sweeps.Engine`, to be used in a ``with`` block.
+
+    Raises
+    ------
+    ConfigError
+        If ``--jobs`` and ``--workers`` disagree, the worker count is below 1 (other than
+        -1), or a cluster is asked for without Dask's ``distributed``.
+    """
     from ..cueing.base import ConfigError
     from ..sweeps import Engine
 
@@ -53,7 +83,20 @@ def engine_from_args(args: argparse.Namespace) -> Any:
 
 
 def split_names(values: list[str] | None) -> list[str] | None:
-    """Repeatable options that also take comma lists: ``["a,b", "c"]`` -> ``["a", "b", "c"]``."""
+    """The names of a repeatable option that also takes comma lists.
+
+    ``["a,b", "c"]`` gives ``["a", "b", "c"]``; blanks are dropped.
+
+    Parameters
+    ----------
+    values : list of str, optional
+        The option's values as argparse collected them (``action="append"``).
+
+    Returns
+    -------
+    list of str or None
+        The names, in order; None when there are none.
+    """
     if not values:
         return None
     out = []
@@ -63,7 +106,13 @@ def split_names(values: list[str] | None) -> list[str] | None:
 
 
 def add_cli(sub: Any) -> None:
-    """Add the ``bench`` subcommand to the ``mpc-cueing`` subparsers."""
+    """Add the ``bench`` subcommand to the ``mpc-cueing`` command line.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The main parser's subparsers (what ``ArgumentParser.add_subparsers`` returns).
+    """
     p = sub.add_parser(
         "bench", help="benchmarks: MPC vs classical washout and the papers' controllers",
         description=(
@@ -169,7 +218,25 @@ def _clean_input(args: argparse.Namespace) -> Path:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    """Run the suites the options select and write their results."""
+    """Run ``mpc-cueing bench``: the suites the options select, and write their results.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments of ``bench`` (see :func:`add_cli`).
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+
+    Raises
+    ------
+    ValueError
+        If the perception model is unknown or ``--dt`` is not a positive number.
+    ConfigError
+        If the engine options are bad (see :func:`engine_from_args`).
+    """
     from ..perception import get_perception
 
     get_perception(args.perception)  # fail early on a bad name

@@ -18,8 +18,28 @@ _UNITS = ["m/s²"] * 3 + ["deg/s"] * 3
 
 
 def save_png(fig: Any, path: Path, dpi: int = 72, colors: int = 128) -> Path:
-    """Write ``fig`` as PNG at ``dpi`` through a temporary file, quantised to a palette of
-    ``colors`` colours (a third of the size of a true-colour PNG; 0 keeps true colour)."""
+    """Write a figure as a PNG, through a temporary file, quantised to a palette.
+
+    A palette of 128 colours makes a file about a third of the size of a true-colour PNG;
+    without Pillow the file stays true colour. The temporary file is renamed into place, so
+    a reader never sees half a file.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : Path
+        The PNG to write (its folder is created if needed).
+    dpi : int
+        Resolution, dots per inch.
+    colors : int
+        Palette size; 0 keeps true colour.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     import io
 
     from ..signals import atomic_write
@@ -146,8 +166,28 @@ def _figure_job(job: tuple[Any, ...]) -> Path | None:
 
 def fidelity_figures(doc: dict[str, Any], out_dir: Path, dpi: int = 72,
                      jobs: int = 1) -> list[Path]:
-    """Perceived signals per platform and scenario, error ratios and workspace per platform
-    (drawn over ``jobs`` processes)."""
+    """Draw the fidelity suite's figures: perceived signals, error ratios and workspace use.
+
+    One figure of the perceived signals per platform and scenario, one of the error ratios
+    and one of the workspace use per platform. A figure that fails is reported on stderr
+    and left out.
+
+    Parameters
+    ----------
+    doc : dict
+        The fidelity suite's document (its ``results`` with traces and its ``summary``).
+    out_dir : Path
+        Folder of the figures (created if needed).
+    dpi : int
+        Resolution of the figures.
+    jobs : int
+        Worker processes to draw over (at most 4, and only for more than 6 figures).
+
+    Returns
+    -------
+    list of Path
+        The figures written.
+    """
     from .runner import run_cases
 
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -69,6 +69,7 @@ def fit_sinusoid(t: np.ndarray, y: np.ndarray, omega: float) -> tuple[float, flo
     t : ndarray, shape (N,)
         Time, s (best over an integer number of periods).
     y : ndarray, shape (N,)
+        The signal to fit (any unit; the amplitude and offset come out in it).
     omega : float
         Frequency, rad/s.
 
@@ -104,7 +105,30 @@ def _timing(omega: float, dt: float, settle_min: float, settle_periods: float,
 
 
 def sine_input(axis: str, omega: float, amplitude: float, dt: float, n: int) -> Any:
-    """The OMCT input trajectory: rest plus ``amplitude sin(omega t)`` on the axis' channel."""
+    """The OMCT input trajectory: rest plus ``amplitude sin(omega t)`` on the axis' channel.
+
+    Rest is the vehicle level and still: specific force (0, 0, g), no rotation. The input
+    starts at ``t = 0`` with the sine at zero.
+
+    Parameters
+    ----------
+    axis : str
+        One of :data:`OMCT_AXES` (``surge``, ``sway``, ``heave``: specific force;
+        ``roll``, ``pitch``, ``yaw``: angular velocity; body frame at the head).
+    omega : float
+        Frequency, rad/s.
+    amplitude : float
+        Amplitude, m/s^2 for the force axes, rad/s for the rate axes.
+    dt : float
+        Sample time, s.
+    n : int
+        Number of samples.
+
+    Returns
+    -------
+    Trajectory
+        The input, named ``omct-<axis>-<omega>``.
+    """
     from ..signals import Trajectory
 
     ch = OMCT_AXES[axis][0]
@@ -117,7 +141,35 @@ def sine_input(axis: str, omega: float, amplitude: float, dt: float, n: int) -> 
 
 @dataclass(frozen=True)
 class OmctCase:
-    """One OMCT run: an algorithm on a platform, one axis, one frequency."""
+    """One OMCT run: an algorithm on a platform, one axis, one frequency.
+
+    The run lasts a settling time (``max(settle_min, settle_periods`` periods``)``) then a
+    whole number of periods covering at least ``fit_min``, over which the response is
+    fitted.
+
+    Attributes
+    ----------
+    platform : str
+        Preset name or TOML file.
+    variant : Variant
+        The algorithm, its preview mode and parameter overrides.
+    axis : str
+        One of :data:`OMCT_AXES`.
+    omega : float
+        Input frequency, rad/s.
+    amplitude : float
+        Input amplitude, m/s^2 (force axes) or rad/s (rate axes).
+    perception : str
+        Perception model given to the algorithm (the OMCT itself measures the motion).
+    dt : float
+        Control step, s.
+    settle_min : float
+        Shortest settling time before the fit, s.
+    settle_periods : float
+        Settling time in periods of the input, when longer than ``settle_min``.
+    fit_min : float
+        Shortest fitting window, s (rounded up to whole periods).
+    """
 
     platform: str
     variant: Variant
@@ -131,18 +183,59 @@ class OmctCase:
     fit_min: float = 3.0
 
     def failed(self, reason: str) -> dict[str, Any]:
-        """The record of a run whose worker died."""
+        """The record of a run whose worker died.
+
+        Parameters
+        ----------
+        reason : str
+            What happened, for the report.
+
+        Returns
+        -------
+        dict
+            An ``error`` record of this case (see :meth:`record`).
+        """
         return self.record("error", reason)
 
     def record(self, status: str, reason: str = "", **kw: Any) -> dict[str, Any]:
-        """A result record of this case."""
+        """A result record of this case.
+
+        Parameters
+        ----------
+        status : {"ok", "n/a", "error"}
+            The outcome (``n/a``: the algorithm does not apply to the platform or input).
+        reason : str
+            Why, when not ``ok``.
+        **kw
+            More fields of the record (``responses``, ``violations``, ...).
+
+        Returns
+        -------
+        dict
+            The case's platform, variant label, axis, frequency (rad/s) and amplitude, the
+            status and reason, and ``kw``.
+        """
         return {"platform": self.platform, "variant": self.variant.label, "axis": self.axis,
                 "omega": self.omega, "amplitude": self.amplitude, "status": status,
                 "reason": reason, **kw}
 
 
 def run_omct_case(case: OmctCase) -> dict[str, Any]:
-    """Run one OMCT case; never raises (status ``ok``, ``n/a`` or ``error``)."""
+    """Run one OMCT case in the harness and fit its responses; never raises.
+
+    Parameters
+    ----------
+    case : OmctCase
+        The run.
+
+    Returns
+    -------
+    dict
+        Its record (:meth:`OmctCase.record`): status ``ok``, ``n/a`` (the algorithm does not
+        apply) or ``error``; when ``ok``, ``responses`` by name with the gain (output per
+        input; see ``RESPONSE_UNITS``), phase (deg), offset, fit residual and whether it is
+        flagged nonlinear, and the violation and clamp counts.
+    """
     from ..cueing import make_algorithm
     from ..cueing.base import ConfigError
     from ..harness import simulate
@@ -191,6 +284,7 @@ class OmctConfig:
     Attributes
     ----------
     platforms, algorithms : list of str
+        Platform presets or TOML files, and algorithm registry names.
     previews : list of str
         Preview modes for algorithms that use one (default ``hold``: real time).
     axes : list of str
@@ -199,6 +293,12 @@ class OmctConfig:
         rad/s (default :data:`OMCT_FREQUENCIES`).
     amplitudes : dict
         Per axis, SI (m/s^2 or rad/s).
+    perception : str
+        Perception model given to the algorithms.
+    dt : float
+        Control step, s.
+    settle_min, settle_periods, fit_min : float
+        The run's timing (see :class:`OmctCase`): s, periods, s.
     """
 
     platforms: list[str]
@@ -216,9 +316,26 @@ class OmctConfig:
 
     @classmethod
     def for_suite(cls, suite: Any, full: bool = False) -> OmctConfig:
-        """The OMCT of a fidelity suite's platforms and algorithms (``neutral`` left out: it
-        has no response), with the real-time preview ``hold`` only unless the suite asks for
-        fewer."""
+        """The OMCT of a fidelity suite's platforms and algorithms.
+
+        ``neutral`` is left out (it has no response), and so is the offline design (not a
+        causal filter to excite); a suite that names no platform gets the reference hexapod
+        only. The preview is the real-time ``hold`` if the suite has it, else the suite's
+        first.
+
+        Parameters
+        ----------
+        suite : FidelitySuite
+            The fidelity suite (its platforms, algorithms, previews, perception and dt).
+        full : bool
+            Whether the suite is the full one. Unused: the OMCT's cover is the same either
+            way; the argument matches :meth:`~mpc_cueing.bench.speed.SpeedConfig.for_suite`.
+
+        Returns
+        -------
+        OmctConfig
+            The configuration.
+        """
         from .fidelity import _available
 
         # the full suite's OMCT: the reference hexapod (its cost is ~30,000 steps per axis and
@@ -255,10 +372,24 @@ def _omct_cost(case: OmctCase) -> float:
 
 
 def run_omct(cfg: OmctConfig, jobs: int = 2, progress: bool | None = None) -> dict[str, Any]:
-    """Run the OMCT; returns ``{"config", "results", "curves", "wall_s", "machine"}``.
+    """Run the OMCT on the sweep engine.
 
-    ``curves[platform][variant][response]`` holds the frequencies, gains, phases (deg, unwrapped
-    over frequency) and residuals of each response.
+    Parameters
+    ----------
+    cfg : OmctConfig
+        What to cover.
+    jobs : int
+        Worker processes when no engine is open (see
+        :func:`~mpc_cueing.bench.runner.run_cases`).
+    progress : bool, optional
+        True a tqdm bar, False nothing, None a bar on a terminal and lines otherwise.
+
+    Returns
+    -------
+    dict
+        ``config``, ``results`` (one record per case), ``curves``, ``wall_s``, ``jobs`` and
+        ``machine``. ``curves[platform][variant][response]`` holds the frequencies, gains,
+        phases (deg, unwrapped over frequency) and residuals of each response.
     """
     cases = cfg.cases()
     t0 = time.perf_counter()
@@ -396,7 +527,24 @@ def _bode_figure(platform: str, plat: dict[str, Any], path: Path, dpi: int) -> P
 
 def write_omct(doc: dict[str, Any], out_dir: str | Path, figures: bool = True,
                dpi: int = 72) -> list[Path]:
-    """Write ``omct.md``, ``omct.json`` and one Bode figure per platform."""
+    """Write ``omct.md``, ``omct.json`` and one Bode figure per platform.
+
+    Parameters
+    ----------
+    doc : dict
+        What :func:`run_omct` returned.
+    out_dir : str or Path
+        Folder to write into (created if needed); figures go to its ``figures`` folder.
+    figures : bool
+        Draw the Bode figures (needs matplotlib).
+    dpi : int
+        Resolution of the figures.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = [write_text(out / "omct.md", omct_markdown(doc)),

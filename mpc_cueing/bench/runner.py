@@ -133,6 +133,9 @@ class CaseResult:
         Wall time of the case in the worker (building included), s.
     build_s : float
         Of which building the algorithm, s.
+    extra : dict
+        More facts of the run: ``tuned`` (the shipped tuned table used, by file name);
+        ``missing`` and ``attempts`` for a case that failed on every attempt on the engine.
     """
 
     case: Case
@@ -233,10 +236,20 @@ def _vehicle(attr: str) -> Any:
 
 
 def uses_preview(algorithm: str) -> bool:
-    """Whether the algorithm registered as ``algorithm`` reads a preview of the reference.
+    """Whether a registered algorithm reads a preview of the reference.
 
     Looks for a class attribute ``uses_preview``, then a class-level ``preview_samples > 0``;
     otherwise only the receding-horizon MPC (``mpc``) is taken to use one.
+
+    Parameters
+    ----------
+    algorithm : str
+        Registry name; an unknown name is taken to use none unless it is ``mpc``.
+
+    Returns
+    -------
+    bool
+        True if the benchmark should run it once per preview mode.
     """
     from ..cueing import algorithm_class
 
@@ -266,6 +279,13 @@ def tuned_overrides(algorithm: str, platform: Any) -> tuple[dict[str, Any] | Non
     ``weights.perceived[3]`` brings its whole list) are returned, so that the rest of the
     algorithm's defaults (horizon, solver settings) stay the algorithm's own.
 
+    Parameters
+    ----------
+    algorithm : str
+        Registry name of the algorithm.
+    platform : Platform
+        The platform the table must match.
+
     Returns
     -------
     (dict or None, str or None)
@@ -283,8 +303,21 @@ def tuned_overrides(algorithm: str, platform: Any) -> tuple[dict[str, Any] | Non
 
 
 def searched_overrides(doc: dict[str, Any]) -> dict[str, Any] | None:
-    """The parameters of a tuned-gains document (``mpc-cueing tune``'s output) that its tuning
-    searched (``tuning.searched``), as a nested table; None when it has none."""
+    """The parameters of a tuned-gains document that its tuning searched.
+
+    Parameters
+    ----------
+    doc : dict
+        A tuned-gains export document (``mpc-cueing tune``'s output), with ``parameters``
+        and the ``tuning.searched`` record.
+
+    Returns
+    -------
+    dict or None
+        The searched keys' values as a nested table (a list element's key brings its whole
+        list); None when there are none. A searched key absent from the parameters is
+        skipped.
+    """
     params = doc.get("parameters")
     if not isinstance(params, dict):
         return None
@@ -351,7 +384,19 @@ def simulate_case(case: Case, trajectory: Any = None) -> tuple[Any, float]:
 
 
 def run_case(case: Case) -> CaseResult:
-    """Run one case, never raising: status ``ok``, ``n/a`` or ``error``."""
+    """Run one benchmark case in the harness and compute its metrics; never raises.
+
+    Parameters
+    ----------
+    case : Case
+        The run.
+
+    Returns
+    -------
+    CaseResult
+        Status ``ok`` (with the metrics and, if asked, the trace), ``n/a`` (the algorithm
+        does not apply to the platform or the input: the reason says why) or ``error``.
+    """
     from ..cueing.base import ConfigError
     from ..platforms.base import PlatformError
     from ..signals import TrajectoryError
@@ -451,9 +496,21 @@ def run_cases(cases: Sequence[Any], jobs: int = 1, progress: bool | None = None,
 
 
 def failed_result(failure: Any) -> Any:
-    """The record of a case that failed on every attempt on the engine
-    (:class:`mpc_cueing.sweeps.TaskFailure`): status ``error``, the reason naming the case's
-    platform, row, scenario and parameters, and ``extra["missing"]``."""
+    """The record of a case that failed on every attempt on the engine.
+
+    Parameters
+    ----------
+    failure : TaskFailure
+        The engine's record (:class:`mpc_cueing.sweeps.TaskFailure`) of the case.
+
+    Returns
+    -------
+    CaseResult or dict
+        For a :class:`Case`, a :class:`CaseResult` of status ``error``, the reason naming
+        the case's platform, row, scenario and parameters, and ``extra["missing"]``; for
+        another job, its own ``failed(reason)`` record if it has one, else a plain
+        ``{"status": "error", "reason": ...}``.
+    """
     case = failure.item
     if isinstance(case, Case):
         params = case.variant.parameter_dict()

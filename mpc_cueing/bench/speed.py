@@ -75,6 +75,10 @@ class SpeedConfig:
         deviation of the reference from rest.
     routes : list of str, optional
         Yardstick routes (default: all of :func:`yardstick_routes`).
+    perception : str
+        Perception model given to the MPC.
+    dt : float
+        Control step, s.
     input_path : str, optional
         A trajectory CSV to use instead of ``scenario``.
     """
@@ -94,8 +98,22 @@ class SpeedConfig:
 
     @classmethod
     def for_suite(cls, suite: Any, full: bool = False) -> SpeedConfig:
-        """Speed settings matching a fidelity suite's perception and step (fewer horizons and
-        QPs unless ``full``)."""
+        """Speed settings matching a fidelity suite's perception, step, input and platform.
+
+        Parameters
+        ----------
+        suite : FidelitySuite
+            The fidelity suite; its first platform, if it names any, becomes the reference
+            platform, and its input file, if any, the input.
+        full : bool
+            Keep the full sweep; otherwise fewer horizons (1 and 3 s), fewer recorded QPs
+            and a shorter input.
+
+        Returns
+        -------
+        SpeedConfig
+            The settings.
+        """
         cfg = cls(perception=suite.perception, dt=suite.dt, input_path=suite.input_path)
         if suite.input_path:
             cfg.scenario = Path(suite.input_path).stem
@@ -115,6 +133,7 @@ class QPRecorder:
     Parameters
     ----------
     inner : QPSolver
+        The MPC's backend, already set up, that every call is passed to.
     P : ndarray
         The Hessian at setup (replaced by an update before the window; an update inside the
         window ends the window, so every recorded QP has the same ``P``).
@@ -142,11 +161,34 @@ class QPRecorder:
         self.records: list[dict[str, Any]] = []
 
     def setup(self, *args: Any, **kw: Any) -> None:  # pragma: no cover - not re-setup
+        """Pass a setup through (the MPC sets its solver up before it is wrapped).
+
+        Parameters
+        ----------
+        *args, **kw
+            The arguments of :meth:`~mpc_cueing.qp.base.QPSolver.setup`.
+        """
         self.inner.setup(*args, **kw)
 
     def update(self, q: np.ndarray | None = None, l: np.ndarray | None = None,
                u: np.ndarray | None = None, A: np.ndarray | None = None,
                P: np.ndarray | None = None) -> None:
+        """Keep a copy of the new data and pass the update through, timed.
+
+        A new ``P`` before the window replaces the recorded Hessian; one inside the window
+        ends the window (every recorded QP has the same ``P``).
+
+        Parameters
+        ----------
+        q : ndarray, shape (n,), optional
+            New linear cost.
+        l, u : ndarray, shape (m,), optional
+            New row bounds.
+        A : ndarray, shape (m, n), optional
+            New constraint values (dense, on the setup's structure).
+        P : ndarray, shape (n, n), optional
+            New Hessian values.
+        """
         if P is not None:
             # the yardsticks solve every recorded QP with one P: a new P (the MPC relinearised
             # about the yaw) before the window replaces it, one inside the window ends it
@@ -169,9 +211,28 @@ class QPRecorder:
         self._update_cpu_ms = (time.thread_time() - c0) * 1e3
 
     def warm_start(self, x: np.ndarray, y: np.ndarray | None = None) -> None:
+        """Pass a warm start through.
+
+        Parameters
+        ----------
+        x : ndarray, shape (n,)
+            Primal point.
+        y : ndarray, shape (m,), optional
+            Row multipliers (OSQP's sign).
+        """
         self.inner.warm_start(x, y)
 
     def solve(self) -> Any:
+        """Solve with the wrapped solver, timed; inside the window, record the QP.
+
+        A record holds ``q``, ``l``, ``u``, ``A``, the wall and thread-CPU times of the
+        solve and of the update before it (ms), the iterations, status and solution.
+
+        Returns
+        -------
+        QPResult
+            The wrapped solver's result, unchanged.
+        """
         t0, c0 = time.perf_counter(), time.thread_time()
         res = self.inner.solve()
         ms = (time.perf_counter() - t0) * 1e3
@@ -204,9 +265,21 @@ def _mpc_defaults() -> dict[str, Any]:
 
 
 def horizon_parameters(horizon: float) -> dict[str, Any]:
-    """MPC parameter overrides for a horizon of ``horizon`` s at the default move-block
-    density: the default number of blocks scaled by ``horizon / default horizon`` (at least
-    one), the other block settings (e.g. the first block's length) unchanged."""
+    """MPC parameter overrides for a horizon length at the default move-block density.
+
+    The default number of blocks is scaled by ``horizon / default horizon`` (at least
+    one); the other block settings (e.g. the first block's length) are unchanged.
+
+    Parameters
+    ----------
+    horizon : float
+        Horizon length, s.
+
+    Returns
+    -------
+    dict
+        ``horizon`` and, when the MPC's defaults are known, ``n_blocks``.
+    """
     d = _mpc_defaults()
     out: dict[str, Any] = {"horizon": float(horizon)}
     h0, nb0 = d.get("horizon"), d.get("n_blocks")
@@ -546,11 +619,26 @@ def run_yardsticks(alg: Any, rec: QPRecorder, routes: list[str] | None = None,
     alg : MPCCueing
         The controller that solved them (for the first move and the limits).
     rec : QPRecorder
+        The recorder of the run, with its recorded QPs (the first one is each route's
+        untimed warm-up).
     routes : list of str, optional
         Names of :func:`yardstick_routes` (default: all).
+    progress : bool, optional
+        A tqdm bar over the routes when true.
     budget_s : float
         A route stops after this much solving time (having solved at least ``min_qps``); its
         ratios are over the QPs it solved, each against the baseline of the same QP.
+    min_qps : int
+        QPs a route solves before the budget may stop it.
+
+    Returns
+    -------
+    dict
+        The problem's size, the in-run baseline's times (ms) and per route its status
+        (``ok``, ``skipped`` with the reason when its package or plugin is missing,
+        ``error``), wall and CPU times (ms), ratios to the baseline, first-move errors
+        (fraction of the acceleration limit) and failures; or ``status: error`` when too
+        few QPs were recorded.
     """
     records = rec.records
     if not records:
@@ -668,8 +756,24 @@ def _stats(v: Any, nan_ok: bool = False, steps: bool = False) -> dict[str, Any]:
 
 # ---------------------------------------------------------------------- the suite
 def run_speed(cfg: SpeedConfig, progress: bool | None = None) -> dict[str, Any]:
-    """Run the sweeps and the yardsticks, sequentially in this process (timings must not share
-    the CPU with other runs)."""
+    """Run the sweeps and the yardsticks, sequentially in this process.
+
+    Sequential because timings must not share the CPU with other runs.
+
+    Parameters
+    ----------
+    cfg : SpeedConfig
+        What to time.
+    progress : bool, optional
+        Progress bars on stderr (default: when stderr is a terminal).
+
+    Returns
+    -------
+    dict
+        ``config``, ``machine``, the runs of the ``horizon`` sweep, the ``dofs`` comparison
+        and the other ``backends``, ``yardsticks`` (:func:`run_yardsticks`), ``skipped``
+        (what could not run, and why), the load averages at start and end and ``wall_s``.
+    """
     import sys
 
     from ..cueing import algorithm_names
@@ -960,7 +1064,24 @@ def _speed_figure(doc: dict[str, Any], path: Path, dpi: int) -> Path | None:
 
 def write_speed(doc: dict[str, Any], out_dir: str | Path, figures: bool = True,
                 dpi: int = 72) -> list[Path]:
-    """Write ``speed.md``, ``speed.json`` and ``figures/speed.png``."""
+    """Write ``speed.md``, ``speed.json`` and ``figures/speed.png``.
+
+    Parameters
+    ----------
+    doc : dict
+        What :func:`run_speed` returned.
+    out_dir : str or Path
+        Folder to write into (created if needed).
+    figures : bool
+        Draw the figure (needs matplotlib; none when there is nothing to draw).
+    dpi : int
+        Resolution of the figure.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     js = {k: v for k, v in doc.items() if k != "config"}
