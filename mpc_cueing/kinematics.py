@@ -29,21 +29,54 @@ def _c_s(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def rot_x(phi: np.ndarray | float) -> np.ndarray:
-    """Rotation about x by ``phi`` (rad): shape (3, 3), or (N, 3, 3) for an array."""
+    """Rotation matrix about the x axis (roll); positive ``phi`` turns y toward z.
+
+    Parameters
+    ----------
+    phi : float or array_like, shape (N,)
+        Angle, rad.
+
+    Returns
+    -------
+    ndarray, shape (3, 3) or (N, 3, 3)
+        ``Rx(phi)``.
+    """
     c, s = _c_s(np.asarray(phi, dtype=float))
     o, z = np.ones_like(c), np.zeros_like(c)
     return np.moveaxis(np.array([[o, z, z], [z, c, -s], [z, s, c]]), (0, 1), (-2, -1))
 
 
 def rot_y(theta: np.ndarray | float) -> np.ndarray:
-    """Rotation about y by ``theta`` (rad)."""
+    """Rotation matrix about the y axis (pitch); positive ``theta`` turns z toward x.
+
+    Parameters
+    ----------
+    theta : float or array_like, shape (N,)
+        Angle, rad.
+
+    Returns
+    -------
+    ndarray, shape (3, 3) or (N, 3, 3)
+        ``Ry(theta)``.
+    """
     c, s = _c_s(np.asarray(theta, dtype=float))
     o, z = np.ones_like(c), np.zeros_like(c)
     return np.moveaxis(np.array([[c, z, s], [z, o, z], [-s, z, c]]), (0, 1), (-2, -1))
 
 
 def rot_z(psi: np.ndarray | float) -> np.ndarray:
-    """Rotation about z by ``psi`` (rad)."""
+    """Rotation matrix about the z axis (yaw); positive ``psi`` turns x toward y.
+
+    Parameters
+    ----------
+    psi : float or array_like, shape (N,)
+        Angle, rad.
+
+    Returns
+    -------
+    ndarray, shape (3, 3) or (N, 3, 3)
+        ``Rz(psi)``.
+    """
     c, s = _c_s(np.asarray(psi, dtype=float))
     o, z = np.ones_like(c), np.zeros_like(c)
     return np.moveaxis(np.array([[c, -s, z], [s, c, z], [z, z, o]]), (0, 1), (-2, -1))
@@ -60,6 +93,7 @@ def rotation_matrix(euler: np.ndarray) -> np.ndarray:
     Returns
     -------
     ndarray, shape (3, 3) or (N, 3, 3)
+        ``R_world_from_body``: its columns are the body axes in the world frame.
     """
     e = np.asarray(euler, dtype=float)
     return rot_z(e[..., 2]) @ rot_y(e[..., 1]) @ rot_x(e[..., 0])
@@ -77,6 +111,7 @@ def rotation_and_derivatives(euler: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     Returns
     -------
     R : ndarray, shape (3, 3) or (N, 3, 3)
+        ``R_world_from_body``.
     dR : ndarray, shape (3, 3, 3) or (N, 3, 3, 3)
         ``dR[..., k, :, :] = dR / d euler_k``.
     """
@@ -125,6 +160,16 @@ def euler_rate_matrix(euler: np.ndarray) -> np.ndarray:
 
     Rows: ``p = dphi - sin(theta) dpsi``, ``q = cos(phi) dtheta + sin(phi) cos(theta) dpsi``,
     ``r = -sin(phi) dtheta + cos(phi) cos(theta) dpsi``.
+
+    Parameters
+    ----------
+    euler : array_like, shape (3,) or (N, 3)
+        Roll, pitch, yaw, rad (yaw does not enter).
+
+    Returns
+    -------
+    ndarray, shape (3, 3) or (N, 3, 3)
+        ``E``, mapping Euler-angle rates (rad/s) to body angular velocity (rad/s).
     """
     e = np.asarray(euler, dtype=float)
     cp, sp = _c_s(e[..., 0])
@@ -135,12 +180,39 @@ def euler_rate_matrix(euler: np.ndarray) -> np.ndarray:
 
 
 def euler_rates_to_body(euler: np.ndarray, euler_rate: np.ndarray) -> np.ndarray:
-    """Body angular velocity (p, q, r), rad/s, from Euler angles and their rates."""
+    """Body angular velocity (p, q, r) from Euler angles and their rates: ``E(euler) rate``.
+
+    Parameters
+    ----------
+    euler : array_like, shape (3,) or (N, 3)
+        Roll, pitch, yaw, rad.
+    euler_rate : array_like, shape (3,) or (N, 3)
+        Their time derivatives, rad/s.
+
+    Returns
+    -------
+    ndarray, shape (3,) or (N, 3)
+        Angular velocity in the body frame, rad/s.
+    """
     return np.einsum("...ij,...j->...i", euler_rate_matrix(euler), np.asarray(euler_rate, float))
 
 
 def body_to_euler_rates(euler: np.ndarray, omega: np.ndarray) -> np.ndarray:
     """Euler-angle rates from body angular velocity (singular at pitch = +-90 deg).
+
+    The inverse of :func:`euler_rates_to_body`.
+
+    Parameters
+    ----------
+    euler : array_like, shape (3,) or (N, 3)
+        Roll, pitch, yaw, rad.
+    omega : array_like, shape (3,) or (N, 3)
+        Angular velocity in the body frame, rad/s.
+
+    Returns
+    -------
+    ndarray, shape (3,) or (N, 3)
+        ``(droll, dpitch, dyaw)``, rad/s.
 
     Raises
     ------
@@ -156,7 +228,22 @@ def body_to_euler_rates(euler: np.ndarray, omega: np.ndarray) -> np.ndarray:
 
 def body_angular_acceleration(euler: np.ndarray, euler_rate: np.ndarray,
                               euler_acc: np.ndarray) -> np.ndarray:
-    """Body angular acceleration ``d/dt (E(euler) euler_rate)``, rad/s^2."""
+    """Body angular acceleration ``d/dt (E(euler) euler_rate)``.
+
+    Parameters
+    ----------
+    euler : array_like, shape (3,) or (N, 3)
+        Roll, pitch, yaw, rad.
+    euler_rate : array_like, shape (3,) or (N, 3)
+        Their first time derivatives, rad/s.
+    euler_acc : array_like, shape (3,) or (N, 3)
+        Their second time derivatives, rad/s^2.
+
+    Returns
+    -------
+    ndarray, shape (3,) or (N, 3)
+        Angular acceleration in the body frame, rad/s^2.
+    """
     e = np.asarray(euler, dtype=float)
     de = np.asarray(euler_rate, dtype=float)
     dde = np.asarray(euler_acc, dtype=float)
@@ -178,7 +265,18 @@ def body_angular_acceleration(euler: np.ndarray, euler_rate: np.ndarray,
 def specific_force_at_rest(euler: np.ndarray) -> np.ndarray:
     """Specific force of a still platform tilted by ``euler``: ``R^T (0, 0, g)``.
 
-    Equals ``(-g sin(theta), g sin(phi) cos(theta), g cos(phi) cos(theta))``.
+    Equals ``(-g sin(theta), g sin(phi) cos(theta), g cos(phi) cos(theta))``: the tilt a
+    washout uses to give a sustained specific-force cue.
+
+    Parameters
+    ----------
+    euler : array_like, shape (3,) or (N, 3)
+        Roll, pitch, yaw, rad (yaw does not enter).
+
+    Returns
+    -------
+    ndarray, shape (3,) or (N, 3)
+        Specific force in the body frame, m/s^2.
     """
     r = rotation_matrix(euler)
     return G * np.swapaxes(r, -1, -2)[..., :, 2]

@@ -34,12 +34,8 @@ import mpc_cueing
 # module name; ``mpc_cueing.qp*`` stands for the module and everything under it.
 PENDING = {
     "mpc_cueing.harness",
-    "mpc_cueing.kinematics",
     "mpc_cueing.metrics",
     "mpc_cueing.platforms*",
-    "mpc_cueing.cueing.classical",
-    "mpc_cueing.cueing.filters",
-    "mpc_cueing.cueing.simple",
     "mpc_cueing.cueing.papers*",
     "mpc_cueing.cueing.mpc*",
     "mpc_cueing.bench.fidelity",

@@ -113,8 +113,29 @@ def check_number(params: Mapping[str, Any], table: str, key: str, *, positive: b
 
     Parameters
     ----------
+    params : mapping
+        The algorithm's parameter tables (nested, SI).
+    table : str
+        The table's name (``x``, ``tilt``, ...); empty for a top-level key.
+    key : str
+        The parameter's name in the table.
     positive, nonnegative : bool
         Require ``> 0`` or ``>= 0``.
+    where : str
+        Prefix of the error message (the algorithm's name), if any.
+
+    Returns
+    -------
+    float
+        The value.
+
+    Raises
+    ------
+    ConfigError
+        If the value is not a finite number (a bool is not one), or fails ``positive`` or
+        ``nonnegative``.
+    KeyError
+        If the table or key is absent.
     """
     value = params[table][key] if table else params[key]
     dotted = f"{table}.{key}" if table else key
@@ -359,6 +380,17 @@ class TiltLimiter:
     and new rates times ``dt``: angle, rate and acceleration are one trajectory (what the
     platform can perform), and the angle stays in ``+-angle_limit``. ``rate_limit = 0``,
     ``angle_limit = 0`` or ``accel_limit = inf`` mean no such limit.
+
+    Parameters
+    ----------
+    rate_limit : float
+        Largest tilt rate, rad/s (0: none).
+    angle_limit : float
+        Largest tilt angle, rad (0: none, then pi/2 bounds it).
+    dt : float
+        Control step, s.
+    accel_limit : float
+        Largest tilt acceleration, rad/s^2 (inf or 0: none).
     """
 
     __slots__ = ("vmax", "amax", "acc", "dt", "follow", "angle", "rate", "target")
@@ -375,12 +407,37 @@ class TiltLimiter:
         self.target: float | None = None
 
     def reset(self, angle: float, rate: float = 0.0) -> None:
+        """Start from an angle and rate (each clipped into its limit), with no target yet.
+
+        Parameters
+        ----------
+        angle : float
+            Tilt angle, rad.
+        rate : float
+            Tilt rate, rad/s.
+        """
         self.angle = min(max(angle, -self.amax), self.amax)
         self.rate = min(max(rate, -self.vmax), self.vmax)
         self.target = None
 
     def step(self, target: float) -> tuple[float, float, float]:
-        """(angle, rate, acceleration) after one step toward ``target`` (rad)."""
+        """One step toward a target angle, inside the limits.
+
+        Parameters
+        ----------
+        target : float
+            The tilt angle wanted, rad (clipped into the angle limit); its change from the
+            previous step's target is followed as a rate.
+
+        Returns
+        -------
+        angle : float
+            The new angle, rad.
+        rate : float
+            The new rate, rad/s.
+        acceleration : float
+            The constant acceleration over the step, rad/s^2.
+        """
         dt = self.dt
         target = min(max(target, -self.amax), self.amax)
         ff = 0.0 if self.target is None else (target - self.target) / dt

@@ -90,6 +90,17 @@ def overdamped_peak(zeta: float) -> float:
     ``xi = exp[zeta / sqrt(zeta^2 - 1) * ln(zeta - sqrt(zeta^2 - 1))]`` for ``zeta > 1``, and
     its limit ``1 / e`` at ``zeta = 1`` (critical damping). 0.2186 at ``zeta = 2``.
 
+    Parameters
+    ----------
+    zeta : float
+        Damping ratio, >= 1.
+
+    Returns
+    -------
+    float
+        The peak ``xi``, in units of the natural frequency (the peak of ``w^2 / (s^2 + 2
+        zeta w s + w^2)``'s impulse response is ``xi w``).
+
     Raises
     ------
     ValueError
@@ -127,10 +138,13 @@ class StateSpaceFilter:
     Parameters
     ----------
     a : array_like, shape (n, n)
+        Continuous state matrix.
     b : array_like, shape (n,)
+        Continuous input vector.
     c : array_like, shape (m, n)
         One row per output.
     d : array_like, shape (m,)
+        Feed-through of the input to each output.
     dt : float
         Control step, s.
     outputs : sequence of str
@@ -144,6 +158,12 @@ class StateSpaceFilter:
         The discrete state matrices.
     x : ndarray, shape (n,)
         Current state (continuous states at the last sample instant).
+
+    Raises
+    ------
+    ValueError
+        If the output names do not match the rows of ``c`` and ``d``, or ``dt`` is not
+        positive.
     """
 
     def __init__(self, a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, dt: float,
@@ -169,9 +189,27 @@ class StateSpaceFilter:
 
     @property
     def n_states(self) -> int:
+        """Number of states ``n``."""
         return int(self.a.shape[0])
 
     def output_index(self, name: str) -> int:
+        """The row of a named output.
+
+        Parameters
+        ----------
+        name : str
+            One of :attr:`outputs`.
+
+        Returns
+        -------
+        int
+            Its index.
+
+        Raises
+        ------
+        ValueError
+            If the block has no such output.
+        """
         try:
             return self.outputs.index(name)
         except ValueError:
@@ -179,8 +217,18 @@ class StateSpaceFilter:
                              f"{', '.join(self.outputs)}") from None
 
     def steady_state(self, u0: float) -> np.ndarray:
-        """Continuous steady state under a constant input ``u0`` (``A x = -B u0``); zeros if
-        ``A`` is singular (a block with an integrator has none)."""
+        """Continuous steady state under a constant input: ``A x = -B u0``.
+
+        Parameters
+        ----------
+        u0 : float
+            The constant input, in the block's input unit.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            The state; zeros if ``A`` is singular (a block with an integrator has none).
+        """
         if u0 == 0.0:
             return np.zeros(self.n_states)
         if abs(np.linalg.det(self.a)) < 1e-300 or np.linalg.cond(self.a) > 1e14:
@@ -188,19 +236,47 @@ class StateSpaceFilter:
         return np.linalg.solve(self.a, -self.b * float(u0))
 
     def reset(self, u0: float = 0.0) -> None:
-        """Start in trim for the constant input ``u0`` (see :meth:`steady_state`)."""
+        """Start in trim for a constant input (see :meth:`steady_state`).
+
+        Parameters
+        ----------
+        u0 : float
+            The input the run starts with.
+        """
         self.x = self.steady_state(u0)
 
     def step(self, u: float) -> np.ndarray:
-        """Advance one step with the held input ``u``; the outputs at the end of the step,
-        shape (m,), in :attr:`outputs` order."""
+        """Advance one step with the input held over it.
+
+        Parameters
+        ----------
+        u : float
+            The input of this step.
+
+        Returns
+        -------
+        ndarray, shape (m,)
+            The outputs at the end of the step, in :attr:`outputs` order.
+        """
         y = self.cad @ self.x + self.dd * u
         self.x = self.ad @ self.x + self.bd * u
         return y
 
     def simulate(self, u: np.ndarray, u0: float | None = None) -> np.ndarray:
-        """Outputs (N, m) for an input sequence, from trim at ``u0`` (default ``u[0]``);
-        leaves the filter's state untouched."""
+        """The outputs for a whole input sequence, from trim; the filter's state is kept.
+
+        Parameters
+        ----------
+        u : array_like, shape (N,)
+            The inputs, one per step.
+        u0 : float, optional
+            The trim input (default ``u[0]``).
+
+        Returns
+        -------
+        ndarray, shape (N, m)
+            The outputs of every step.
+        """
         saved = self.x.copy()
         u = np.asarray(u, dtype=float)
         self.reset(float(u[0]) if u0 is None else u0)
@@ -212,8 +288,21 @@ class StateSpaceFilter:
 
     # ------------------------------------------------------------------ coefficients
     def tf(self, output: str | int = 0) -> tuple[np.ndarray, np.ndarray]:
-        """Discrete transfer function ``(b, a)`` of one output, in powers of ``z^-1``
-        (``a[0] = 1``): ``H(z) = z C (zI - Ad)^-1 Bd + D`` (see the module docstring)."""
+        """Discrete transfer function of one output: ``H(z) = z C (zI - Ad)^-1 Bd + D``.
+
+        See the module docstring for the timing.
+
+        Parameters
+        ----------
+        output : str or int
+            The output, by name or index.
+
+        Returns
+        -------
+        b, a : ndarray
+            Numerator and denominator in powers of ``z^-1``, ``a[0] = 1`` (the
+            :mod:`scipy.signal` layout); round-off coefficients set to zero.
+        """
         j = output if isinstance(output, int) else self.output_index(output)
         num, den = _ss2tf(self.ad, self.bd, self.cad[j], self.dd[j])
         num = _clean(np.atleast_1d(np.squeeze(num)))
@@ -221,15 +310,37 @@ class StateSpaceFilter:
         return num / den[0], den / den[0]
 
     def sos(self, output: str | int = 0) -> np.ndarray:
-        """Second-order sections ``(n_sections, 6)`` of one output's discrete transfer
-        function (scipy ``sos`` layout ``[b0, b1, b2, 1, a1, a2]``), for the C exporter."""
+        """Second-order sections of one output's discrete transfer function (C exporter).
+
+        Parameters
+        ----------
+        output : str or int
+            The output, by name or index.
+
+        Returns
+        -------
+        ndarray, shape (n_sections, 6)
+            scipy's ``sos`` layout, rows ``[b0, b1, b2, 1, a1, a2]``; one zero section for
+            an output that is identically zero.
+        """
         b, a = self.tf(output)
         if not np.any(b):
             return np.array([[0.0, 0.0, 0.0, 1.0, 0.0, 0.0]])
         return signal.tf2sos(b, a)
 
     def continuous_tf(self, output: str | int = 0) -> tuple[np.ndarray, np.ndarray]:
-        """The continuous transfer function ``(num, den)`` of one output (powers of ``s``)."""
+        """The continuous transfer function of one output.
+
+        Parameters
+        ----------
+        output : str or int
+            The output, by name or index.
+
+        Returns
+        -------
+        num, den : ndarray
+            Numerator and denominator in powers of ``s``, highest first.
+        """
         j = output if isinstance(output, int) else self.output_index(output)
         num, den = _ss2tf(self.a, self.b, self.c[j], self.d[j])
         return _clean(np.atleast_1d(np.squeeze(num))), _clean(np.atleast_1d(np.squeeze(den)))
@@ -262,6 +373,13 @@ def translational_washout(scale: float, omega: float, zeta: float, omega_b: floa
         Break frequency of the extra first-order high-pass, rad/s (0: none).
     dt : float
         Control step, s.
+    label : str
+        What the block is, for messages and the exporter.
+
+    Returns
+    -------
+    StateSpaceFilter
+        The block, input in m/s^2.
     """
     k, w, z, wb = float(scale), float(omega), float(zeta), float(omega_b)
     if wb > 0:
@@ -282,6 +400,22 @@ def tilt_low_pass(omega: float, zeta: float, dt: float,
     """Unit-gain 2nd-order low-pass ``w^2 / (s^2 + 2 zeta w s + w^2)``.
 
     States ``(y, y')``; outputs ``value`` (the input's unit) and ``rate`` (per s).
+
+    Parameters
+    ----------
+    omega : float
+        Natural frequency, rad/s.
+    zeta : float
+        Damping ratio.
+    dt : float
+        Control step, s.
+    label : str
+        What the block is, for messages and the exporter.
+
+    Returns
+    -------
+    StateSpaceFilter
+        The block.
     """
     w, z = float(omega), float(zeta)
     a = np.array([[0.0, 1.0], [-w * w, -2 * z * w]])
@@ -307,6 +441,22 @@ def rotational_washout(scale: float, omega: float, dt: float,
     States: the angle (rad) and the lagged rate input (rad/s). Outputs ``angle`` (rad),
     ``rate`` (rad/s) and ``acceleration`` (rad/s^2), the exact derivatives at the end of the
     hold interval.
+
+    Parameters
+    ----------
+    scale : float
+        ``k``, dimensionless.
+    omega : float
+        Break frequency of the high-pass ``w``, rad/s (0: none, a plain integrator).
+    dt : float
+        Control step, s (the lag is ``2 dt``).
+    label : str
+        What the block is, for messages and the exporter.
+
+    Returns
+    -------
+    StateSpaceFilter
+        The block, input in rad/s.
     """
     k, w = float(scale), float(omega)
     tau = 2.0 * float(dt)
@@ -319,8 +469,28 @@ def rotational_washout(scale: float, omega: float, dt: float,
 
 def from_transfer_function(num: Sequence[float], den: Sequence[float], dt: float,
                            label: str = "filter") -> StateSpaceFilter:
-    """A block from a proper continuous transfer function ``num(s) / den(s)`` (highest power
-    first). Outputs ``y``, and ``dy`` (its derivative) when the function is strictly proper."""
+    """A block from a proper continuous transfer function ``num(s) / den(s)``.
+
+    Parameters
+    ----------
+    num, den : sequence of float
+        Numerator and denominator coefficients in powers of ``s``, highest first.
+    dt : float
+        Control step, s.
+    label : str
+        What the block is, for messages and the exporter.
+
+    Returns
+    -------
+    StateSpaceFilter
+        The block: output ``y``, and ``dy`` (its derivative) when the function is strictly
+        proper.
+
+    Raises
+    ------
+    ValueError
+        If the function is improper (numerator degree above the denominator's).
+    """
     num = np.atleast_1d(np.asarray(num, dtype=float))
     den = np.atleast_1d(np.asarray(den, dtype=float))
     num = np.trim_zeros(num, "f") if np.any(num) else np.zeros(1)
@@ -349,6 +519,11 @@ class FilterBank:
     ----------
     filters : sequence of StateSpaceFilter
         All at the same ``dt``.
+
+    Raises
+    ------
+    ValueError
+        If there is no filter, or they are at different ``dt``.
     """
 
     def __init__(self, filters: Sequence[StateSpaceFilter]) -> None:
@@ -381,12 +556,30 @@ class FilterBank:
         self.x = np.zeros(n)
 
     def reset(self, u0: Sequence[float]) -> None:
-        """Every block in trim for its constant input ``u0[i]``."""
+        """Put every block in trim for its constant input.
+
+        Parameters
+        ----------
+        u0 : sequence of float
+            One input per block, in block order.
+        """
         for f, s, u in zip(self.filters, self._state_slices, u0, strict=True):
             self.x[s] = f.steady_state(float(u))
 
     def step(self, u: np.ndarray) -> np.ndarray:
-        """One step with inputs ``u`` (one per block); all outputs, concatenated."""
+        """Advance every block one step.
+
+        Parameters
+        ----------
+        u : ndarray, shape (n_blocks,)
+            One input per block, held over the step.
+
+        Returns
+        -------
+        ndarray
+            Every block's outputs at the end of the step, concatenated (see
+            :attr:`slices`).
+        """
         y = self.cad @ self.x + self.dd @ u
         self.x = self.ad @ self.x + self.bd @ u
         return y
@@ -419,7 +612,15 @@ class PathFollower:
         self.reset(np.zeros(self.n), np.zeros(self.n))
 
     def reset(self, pose: np.ndarray, velocity: np.ndarray | None = None) -> None:
-        """Start at ``pose`` with ``velocity`` (default at rest), the signal there."""
+        """Start at a pose and velocity, with the signal taken to be there.
+
+        Parameters
+        ----------
+        pose : ndarray, shape (n,)
+            The start (m, rad for poses).
+        velocity : ndarray, shape (n,), optional
+            Its velocity (default at rest).
+        """
         self.p = np.array(pose, dtype=float).reshape(self.n)
         self.v = (np.zeros(self.n) if velocity is None
                   else np.array(velocity, dtype=float).reshape(self.n))
@@ -427,7 +628,18 @@ class PathFollower:
         self._target_vel = self.v.copy()
 
     def step(self, target: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(pose, velocity, acceleration) after one step toward the signal's new sample."""
+        """One step toward the signal's new sample.
+
+        Parameters
+        ----------
+        target : ndarray, shape (n,)
+            The signal's sample of this step.
+
+        Returns
+        -------
+        pose, velocity, acceleration : ndarray, shape (n,)
+            The path at the end of the step; the acceleration is constant over it.
+        """
         from ..platforms.safety import integrate, tracking_acceleration
 
         dt = self.dt

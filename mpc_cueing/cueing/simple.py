@@ -36,9 +36,19 @@ class Replay(CueingAlgorithm):
 
     Parameters
     ----------
+    platform : Platform
+        The platform the poses are for.
+    dt : float
+        Control step, s (the rows' spacing).
     poses, velocities, accelerations : ndarray, shape (N, 6)
         Pose relative to neutral (m, rad) and its first and second time derivatives. Past the
-        last row the last pose is held at rest.
+        last row the last pose is held at rest. Without velocities or accelerations they are
+        the numerical derivatives (``numpy.gradient``) of the poses or velocities.
+
+    Raises
+    ------
+    ConfigError
+        If an array is not of shape (N, 6).
     """
 
     name = "replay"
