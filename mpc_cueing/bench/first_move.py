@@ -130,6 +130,8 @@ def exact_on_active_set(qp: dict[str, np.ndarray], x: np.ndarray,
     Returns
     -------
     ndarray, shape (n,), or None
+        The exact minimiser on that active set, or None when the set fails the optimality
+        check.
     """
     P, q, A, l, u = qp["P"], qp["q"], qp["A"], qp["l"], qp["u"]
     ax = A @ x

@@ -76,6 +76,7 @@ class Case:
     platform : str
         Preset name or TOML path (:func:`mpc_cueing.platforms.load_platform`).
     variant : Variant
+        The algorithm as a row of the tables (name, preview mode, overrides).
     scenario : str
         Scenario name (:func:`mpc_cueing.vehicle.make_scenario`) or, with ``input_path``, the
         label of the user's file.
@@ -121,6 +122,7 @@ class CaseResult:
     Attributes
     ----------
     case : Case
+        The run this is the result of.
     status : str
         ``ok``, ``n/a`` (the algorithm does not apply: the reason says why) or ``error``.
     reason : str
@@ -185,6 +187,8 @@ def load_trajectory(scenario: str, dt: float, input_path: str | None = None,
     Returns
     -------
     Trajectory
+        The input at the head (specific force, m/s^2, and angular velocity, rad/s, body
+        frame), cut as asked; shared with later calls of the same arguments.
     """
     key = (scenario, dt, input_path, max_duration, window)
     if key in _TRAJ_CACHE:

@@ -341,6 +341,7 @@ def classical_defaults(platform: Platform, *, tuned: bool = True) -> dict[str, A
     Parameters
     ----------
     platform : Platform
+        The platform whose DOF and actuator limits the design is derived from.
     tuned : bool
         Merge the tuned table of package data ``mpc_cueing/tuned/<name>-classical.json`` over
         the derived one when it exists.
@@ -508,6 +509,7 @@ class ClassicalWashout(CueingAlgorithm):
     Parameters
     ----------
     platform : Platform
+        The platform the washout drives (its DOFs and limits set the defaults).
     dt : float
         Control step, s.
     perception : PerceptionModel, optional

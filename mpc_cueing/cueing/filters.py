@@ -68,9 +68,18 @@ def zoh(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
     Parameters
     ----------
     a : ndarray, shape (n, n)
+        Continuous state matrix.
     b : ndarray, shape (n,) or (n, m)
+        Continuous input matrix.
     dt : float
         Sample time, s.
+
+    Returns
+    -------
+    Ad : ndarray, shape (n, n)
+        ``expm(A dt)``.
+    Bd : ndarray, shape of ``b``
+        ``int_0^dt expm(A s) ds B``.
     """
     a = np.atleast_2d(np.asarray(a, dtype=float))
     b = np.asarray(b, dtype=float)

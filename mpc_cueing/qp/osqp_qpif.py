@@ -45,11 +45,15 @@ class OSQPSettings(BackendSettings):
         ``"none"``: OSQP's answer as it is.
     time_limit : float
         Wall-clock limit of a solve, s (0: none): OSQP's own, checked every iteration.
-    rho, sigma, alpha, scaling, adaptive_rho, adaptive_rho_interval, check_termination,
-    polishing, warm_starting :
-        OSQP's. ``adaptive_rho_interval`` 10 re-estimates rho often enough for a solve of
-        tens of iterations; ``polishing`` stays off (its criterion is smaller residuals, not
-        the optimality conditions; the DAQP finish is exact).
+    rho, sigma, alpha : float
+        OSQP's ADMM penalty parameter, regularisation and relaxation factor.
+    scaling, adaptive_rho_interval, check_termination : int
+        OSQP's scaling iterations, rho update interval and termination check interval.
+        ``adaptive_rho_interval`` 10 re-estimates rho often enough for a solve of tens of
+        iterations.
+    adaptive_rho, polishing, warm_starting : bool
+        OSQP's. ``polishing`` stays off (its criterion is smaller residuals, not the
+        optimality conditions; the DAQP finish is exact).
     """
 
     backend = "osqp"

@@ -25,6 +25,7 @@ class PIQPSettings(BackendSettings):
     eps_abs, eps_rel : float
         Residual tolerances (tight: the reference).
     max_iter : int
+        Iteration cap of a solve.
     dense : bool
         The dense KKT solver instead of the sparse one.
     eps_primal_inf, eps_dual_inf : float

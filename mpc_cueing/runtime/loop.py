@@ -140,18 +140,32 @@ class Runtime:
     algorithm : CueingAlgorithm
         Built for ``platform`` at the loop's step ``algorithm.dt``.
     platform : Platform
+        The rig; its safety projection bounds every command, and its actuator model
+        (``options.actuator``) turns the safe command into the achieved state.
     receiver : UdpReceiver
         Telemetry in.
     parser : TelemetryParser
+        Decodes the telemetry datagrams (its format) into samples in the toolkit's frames.
     sender : UdpSender or SerialSender
         Set-points out.
     send_format : str
         One of :data:`~mpc_cueing.runtime.setpoints.SETPOINT_FORMATS`.
     recorder : Recorder, optional
+        Writes one CSV row per cycle; closed when the run ends.
     control : UdpReceiver, optional
         The local control socket.
-    options : RuntimeOptions
+    options : RuntimeOptions, optional
+        The loop's settings (default :class:`RuntimeOptions`).
     gate : InputGate, optional
+        The input checks (default an :class:`~mpc_cueing.runtime.telemetry.InputGate` with
+        its defaults).
+
+    Raises
+    ------
+    ValueError
+        If ``send_format`` is not a set-point format.
+    PlatformError
+        If ``options.actuator`` is not one of the platform's actuator models.
     """
 
     def __init__(self, algorithm: CueingAlgorithm, platform: Platform, receiver: UdpReceiver,

@@ -173,6 +173,9 @@ def current_engine() -> Engine | None:
 class Engine:
     """Serial, local-cluster or remote-cluster execution of independent items.
 
+    Use as a context manager (``with Engine(workers=2) as eng: eng.map(...)``); the cluster is
+    started on entry and shut down on exit (a remote cluster is only disconnected from).
+
     Parameters
     ----------
     workers : int
@@ -183,9 +186,6 @@ class Engine:
         (``*.json``).
     announce : bool
         Print the cluster and its dashboard address (when it has one) on stderr.
-
-    Use as a context manager (``with Engine(workers=2) as eng: eng.map(...)``); the cluster is
-    started on entry and shut down on exit (a remote cluster is only disconnected from).
 
     Raises
     ------

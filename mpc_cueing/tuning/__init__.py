@@ -332,6 +332,7 @@ def tune_algorithm(algorithm: str, platform: Any, scenarios: Sequence[str] | Non
     scenarios : sequence of str, optional
         Scenario names or CSV files (default :data:`TRAINING_SCENARIOS`).
     perception : str or PerceptionModel
+        Perception model (name or instance) applied to vehicle and simulator alike.
     dt : float
         Control step, s.
     duration : float, optional

@@ -486,9 +486,13 @@ class TuneResult:
     Attributes
     ----------
     algorithm : str
+        Registry name of the algorithm tuned.
     platform : str
+        Name of the platform tuned for.
     perception : str
+        Name of the perception model.
     dt : float
+        Control step, s.
     scenarios : list of str
         The training set (names, with the duration used when sliced).
     parameters : dict
@@ -506,6 +510,7 @@ class TuneResult:
     feasible : bool
         Zero violations (and zero clamps unless allowed) in the verifying harness runs.
     violations, clamps : int
+        Limit violations and safety-layer clamps in those runs.
     peak_use : dict
         Peak use of every limit over the scenarios (1 = at the limit).
     active_limits : list of str
@@ -515,9 +520,11 @@ class TuneResult:
     defaults : dict
         Same for the algorithm's default parameters.
     weights : list of float
+        Channel weights of the score (f_x, ..., omega_z).
     nfev, nit : int
         Objective evaluations and generations of the optimiser.
     wall_time_s : float
+        Wall time of the whole tuning, s.
     evaluation_time_s : float
         Wall time of one evaluation (all scenarios) measured before the search.
     settings : dict
