@@ -523,8 +523,8 @@ class Resampler:
         Returns
         -------
         bool
-            True if inserted; False if its time is not after ``after``, not before the
-            newest, or already held.
+            True if inserted; False if nothing is held, or its time is not after ``after``,
+            not before the newest, or already held.
         """
         buf = self._buf
         if s.t <= after or not buf or s.t >= buf[-1].t:
