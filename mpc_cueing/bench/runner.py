@@ -357,9 +357,23 @@ def _decimate(a: np.ndarray, step: int) -> np.ndarray:
 
 
 def simulate_case(case: Case, trajectory: Any = None) -> tuple[Any, float]:
-    """Build everything a case names and run it; returns (SimulationResult, build time s).
+    """Build everything a case names and run it in the harness.
 
     Raises whatever the building blocks raise (see :func:`run_case` for the classification).
+
+    Parameters
+    ----------
+    case : Case
+        The run.
+    trajectory : Trajectory, optional
+        The input to use instead of loading the case's (:func:`load_trajectory`).
+
+    Returns
+    -------
+    result : SimulationResult
+        The harness run.
+    build_s : float
+        Time spent building the algorithm, s.
     """
     from ..cueing import algorithm_names, make_algorithm
     from ..harness import simulate

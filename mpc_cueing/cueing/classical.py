@@ -482,6 +482,18 @@ def tilt_acceleration_limit(platform: Platform, j: int) -> float:
     force. The bound keeps ``alpha |r|`` below the specific-force threshold
     (:data:`SPECIFIC_FORCE_THRESHOLD`, ``r`` the head position), and below half the platform's
     angular acceleration limit; ``inf`` for a head at the origin of an unlimited platform.
+
+    Parameters
+    ----------
+    platform : Platform
+        The platform (its head position and angular acceleration limits).
+    j : int
+        Pose index of the tilt axis: 3 roll, 4 pitch.
+
+    Returns
+    -------
+    float
+        The bound, rad/s^2.
     """
     r = float(np.linalg.norm(platform.head_position))
     a = SPECIFIC_FORCE_THRESHOLD / r if r > 1e-9 else math.inf
@@ -490,9 +502,26 @@ def tilt_acceleration_limit(platform: Platform, j: int) -> float:
 
 
 def tilt_target(f_lp: float, axis: str, max_sin: float = 1.0) -> float:
-    """Tilt angle (rad) whose gravity component gives the low-passed specific force ``f_lp``
-    (m/s^2): pitch ``-asin(f_x / g)``, roll ``asin(f_y / g)`` (CONVENTIONS.md signs); the
-    argument is clipped to ``+-max_sin``."""
+    """Tilt angle whose gravity component gives a low-passed specific force.
+
+    Pitch ``-asin(f_x / g)``, roll ``asin(f_y / g)`` (CONVENTIONS.md signs: a forward cue
+    tilts nose up).
+
+    Parameters
+    ----------
+    f_lp : float
+        The low-passed specific force along the axis the tilt serves (x for pitch, y for
+        roll), m/s^2.
+    axis : {"pitch", "roll"}
+        The tilt axis.
+    max_sin : float
+        The ``asin`` argument is clipped to ``+-max_sin``.
+
+    Returns
+    -------
+    float
+        The tilt angle, rad.
+    """
     s = f_lp / G
     if s > max_sin:
         s = max_sin

@@ -284,7 +284,16 @@ class Runtime:
 
     # ------------------------------------------------------------------ the loop
     def run(self) -> dict[str, Any]:
-        """Run until stopped; the rig ends parked. Returns the summary (:meth:`summary`)."""
+        """Run the session until stopped; the rig ends parked.
+
+        SIGINT and SIGTERM are taken over (as ``stop``) while it runs, from the main thread;
+        the recorder is closed at the end.
+
+        Returns
+        -------
+        dict
+            The session's summary (:meth:`summary`).
+        """
         in_main = threading.current_thread() is threading.main_thread()
         old_handlers: dict[int, Any] = {}
         if in_main:

@@ -198,7 +198,24 @@ def start_parameters(algorithm: str, platform: Any) -> list[dict[str, Any]]:
 
 
 def default_parameters(algorithm: str, platform: Any, dt: float, perception: Any) -> dict:
-    """The algorithm's untuned defaults on ``platform`` (classical: without the shipped table)."""
+    """The algorithm's untuned defaults on a platform (classical: without the shipped table).
+
+    Parameters
+    ----------
+    algorithm : str
+        Registry name of the algorithm.
+    platform : Platform
+        The platform.
+    dt : float
+        Control step, s.
+    perception : PerceptionModel
+        The perception model the algorithm is built with.
+
+    Returns
+    -------
+    dict
+        The parameter table (nested, SI).
+    """
     if algorithm == "classical":
         from ..cueing.classical import classical_defaults
 
@@ -360,6 +377,11 @@ def tune_algorithm(algorithm: str, platform: Any, scenarios: Sequence[str] | Non
     engine : Engine, optional
         Where the population is evaluated (:class:`mpc_cueing.sweeps.Engine`); overrides
         ``workers``.
+
+    Returns
+    -------
+    TuneResult
+        The best parameters, their scores and limit use, and the search's record.
     """
     from ..perception import get_perception
     from ..platforms import load_platform

@@ -350,6 +350,17 @@ class Evaluator:
             Overrides of the algorithm's defaults.
         full : bool
             Always use the harness and fill :attr:`Evaluation.peak_use` (slower).
+
+        Returns
+        -------
+        Evaluation
+            The objective, feasibility, per-scenario scores, violation and clamp counts and
+            (with the harness) the peak use of every limit.
+
+        Raises
+        ------
+        ConfigError
+            If the algorithm rejects the parameters.
         """
         self.n_evaluations += 1
         scores, weighted, chans = {}, {}, {}

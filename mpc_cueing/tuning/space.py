@@ -465,6 +465,11 @@ def parameter_space(algorithm: str, dofs: Iterable[str] | None = None,
     overrides : mapping, optional
         Replace or add bounds (dotted key -> bound spec); a value of ``None`` drops the key.
 
+    Returns
+    -------
+    ParameterSpace
+        The space.
+
     Raises
     ------
     NoParameterSpace
