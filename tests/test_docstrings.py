@@ -34,19 +34,12 @@ import mpc_cueing
 # module name; ``mpc_cueing.qp*`` stands for the module and everything under it.
 PENDING = {
     "mpc_cueing.harness",
-    "mpc_cueing.kinematics",
     "mpc_cueing.metrics",
     "mpc_cueing.platforms*",
-    "mpc_cueing.cueing.classical",
-    "mpc_cueing.cueing.filters",
-    "mpc_cueing.cueing.simple",
     "mpc_cueing.cueing.papers*",
     "mpc_cueing.cueing.mpc*",
-    "mpc_cueing.qp*",
-    "mpc_cueing.bench*",
-    "mpc_cueing.tuning*",
-    "mpc_cueing.sweeps*",
-    "mpc_cueing.runtime*",
+    "mpc_cueing.bench.fidelity",
+    "mpc_cueing.bench.report",
     "mpc_cueing.export.mpc_codegen",
     "mpc_cueing.export.polish_c",
 }

@@ -77,6 +77,7 @@ class Case:
     platform : str
         Preset name or TOML path (:func:`mpc_cueing.platforms.load_platform`).
     variant : Variant
+        The algorithm as a row of the tables (name, preview mode, overrides).
     scenario : str
         Scenario name (:func:`mpc_cueing.vehicle.make_scenario`) or, with ``input_path``, the
         label of the user's file.
@@ -122,6 +123,7 @@ class CaseResult:
     Attributes
     ----------
     case : Case
+        The run this is the result of.
     status : str
         ``ok``, ``n/a`` (the algorithm does not apply: the reason says why) or ``error``.
     reason : str
@@ -134,6 +136,9 @@ class CaseResult:
         Wall time of the case in the worker (building included), s.
     build_s : float
         Of which building the algorithm, s.
+    extra : dict
+        More facts of the run: ``tuned`` (the shipped tuned table used, by file name);
+        ``missing`` and ``attempts`` for a case that failed on every attempt on the engine.
     """
 
     case: Case
@@ -183,6 +188,8 @@ def load_trajectory(scenario: str, dt: float, input_path: str | None = None,
     Returns
     -------
     Trajectory
+        The input at the head (specific force, m/s^2, and angular velocity, rad/s, body
+        frame), cut as asked; shared with later calls of the same arguments.
     """
     key = (scenario, dt, input_path, max_duration, window)
     if key in _TRAJ_CACHE:
@@ -234,10 +241,20 @@ def _vehicle(attr: str) -> Any:
 
 
 def uses_preview(algorithm: str) -> bool:
-    """Whether the algorithm registered as ``algorithm`` reads a preview of the reference.
+    """Whether a registered algorithm reads a preview of the reference.
 
     Looks for a class attribute ``uses_preview``, then a class-level ``preview_samples > 0``;
     otherwise only the receding-horizon MPC (``mpc``) is taken to use one.
+
+    Parameters
+    ----------
+    algorithm : str
+        Registry name; an unknown name is taken to use none unless it is ``mpc``.
+
+    Returns
+    -------
+    bool
+        True if the benchmark should run it once per preview mode.
     """
     from ..cueing import algorithm_class
 
@@ -267,6 +284,13 @@ def tuned_overrides(algorithm: str, platform: Any) -> tuple[dict[str, Any] | Non
     ``weights.perceived[3]`` brings its whole list) are returned, so that the rest of the
     algorithm's defaults (horizon, solver settings) stay the algorithm's own.
 
+    Parameters
+    ----------
+    algorithm : str
+        Registry name of the algorithm.
+    platform : Platform
+        The platform the table must match.
+
     Returns
     -------
     (dict or None, str or None)
@@ -284,8 +308,21 @@ def tuned_overrides(algorithm: str, platform: Any) -> tuple[dict[str, Any] | Non
 
 
 def searched_overrides(doc: dict[str, Any]) -> dict[str, Any] | None:
-    """The parameters of a tuned-gains document (``mpc-cueing tune``'s output) that its tuning
-    searched (``tuning.searched``), as a nested table; None when it has none."""
+    """The parameters of a tuned-gains document that its tuning searched.
+
+    Parameters
+    ----------
+    doc : dict
+        A tuned-gains export document (``mpc-cueing tune``'s output), with ``parameters``
+        and the ``tuning.searched`` record.
+
+    Returns
+    -------
+    dict or None
+        The searched keys' values as a nested table (a list element's key brings its whole
+        list); None when there are none. A searched key absent from the parameters is
+        skipped.
+    """
     params = doc.get("parameters")
     if not isinstance(params, dict):
         return None
@@ -321,9 +358,23 @@ def _decimate(a: np.ndarray, step: int) -> np.ndarray:
 
 
 def simulate_case(case: Case, trajectory: Any = None) -> tuple[Any, float]:
-    """Build everything a case names and run it; returns (SimulationResult, build time s).
+    """Build everything a case names and run it in the harness.
 
     Raises whatever the building blocks raise (see :func:`run_case` for the classification).
+
+    Parameters
+    ----------
+    case : Case
+        The run.
+    trajectory : Trajectory, optional
+        The input to use instead of loading the case's (:func:`load_trajectory`).
+
+    Returns
+    -------
+    result : SimulationResult
+        The harness run.
+    build_s : float
+        Time spent building the algorithm, s.
     """
     from ..cueing import algorithm_names, make_algorithm
     from ..harness import simulate
@@ -352,7 +403,19 @@ def simulate_case(case: Case, trajectory: Any = None) -> tuple[Any, float]:
 
 
 def run_case(case: Case) -> CaseResult:
-    """Run one case, never raising: status ``ok``, ``n/a`` or ``error``."""
+    """Run one benchmark case in the harness and compute its metrics; never raises.
+
+    Parameters
+    ----------
+    case : Case
+        The run.
+
+    Returns
+    -------
+    CaseResult
+        Status ``ok`` (with the metrics and, if asked, the trace), ``n/a`` (the algorithm
+        does not apply to the platform or the input: the reason says why) or ``error``.
+    """
     from ..cueing.base import ConfigError
     from ..platforms.base import PlatformError
     from ..signals import TrajectoryError
@@ -452,9 +515,21 @@ def run_cases(cases: Sequence[Any], jobs: int = 1, progress: bool | None = None,
 
 
 def failed_result(failure: Any) -> Any:
-    """The record of a case that failed on every attempt on the engine
-    (:class:`mpc_cueing.sweeps.TaskFailure`): status ``error``, the reason naming the case's
-    platform, row, scenario and parameters, and ``extra["missing"]``."""
+    """The record of a case that failed on every attempt on the engine.
+
+    Parameters
+    ----------
+    failure : TaskFailure
+        The engine's record (:class:`mpc_cueing.sweeps.TaskFailure`) of the case.
+
+    Returns
+    -------
+    CaseResult or dict
+        For a :class:`Case`, a :class:`CaseResult` of status ``error``, the reason naming
+        the case's platform, row, scenario and parameters, and ``extra["missing"]``; for
+        another job, its own ``failed(reason)`` record if it has one, else a plain
+        ``{"status": "error", "reason": ...}``.
+    """
     case = failure.item
     if isinstance(case, Case):
         params = case.variant.parameter_dict()

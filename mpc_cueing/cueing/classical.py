@@ -113,8 +113,29 @@ def check_number(params: Mapping[str, Any], table: str, key: str, *, positive: b
 
     Parameters
     ----------
+    params : mapping
+        The algorithm's parameter tables (nested, SI).
+    table : str
+        The table's name (``x``, ``tilt``, ...); empty for a top-level key.
+    key : str
+        The parameter's name in the table.
     positive, nonnegative : bool
         Require ``> 0`` or ``>= 0``.
+    where : str
+        Prefix of the error message (the algorithm's name), if any.
+
+    Returns
+    -------
+    float
+        The value.
+
+    Raises
+    ------
+    ConfigError
+        If the value is not a finite number (a bool is not one), or fails ``positive`` or
+        ``nonnegative``.
+    KeyError
+        If the table or key is absent.
     """
     value = params[table][key] if table else params[key]
     dotted = f"{table}.{key}" if table else key
@@ -320,6 +341,7 @@ def classical_defaults(platform: Platform, *, tuned: bool = True) -> dict[str, A
     Parameters
     ----------
     platform : Platform
+        The platform whose DOF and actuator limits the design is derived from.
     tuned : bool
         Merge the tuned table of package data ``mpc_cueing/tuned/<name>-classical.json`` over
         the derived one when it exists.
@@ -359,6 +381,17 @@ class TiltLimiter:
     and new rates times ``dt``: angle, rate and acceleration are one trajectory (what the
     platform can perform), and the angle stays in ``+-angle_limit``. ``rate_limit = 0``,
     ``angle_limit = 0`` or ``accel_limit = inf`` mean no such limit.
+
+    Parameters
+    ----------
+    rate_limit : float
+        Largest tilt rate, rad/s (0: none).
+    angle_limit : float
+        Largest tilt angle, rad (0: none, then pi/2 bounds it).
+    dt : float
+        Control step, s.
+    accel_limit : float
+        Largest tilt acceleration, rad/s^2 (inf or 0: none).
     """
 
     __slots__ = ("vmax", "amax", "acc", "dt", "follow", "angle", "rate", "target")
@@ -375,12 +408,37 @@ class TiltLimiter:
         self.target: float | None = None
 
     def reset(self, angle: float, rate: float = 0.0) -> None:
+        """Start from an angle and rate (each clipped into its limit), with no target yet.
+
+        Parameters
+        ----------
+        angle : float
+            Tilt angle, rad.
+        rate : float
+            Tilt rate, rad/s.
+        """
         self.angle = min(max(angle, -self.amax), self.amax)
         self.rate = min(max(rate, -self.vmax), self.vmax)
         self.target = None
 
     def step(self, target: float) -> tuple[float, float, float]:
-        """(angle, rate, acceleration) after one step toward ``target`` (rad)."""
+        """One step toward a target angle, inside the limits.
+
+        Parameters
+        ----------
+        target : float
+            The tilt angle wanted, rad (clipped into the angle limit); its change from the
+            previous step's target is followed as a rate.
+
+        Returns
+        -------
+        angle : float
+            The new angle, rad.
+        rate : float
+            The new rate, rad/s.
+        acceleration : float
+            The constant acceleration over the step, rad/s^2.
+        """
         dt = self.dt
         target = min(max(target, -self.amax), self.amax)
         ff = 0.0 if self.target is None else (target - self.target) / dt
@@ -424,6 +482,18 @@ def tilt_acceleration_limit(platform: Platform, j: int) -> float:
     force. The bound keeps ``alpha |r|`` below the specific-force threshold
     (:data:`SPECIFIC_FORCE_THRESHOLD`, ``r`` the head position), and below half the platform's
     angular acceleration limit; ``inf`` for a head at the origin of an unlimited platform.
+
+    Parameters
+    ----------
+    platform : Platform
+        The platform (its head position and angular acceleration limits).
+    j : int
+        Pose index of the tilt axis: 3 roll, 4 pitch.
+
+    Returns
+    -------
+    float
+        The bound, rad/s^2.
     """
     r = float(np.linalg.norm(platform.head_position))
     a = SPECIFIC_FORCE_THRESHOLD / r if r > 1e-9 else math.inf
@@ -432,9 +502,26 @@ def tilt_acceleration_limit(platform: Platform, j: int) -> float:
 
 
 def tilt_target(f_lp: float, axis: str, max_sin: float = 1.0) -> float:
-    """Tilt angle (rad) whose gravity component gives the low-passed specific force ``f_lp``
-    (m/s^2): pitch ``-asin(f_x / g)``, roll ``asin(f_y / g)`` (CONVENTIONS.md signs); the
-    argument is clipped to ``+-max_sin``."""
+    """Tilt angle whose gravity component gives a low-passed specific force.
+
+    Pitch ``-asin(f_x / g)``, roll ``asin(f_y / g)`` (CONVENTIONS.md signs: a forward cue
+    tilts nose up).
+
+    Parameters
+    ----------
+    f_lp : float
+        The low-passed specific force along the axis the tilt serves (x for pitch, y for
+        roll), m/s^2.
+    axis : {"pitch", "roll"}
+        The tilt axis.
+    max_sin : float
+        The ``asin`` argument is clipped to ``+-max_sin``.
+
+    Returns
+    -------
+    float
+        The tilt angle, rad.
+    """
     s = f_lp / G
     if s > max_sin:
         s = max_sin
@@ -451,6 +538,7 @@ class ClassicalWashout(CueingAlgorithm):
     Parameters
     ----------
     platform : Platform
+        The platform the washout drives (its DOFs and limits set the defaults).
     dt : float
         Control step, s.
     perception : PerceptionModel, optional

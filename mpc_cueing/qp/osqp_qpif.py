@@ -45,11 +45,15 @@ class OSQPSettings(BackendSettings):
         ``"none"``: OSQP's answer as it is.
     time_limit : float
         Wall-clock limit of a solve, s (0: none): OSQP's own, checked every iteration.
-    rho, sigma, alpha, scaling, adaptive_rho, adaptive_rho_interval, check_termination,
-    polishing, warm_starting :
-        OSQP's. ``adaptive_rho_interval`` 10 re-estimates rho often enough for a solve of
-        tens of iterations; ``polishing`` stays off (its criterion is smaller residuals, not
-        the optimality conditions; the DAQP finish is exact).
+    rho, sigma, alpha : float
+        OSQP's ADMM penalty parameter, regularisation and relaxation factor.
+    scaling, adaptive_rho_interval, check_termination : int
+        OSQP's scaling iterations, rho update interval and termination check interval.
+        ``adaptive_rho_interval`` 10 re-estimates rho often enough for a solve of tens of
+        iterations.
+    adaptive_rho, polishing, warm_starting : bool
+        OSQP's. ``polishing`` stays off (its criterion is smaller residuals, not the
+        optimality conditions; the DAQP finish is exact).
     """
 
     backend = "osqp"
@@ -82,7 +86,19 @@ OSQP_DEFAULTS: dict[str, Any] = OSQPSettings().as_dict()
 
 
 def status_map(osqp: Any) -> dict[Any, str]:
-    """OSQP's statuses on the normalised ones."""
+    """OSQP's statuses on the normalised ones.
+
+    Parameters
+    ----------
+    osqp : module
+        The imported ``osqp`` package (its ``SolverStatus`` enum).
+
+    Returns
+    -------
+    dict
+        OSQP's status values to names of :data:`~mpc_cueing.qp.base.STATUSES`; a status not
+        in it is ``failed``.
+    """
     S = osqp.SolverStatus
     return {S.OSQP_SOLVED: "solved", S.OSQP_SOLVED_INACCURATE: "solved_inaccurate",
             S.OSQP_MAX_ITER_REACHED: "max_iter", S.OSQP_TIME_LIMIT_REACHED: "time_limit",
@@ -99,6 +115,17 @@ class OSQPSolver(QPSolver):
     status at the tight tolerance, or, when the iterations ran out at the coarse one,
     ``solved_inaccurate`` if that was within ten times the tight tolerance (OSQP's own
     meaning of the word) and ``max_iter`` if not.
+
+    Parameters
+    ----------
+    settings : mapping or OSQPSettings, optional
+        OSQP's and the two stages' settings (some of :class:`OSQPSettings`' fields; the rest
+        at their defaults).
+
+    Raises
+    ------
+    ValueError
+        If a setting is unknown or out of range.
     """
 
     name = "osqp"
@@ -187,15 +214,26 @@ class OSQPSolver(QPSolver):
             self.finisher.reset()
 
     def tight_settings(self) -> dict[str, Any]:
-        """Put the solver at its tight tolerance, one stage, and return what
-        :meth:`restore_settings` needs to undo it."""
+        """Put the solver at its tight tolerance, in one stage (for a check or a reference).
+
+        Returns
+        -------
+        dict
+            What :meth:`restore_settings` needs to undo it (empty for a one-stage solver).
+        """
         if not self._two_stage:
             return {}
         self._solver.update_settings(**self._tight)
         return dict(self._coarse)
 
     def restore_settings(self, saved: dict[str, Any]) -> None:
-        """Undo :meth:`tight_settings`."""
+        """Undo :meth:`tight_settings`.
+
+        Parameters
+        ----------
+        saved : dict
+            What :meth:`tight_settings` returned.
+        """
         if saved:
             self._solver.update_settings(**saved)
 

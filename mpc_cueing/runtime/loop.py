@@ -76,7 +76,21 @@ class RuntimeOptions:
     max_park_s : float
         A stop exits after this long parking even if the rig is not at neutral yet.
     status_interval_s : float, optional
-        Status line period on stderr; None for none.
+        Status line period on stderr, s; None for none.
+    actuator : str
+        The platform's actuator model between the safe command and the achieved state
+        (:meth:`~mpc_cueing.platforms.base.Platform.actuator_model`; ``ideal`` tracks the
+        safe command exactly). With ``ideal`` the set-point's actuator lengths are those of
+        the achieved state; otherwise the inverse kinematics of the safe pose.
+    preview_mode : {"hold", "oracle", "decay"}
+        How a previewing algorithm's window is filled from the present sample (the future
+        is unknown live; :func:`~mpc_cueing.harness.make_preview`).
+
+    Raises
+    ------
+    ValueError
+        If a time is negative, ``timeout_s`` is not positive, or ``reject_limit`` or
+        ``engage_after`` is below 1.
     """
 
     timeout_s: float = 0.1
@@ -126,18 +140,32 @@ class Runtime:
     algorithm : CueingAlgorithm
         Built for ``platform`` at the loop's step ``algorithm.dt``.
     platform : Platform
+        The rig; its safety projection bounds every command, and its actuator model
+        (``options.actuator``) turns the safe command into the achieved state.
     receiver : UdpReceiver
         Telemetry in.
     parser : TelemetryParser
+        Decodes the telemetry datagrams (its format) into samples in the toolkit's frames.
     sender : UdpSender or SerialSender
         Set-points out.
     send_format : str
         One of :data:`~mpc_cueing.runtime.setpoints.SETPOINT_FORMATS`.
     recorder : Recorder, optional
+        Writes one CSV row per cycle; closed when the run ends.
     control : UdpReceiver, optional
         The local control socket.
-    options : RuntimeOptions
+    options : RuntimeOptions, optional
+        The loop's settings (default :class:`RuntimeOptions`).
     gate : InputGate, optional
+        The input checks (default an :class:`~mpc_cueing.runtime.telemetry.InputGate` with
+        its defaults).
+
+    Raises
+    ------
+    ValueError
+        If ``send_format`` is not a set-point format.
+    PlatformError
+        If ``options.actuator`` is not one of the platform's actuator models.
     """
 
     def __init__(self, algorithm: CueingAlgorithm, platform: Platform, receiver: UdpReceiver,
@@ -170,7 +198,20 @@ class Runtime:
 
     # ------------------------------------------------------------------ commands
     def request(self, command: str) -> None:
-        """Ask for ``park``, ``engage`` or ``stop`` (thread- and signal-safe)."""
+        """Ask the loop for ``park``, ``engage`` or ``stop``; it acts on it at its next tick.
+
+        Safe to call from another thread.
+
+        Parameters
+        ----------
+        command : {"park", "engage", "stop"}
+            One of :data:`~mpc_cueing.runtime.transport.CONTROL_COMMANDS`.
+
+        Raises
+        ------
+        ValueError
+            If ``command`` is not one of them.
+        """
         if command not in CONTROL_COMMANDS:
             raise ValueError(f"unknown command {command!r}; expected one of "
                              f"{', '.join(CONTROL_COMMANDS)}")
@@ -243,7 +284,16 @@ class Runtime:
 
     # ------------------------------------------------------------------ the loop
     def run(self) -> dict[str, Any]:
-        """Run until stopped; the rig ends parked. Returns the summary (:meth:`summary`)."""
+        """Run the session until stopped; the rig ends parked.
+
+        SIGINT and SIGTERM are taken over (as ``stop``) while it runs, from the main thread;
+        the recorder is closed at the end.
+
+        Returns
+        -------
+        dict
+            The session's summary (:meth:`summary`).
+        """
         in_main = threading.current_thread() is threading.main_thread()
         old_handlers: dict[int, Any] = {}
         if in_main:
