@@ -282,6 +282,24 @@ def test_yardsticks_replay_the_recorded_qps(monkeypatch):
     assert "not installed" in y["routes"]["cvxpy osqp"]["reason"]
 
 
+def test_full_runs_every_suite_unless_told_otherwise():
+    import argparse
+
+    from mpc_cueing.bench.cli import suites_to_run
+
+    def ns(**kw):
+        base = dict(full=False, omct=False, speed=False, no_fidelity=False, no_omct=False,
+                    no_speed=False)
+        return argparse.Namespace(**{**base, **kw})
+
+    assert suites_to_run(ns()) == (False, False)
+    assert suites_to_run(ns(full=True)) == (True, True)
+    assert suites_to_run(ns(full=True, no_omct=True)) == (False, True)
+    assert suites_to_run(ns(full=True, no_omct=True, no_speed=True)) == (False, False)
+    assert suites_to_run(ns(full=True, speed=True)) == (False, True)
+    assert suites_to_run(ns(omct=True)) == (True, False)
+
+
 def test_option_lists_and_the_omct_selection():
     from mpc_cueing.bench.cli import split_names
     from mpc_cueing.bench.fidelity import QUICK

@@ -159,6 +159,8 @@ def add_cli(sub: Any) -> None:
     p.add_argument("--speed", action="store_true", help="also run the MPC speed suite")
     p.add_argument("--no-fidelity", action="store_true",
                    help="skip the fidelity suite (with --omct and/or --speed)")
+    p.add_argument("--no-omct", action="store_true", help="with --full: skip the OMCT")
+    p.add_argument("--no-speed", action="store_true", help="with --full: skip the speed suite")
     p.add_argument("--no-figures", action="store_true", help="tables and JSON only")
     p.add_argument("--merge", metavar="FIDELITY.json",
                    help="keep an earlier run's results for the cases (platform, row, "
@@ -254,6 +256,26 @@ def cmd_bench(args: argparse.Namespace) -> int:
         return _bench(args, suite, out, engine)
 
 
+def suites_to_run(args: argparse.Namespace) -> tuple[bool, bool]:
+    """Whether ``bench`` runs the OMCT and the speed suite besides the fidelity suite.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Its ``full``, ``omct``, ``speed``, ``no_fidelity``, ``no_omct`` and ``no_speed``.
+
+    Returns
+    -------
+    (bool, bool)
+        (OMCT, speed): each when asked for by name, or with ``--full`` and none of the
+        three named unless skipped with ``--no-omct`` / ``--no-speed``.
+    """
+    explicit = args.omct or args.speed or args.no_fidelity
+    run_omct = args.omct or (args.full and not explicit and not args.no_omct)
+    run_speed = args.speed or (args.full and not explicit and not args.no_speed)
+    return bool(run_omct), bool(run_speed)
+
+
 def _bench(args: argparse.Namespace, suite: Any, out: Path, engine: Any) -> int:
     """The suites of ``cmd_bench``, run on ``engine``."""
     progress = False if args.quiet else None
@@ -261,9 +283,7 @@ def _bench(args: argparse.Namespace, suite: Any, out: Path, engine: Any) -> int:
     jobs = engine.n_workers
     written: list[Path] = []
     index: list[str] = []
-    explicit = args.omct or args.speed or args.no_fidelity
-    run_omct = args.omct or (args.full and not explicit)
-    run_speed = args.speed or (args.full and not explicit)
+    run_omct, run_speed = suites_to_run(args)
     if not args.no_fidelity:
         from .fidelity import headline_table, run_fidelity, write_fidelity
 
