@@ -24,6 +24,9 @@ predictors are not (the caller passes the preview, or NULL to hold).
     * ``mc_mpc_qp_vectors(s0, dz, r, a_prev) -> (q, l, u)``: the QP's linear cost and bounds
       (:meth:`CondensedQP.linear_cost`, :meth:`CondensedQP.bounds`, the infinities clipped to
       1e30 as the controller does);
+    * ``mc_mpc_qp_vectors_blend(s0, dz, lp, dev, a_prev) -> (q, l, u)`` (``hold`` mode with
+      the blend prediction): the same for the blend prediction of a held preview, from the
+      low-passed and the current reference deviation alone;
     * ``mc_mpc_first_move(x) -> a0``: the first block's DOF accelerations of a solution;
     * ``mc_mpc_command(s0, a0) -> s1``: the DOF pose and velocity one step of ``a0`` reaches;
     * ``mc_mpc_sensed(pose, velocity, acceleration) -> u``: the exact (nonlinear) motion at the
@@ -142,6 +145,23 @@ def mpc_functions(alg: Any, mode: str = "preview") -> list[Any]:
     uv = ca.fmin(ca.fmax(ca.DM(hi) - off, -big), big)
     f_vec = ca.Function("mc_mpc_qp_vectors", [s0, dz, r, ap], [qv, lv, uv],
                         ["s0", "dz", "r", "a_prev"], ["q", "l", "u"])
+    blend = []
+    prediction = alg.hold_prediction() if mode == "hold" else None
+    if prediction is not None:
+        # the held preview's blend r = lp + decay (dev - lp) enters q linearly: Q_r r =
+        # (sum_k Q_r,k) lp + (sum_k Q_r,k diag(decay_k)) (dev - lp), two (nu, 6) matrices
+        # instead of the (nu, 6 H) product with the horizon's reference
+        decay = np.asarray(prediction[1], dtype=float)
+        Qr = np.asarray(Tq @ qc.Q_r, dtype=float).reshape(nu, H, 6)
+        M_lp, M_dev = Qr.sum(axis=1), np.einsum("nki,ki->ni", Qr, decay)
+        lp, dev = ca.MX.sym("lp", 6), ca.MX.sym("dev", 6)
+        qb = (ca.mtimes(ca.DM(Tq @ qc.Q_s), s0) + ca.mtimes(ca.DM(Tq @ qc.Q_z), dz)
+              + ca.mtimes(ca.DM(M_lp), lp) + ca.mtimes(ca.DM(M_dev), dev - lp)
+              + ca.mtimes(ca.DM(Tq @ qc.Q_a), ap))
+        if n > nu:
+            qb = ca.vertcat(qb, ca.DM.zeros(n - nu, 1))
+        blend = [ca.Function("mc_mpc_qp_vectors_blend", [s0, dz, lp, dev, ap], [qb, lv, uv],
+                             ["s0", "dz", "lp", "dev", "a_prev"], ["q", "l", "u"])]
     x = ca.MX.sym("x", n)
     sa = np.asarray(qp.sa, dtype=float).reshape(-1)[:nd]
     first = x[:nd] if T is None else ca.mtimes(ca.DM(T[:nd, :]), x[:nu])
@@ -162,7 +182,7 @@ def mpc_functions(alg: Any, mode: str = "preview") -> list[Any]:
                          ["z_next"])
     Mss = (np.linalg.solve(np.eye(nz) - Az, Bz) if nz else np.zeros((0, 6)))
     f_ss = ca.Function("mc_mpc_steady", [u6], [ca.mtimes(ca.DM(Mss), u6)], ["u"], ["z"])
-    return [f_vec, f_move, f_cmd, f_sensed, f_perc, f_ss]
+    return [f_vec, *blend, f_move, f_cmd, f_sensed, f_perc, f_ss]
 
 
 def _hexapod_geometry(platform: Any) -> tuple[np.ndarray, np.ndarray] | None:
@@ -501,23 +521,28 @@ int mc_mpc_step(mc_mpc_t *s, const double ref[6], const double *preview,
         s->lp[i] = s->lp[i] + MC_MPC_LP_GAIN[i] * (dev[i] - s->lp[i]);
     }
 #endif
-    for (int k = 0; k < MC_MPC_H_SAMPLES; ++k)
-        for (int i = 0; i < 6; ++i) {
-#if MC_MPC_HOLD_BLEND
-            if (held) {
-                r[6 * k + i] = s->lp[i] + MC_MPC_DECAY[6 * k + i] * (dev[i] - s->lp[i]);
-                continue;
-            }
-#endif
-            r[6 * k + i] = (preview ? preview[6 * k + i] : ref[i]) - MC_REST[i];
-        }
     (void)held;
+    int blend = 0;  /* the blend prediction enters the cost through lp and dev alone */
+#if MC_MPC_HOLD_BLEND
+    blend = held;
+#endif
+    if (!blend)
+        for (int k = 0; k < MC_MPC_H_SAMPLES; ++k)
+            for (int i = 0; i < 6; ++i)
+                r[6 * k + i] = (preview ? preview[6 * k + i] : ref[i]) - MC_REST[i];
     for (int j = 0; j < MC_MPC_ND; ++j) {
         s0[j] = pose[MC_MPC_DOFS[j]];
         s0[MC_MPC_ND + j] = vel[MC_MPC_DOFS[j]];
         ap[j] = acc[MC_MPC_DOFS[j]];
     }
     for (int i = 0; i < MC_MPC_NZ; ++i) dz[i] = s->z_sim[i] - s->z_veh[i];
+#if MC_MPC_HOLD_BLEND
+    if (blend) {
+        const double *a[5] = {s0, dz, s->lp, dev, ap};
+        double *o[3] = {q, l, u};
+        call(mc_mpc_qp_vectors_blend, a, o);
+    } else
+#endif
     {
         const double *a[4] = {s0, dz, r, ap};
         double *o[3] = {q, l, u};
@@ -748,10 +773,9 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
         from .c_header import _array
 
         pred.write_text(
-            "/* the blend prediction of a held preview (mpc_cueing; MPCCueing._blend) */\n"
-            f"static const double MC_MPC_LP_GAIN[6] = {_array(prediction[0])};\n"
-            "static const double MC_MPC_DECAY[6 * MC_MPC_H_SAMPLES] = "
-            f"{_array(prediction[1].ravel())};\n")
+            "/* the low-pass of the blend prediction of a held preview (mpc_cueing; its "
+            "decay is in mc_mpc_qp_vectors_blend) */\n"
+            f"static const double MC_MPC_LP_GAIN[6] = {_array(prediction[0])};\n")
     elif pred.exists():
         pred.unlink()
     head, _, tail = h.rpartition("#endif\n")

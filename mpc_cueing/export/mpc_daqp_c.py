@@ -414,10 +414,9 @@ def export_mpc_daqp_c(alg: Any, outdir: str | os.PathLike[str], *,
     pred = out / "mc_mpc_predictor.h"
     if blend:
         pred.write_text(
-            "/* the blend prediction of a held preview (mpc_cueing; MPCCueing._blend) */\n"
-            f"static const double MC_MPC_LP_GAIN[6] = {_array(prediction[0])};\n"
-            "static const double MC_MPC_DECAY[6 * MC_MPC_H_SAMPLES] = "
-            f"{_array(prediction[1].ravel())};\n")
+            "/* the low-pass of the blend prediction of a held preview (mpc_cueing; its "
+            "decay is in mc_mpc_qp_vectors_blend) */\n"
+            f"static const double MC_MPC_LP_GAIN[6] = {_array(prediction[0])};\n")
     elif pred.exists():
         pred.unlink()
     c_text = _replace_all(cg._C_TEXT, _REPLACEMENTS, "step template")
