@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -509,7 +509,7 @@ def run_fidelity(suite: FidelitySuite, jobs: int = 1, progress: bool | None = No
     results = run_cases(cases, jobs=jobs, progress=progress, desc=f"fidelity ({suite.name})",
                         engine=engine)
     made = {r.case.key for r in results}
-    kept = [r for r in keep if r.case.key not in made]
+    kept = [replace(r, extra={**r.extra, "kept": True}) for r in keep if r.case.key not in made]
     results = list(results) + kept
     wall = time.perf_counter() - t0
     eng = engine or current_engine()

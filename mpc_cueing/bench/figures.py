@@ -195,6 +195,11 @@ def fidelity_figures(doc: dict[str, Any], out_dir: Path, dpi: int = 72,
     for r in doc["results"]:
         if r.status == "ok" and r.trace is not None:
             groups.setdefault((r.case.platform, r.case.scenario), []).append(r)
+    # a figure of a scenario with runs kept from an earlier report (bench --merge, no traces)
+    # would lose their lines: that figure stays as the earlier run drew it
+    for r in doc["results"]:
+        if r.extra.get("kept"):
+            groups.pop((r.case.platform, r.case.scenario), None)
     todo: list[tuple[Any, ...]] = []
     for (p, s), runs in groups.items():
         todo.append(("perceived", p, s, runs, out_dir / f"perceived_{Path(p).stem}_{s}.png",
