@@ -76,7 +76,7 @@ from .statespace import (
 )
 
 __all__ = ["VestibularModel", "CasadiModel", "DEFAULT_HOLD", "deadzone", "otolith_reid_nahon",
-           "canal_reid_nahon", "otolith_telban_cardullo", "canal_telban_cardullo",
+           "canal_reid_nahon", "TABLE_II_000", "otolith_telban_cardullo", "canal_telban_cardullo",
            "canal_telban_cardullo_simplified", "reid_nahon", "telban_cardullo",
            "telban_cardullo_simplified", "MODEL_BUILDERS"]
 
@@ -133,17 +133,23 @@ def otolith_reid_nahon(K: float = 0.4, tau_a: float = 13.2, tau_L: float = 5.33,
     tau_L : float
         Long lag time constant, s (5.33).
     tau_s : float
-        Short lag time constant, s (0.66; Capustiac et al., human-centred simulator, Table II,
-        Reid & Nahon's value).
+        Short lag time constant, s (0.66; Reid & Nahon's value). 0 drops the factor: the
+        otolith of Capustiac et al., human-centred simulator, as its Table II lists it (K,
+        tau_a, tau_L only; :data:`TABLE_II_000`).
 
     Blocks (states): ``otolith_lag`` = ``K (tau_a s + 1) / (tau_L s + 1)``, then
-    ``otolith_short`` = ``1 / (tau_s s + 1)``.
+    ``otolith_short`` = ``1 / (tau_s s + 1)`` (absent for ``tau_s = 0``).
     """
     where = "reid-nahon otolith"
     K = _check_gain(K, "K", where)
     tau_a = check_time_constant(tau_a, "tau_a", allow_zero=True, where=where)
     tau_L = check_time_constant(tau_L, "tau_L", where=where)
-    tau_s = check_time_constant(tau_s, "tau_s", where=where)
+    tau_s = check_time_constant(tau_s, "tau_s", allow_zero=True, where=where)
+    if tau_s == 0.0:
+        return ChannelDynamics(
+            (lead_lag(K, tau_a, tau_L, "otolith_lag"),), "otolith",
+            f"Reid & Nahon 1985 otolith without the short lag {K:g} ({tau_a:g} s + 1) / "
+            f"({tau_L:g} s + 1)")
     return ChannelDynamics(
         (lead_lag(K, tau_a, tau_L, "otolith_lag"), low_pass(tau_s, "otolith_short")),
         "otolith",
@@ -160,17 +166,24 @@ def canal_reid_nahon(T_L: float = 6.1, T_s: float = 0.1, T_a: float = 30.0) -> C
     T_L : float
         Long (cupula) time constant, s: 6.1 roll, 5.3 pitch, 10.2 yaw.
     T_s : float
-        Short time constant, s (0.1).
+        Short time constant, s (0.1). 0 drops the factor: the canal of Capustiac et al.,
+        human-centred simulator, eq. 3-4 and Table II (which lists T_L and T_a only), flat
+        up to 20 rad/s as its Fig. 6 shows (:data:`TABLE_II_000`).
     T_a : float
         Adaptation time constant, s (30).
 
     Blocks (states): ``adaptation`` = ``T_a s / (T_a s + 1)``, ``cupula`` =
-    ``T_L s / (T_L s + 1)``, ``cupula_short`` = ``1 / (T_s s + 1)``.
+    ``T_L s / (T_L s + 1)``, ``cupula_short`` = ``1 / (T_s s + 1)`` (absent for ``T_s = 0``).
     """
     where = "reid-nahon canal"
     T_L = check_time_constant(T_L, "T_L", where=where)
-    T_s = check_time_constant(T_s, "T_s", where=where)
+    T_s = check_time_constant(T_s, "T_s", allow_zero=True, where=where)
     T_a = check_time_constant(T_a, "T_a", where=where)
+    if T_s == 0.0:
+        return ChannelDynamics(
+            (high_pass(T_a, "adaptation"), high_pass(T_L, "cupula")), "canal",
+            f"Reid & Nahon 1985 canal without the short time constant {T_L:g} * {T_a:g} s^2 / "
+            f"(({T_L:g} s + 1)({T_a:g} s + 1))")
     return ChannelDynamics(
         (high_pass(T_a, "adaptation"), high_pass(T_L, "cupula"), low_pass(T_s, "cupula_short")),
         "canal",
@@ -812,6 +825,16 @@ def _per_axis(params: Mapping[str, Any] | None, allowed: Sequence[str], where: s
         for i in range(3):
             out[i][key] = values[i]
     return out
+
+
+#: Overrides of :func:`reid_nahon` that give the model of Capustiac et al., *A Human Centered
+#: Control Strategy for a Driving Simulator* (seeds/000) as its Table II lists it: canal
+#: ``T_L T_a s^2 / ((T_L s + 1)(T_a s + 1))`` (eq. 3-4: three bracket pairs each, the
+#: argument's and the two factors) and otolith ``K (tau_a s + 1) / (tau_L s + 1)``; the
+#: table has no ``T_s`` and no ``tau_s``. With ``T_s = 0`` the canal is flat up to 20 rad/s,
+#: as the paper's Fig. 6 shows; Reid & Nahon's ``T_s = 0.1`` s is 3 dB down at 10 rad/s.
+#: Use as ``reid_nahon(**TABLE_II_000)``.
+TABLE_II_000: dict[str, dict[str, float]] = {"canal": {"T_s": 0.0}, "otolith": {"tau_s": 0.0}}
 
 
 def reid_nahon(otolith: Mapping[str, Any] | None = None, canal: Mapping[str, Any] | None = None,
