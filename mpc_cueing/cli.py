@@ -425,11 +425,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _add_extra_commands(sub: Any) -> None:
-    """Commands defined beside the code they drive: bench, tune, export, run, replay."""
+    """Commands defined beside the code they drive: bench, tune, export, run, replay, papers."""
     from . import bench, export, tuning
+    from .reproduce import cli as reproduce_cli
     from .runtime import cli as runtime_cli
 
-    for mod in (bench, tuning, export, runtime_cli):
+    for mod in (bench, tuning, export, runtime_cli, reproduce_cli):
         mod.add_cli(sub)
 
 
