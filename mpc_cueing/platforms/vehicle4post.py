@@ -31,6 +31,12 @@ the wheel motion ``w = z_c + e``, the tyre force ``F_t = m_w w'' + F_s`` and the
 ``q = w + F_t / k_t`` (with tyre damping: ``d_t r' + k_t r = F_t``, ``q = w + r``). The jerk of
 the imposed motion enters through ``e''``.
 
+**Road excitation** (seeds/000 sec. III: high-frequency road excitation and low-frequency
+body motion are superposed at the actuators): :func:`superpose_road` adds the road height
+under each wheel to the inverse model's strokes. The model is linear, so the direct model
+driven by the sum moves the body by the imposed motion plus the car's own response to that
+road, as on the road itself.
+
 **Direct model**: the same linear equations as a 14-state system driven by the strokes,
 integrated exactly for piecewise-linear strokes (first-order hold).
 
@@ -68,7 +74,7 @@ from .base import (
 
 __all__ = ["VehicleParameters", "VerticalVehicleModel", "InverseResult", "HydraulicParameters",
            "HydraulicActuatorModel", "PIController", "FourPostPlatform", "HydraulicActuators",
-           "simulate_stroke_control", "CORNERS"]
+           "simulate_stroke_control", "superpose_road", "CORNERS"]
 
 #: Corner order of the four wheel actuators.
 CORNERS: tuple[str, ...] = ("front-left", "front-right", "rear-left", "rear-right")
@@ -396,6 +402,36 @@ class VerticalVehicleModel:
         qd = wd + rd
         x0 = np.concatenate([y[0], w[0], yd[0], wd[0]])
         return InverseResult(t, q, qd, w, wd, fs, ft, x0)
+
+
+def superpose_road(result: InverseResult, road: np.ndarray) -> InverseResult:
+    """The inverse model's strokes with the road excitation superposed (seeds/000 sec. III).
+
+    Parameters
+    ----------
+    result : InverseResult
+        Strokes that impose the body motion (:meth:`VerticalVehicleModel.inverse`).
+    road : ndarray (N, 4)
+        Road height under each wheel (FL, FR, RL, RR), m, on ``result.t`` (a trajectory's
+        ``road`` column: 0 where the car started).
+
+    Returns
+    -------
+    InverseResult
+        ``strokes + road`` and ``stroke_rates + d(road)/dt`` (central differences); the
+        wheel, force and initial-state fields are those of the imposed motion alone.
+    """
+    r = np.asarray(road, dtype=float)
+    if r.shape != result.strokes.shape:
+        raise ValueError(f"superpose_road: road must have shape {result.strokes.shape} (one "
+                         f"height per wheel and sample, m), got {r.shape}")
+    if not np.all(np.isfinite(r)):
+        raise ValueError("superpose_road: road heights must be finite")
+    dt = float(result.t[1] - result.t[0])
+    rate = np.gradient(r, dt, axis=0)
+    return InverseResult(result.t, result.strokes + r, result.stroke_rates + rate,
+                         result.wheel, result.wheel_rate, result.suspension_force,
+                         result.tyre_force, result.x0)
 
 
 def _first_order_response(f: np.ndarray, k: float, d: float, dt: float,

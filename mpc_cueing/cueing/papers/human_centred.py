@@ -15,22 +15,33 @@ with the semicircular-canal model ``C(s) = T_L T_a s^2 / ((T_L s + 1)(T_s s + 1)
 the driver senses, i.e. the sensed rate integrated) and the otolith model
 ``O(s) = K (tau_a s + 1) / ((tau_L s + 1)(tau_s s + 1))`` (specific force in, sensed specific
 force out; applied to the displacement it gives the sensed heave, the double integral of the
-sensed vertical acceleration). Parameters of seeds/000 Table II after Reid & Nahon (1985):
-``T_L`` = 6.1 s (roll), 5.3 s (pitch), ``T_a`` = 30 s, ``T_s`` = 0.1 s (not legible in the
-paper; Reid & Nahon's value); ``K`` = 0.4, ``tau_a`` = 13.2 s, ``tau_L`` = 5.33 s, ``tau_s`` =
-0.66 s (the last not legible; Reid & Nahon's value). Both are flat (gain about 1) between
-about 0.2 and 1.5 rad/s, so the prefilter leaves the mid-band body motion and removes the
-sustained part the driver does not sense: the claim of the paper is that the strokes get
-smaller.
+sensed vertical acceleration).
 
-The rest of the chain is the platform's: on ``vehicle-4post`` its inverse kinematics is the
-inverse vertical vehicle model (pose -> strokes) and its hydraulic actuator model the PI valve
-loop (run with the platform's hydraulic ``actuator`` model). With ``vestibular_prefilter =
-false`` the body motion is commanded unfiltered (the paper's reference strokes).
-Discretisation: exact ZOH (:mod:`mpc_cueing.cueing.filters`); velocities from the filter
-states, accelerations by backward differences. Trim: the first sample's body pose is the
-reference (the platform starts at rest at neutral and renders the motion relative to it).
-Road excitation (the paper superposes it at the actuators) is not part of the pose command.
+Default parameters: Reid & Nahon (1985), ``T_L`` = 6.1 s (roll), 5.3 s (pitch), ``T_a`` =
+30 s, ``T_s`` = 0.1 s; ``K`` = 0.4, ``tau_a`` = 13.2 s, ``tau_L`` = 5.33 s, ``tau_s`` = 0.66 s.
+The paper's Table II lists only ``T_L``, ``T_a``, ``K``, ``tau_a`` and ``tau_L``: its model
+has no short time constants, and its canal is flat up to 20 rad/s (Fig. 6), which
+``T_s = 0.1`` s is not (3 dB down at 10 rad/s). :data:`TABLE_II` holds the overrides that
+give the paper's own model (``T_s = tau_s = 0``; then the filters are biproper, and they are
+run on a consistent path through the input, :class:`~mpc_cueing.cueing.filters.PathFollower`,
+whose rate they need). Both forms are about flat between 0.2 and 1.5 rad/s, so the prefilter
+leaves the mid-band body motion and removes the sustained part the driver does not sense:
+the paper's claim is that the strokes get smaller.
+
+The rest of the chain is the platform's. On ``vehicle-4post``,
+:meth:`~mpc_cueing.platforms.vehicle4post.FourPostPlatform.inverse_kinematics` gives the
+*quasi-static* strokes (the body at rest in the pose), which the limits and the safety layer
+use; the strokes that impose the commanded *motion* come from the inverse vertical vehicle
+model: offline, as the paper computes them, by
+:meth:`~mpc_cueing.platforms.vehicle4post.FourPostPlatform.dynamic_strokes`, and in the loop
+by the platform's ``hydraulic`` actuator model (inverse model -> PI valve control -> valve and
+cylinder -> direct model). The paper superposes the road excitation on those strokes
+(:func:`~mpc_cueing.platforms.vehicle4post.superpose_road`); the pose command has none.
+With ``vestibular_prefilter = false`` the body motion is commanded unfiltered (the paper's
+reference strokes). Discretisation: exact ZOH (:mod:`mpc_cueing.cueing.filters`); velocities
+from the filter states, accelerations by backward differences. Trim: the first sample's body
+pose is the reference (the platform starts at rest at neutral and renders the motion relative
+to it).
 
 Applies to platforms with roll and pitch (``vehicle-4post``; also ``rpz-3dof``, the hexapods
 and ``ideal-6dof``); raises :class:`ConfigError` otherwise (``rail-yaw-2dof``). Needs the
@@ -51,21 +62,53 @@ from ..base import ConfigError, CueingAlgorithm, merge_parameters
 from ..classical import check_number
 from ..filters import FilterBank, PathFollower, StateSpaceFilter, from_transfer_function
 
-__all__ = ["HumanCentred", "canal_filter", "otolith_filter"]
+__all__ = ["HumanCentred", "canal_filter", "otolith_filter", "TABLE_II"]
+
+
+def _canal_tf(T_L: float, T_a: float, T_s: float) -> tuple[np.ndarray, np.ndarray]:
+    den = np.polymul([T_L, 1.0], [T_a, 1.0])
+    if T_s > 0:
+        den = np.polymul(den, [T_s, 1.0])
+    return np.array([T_L * T_a, 0.0, 0.0]), den
+
+
+def _otolith_tf(K: float, tau_a: float, tau_L: float, tau_s: float
+                ) -> tuple[np.ndarray, np.ndarray]:
+    den = np.array([tau_L, 1.0])
+    if tau_s > 0:
+        den = np.polymul(den, [tau_s, 1.0])
+    return np.array([K * tau_a, K]), den
 
 
 def canal_filter(T_L: float, T_a: float, T_s: float, dt: float,
                  label: str = "canal") -> StateSpaceFilter:
-    """``T_L T_a s^2 / ((T_L s + 1)(T_s s + 1)(T_a s + 1))`` at ``dt`` (exact ZOH)."""
-    den = np.polymul(np.polymul([T_L, 1.0], [T_s, 1.0]), [T_a, 1.0])
-    return from_transfer_function([T_L * T_a, 0.0, 0.0], den, dt, label)
+    """``T_L T_a s^2 / ((T_L s + 1)(T_s s + 1)(T_a s + 1))`` at ``dt`` (exact ZOH); ``T_s = 0``
+    drops that factor (seeds/000 Table II)."""
+    return from_transfer_function(*_canal_tf(T_L, T_a, T_s), dt, label)
 
 
 def otolith_filter(K: float, tau_a: float, tau_L: float, tau_s: float, dt: float,
                    label: str = "otolith") -> StateSpaceFilter:
-    """``K (tau_a s + 1) / ((tau_L s + 1)(tau_s s + 1))`` at ``dt`` (exact ZOH)."""
-    den = np.polymul([tau_L, 1.0], [tau_s, 1.0])
-    return from_transfer_function([K * tau_a, K], den, dt, label)
+    """``K (tau_a s + 1) / ((tau_L s + 1)(tau_s s + 1))`` at ``dt`` (exact ZOH); ``tau_s = 0``
+    drops that factor (seeds/000 Table II)."""
+    return from_transfer_function(*_otolith_tf(K, tau_a, tau_L, tau_s), dt, label)
+
+
+def _strictly_proper_part(num: np.ndarray, den: np.ndarray) -> tuple[float, np.ndarray]:
+    """``num/den = d + r(s)`` with ``r`` strictly proper: ``(d, numerator of r)``."""
+    num = np.trim_zeros(np.asarray(num, float), "f")
+    den = np.asarray(den, float)
+    if num.size < den.size:
+        return 0.0, num
+    d = num[0] / den[0]
+    rest = np.polysub(num, d * den)
+    return float(d), np.trim_zeros(rest, "f") if np.any(rest) else np.zeros(1)
+
+
+#: Overrides that give seeds/000's own vestibular model (its Table II: no ``T_s``, no
+#: ``tau_s``; the canal flat up to 20 rad/s of its Fig. 6):
+#: ``parameters=TABLE_II``.
+TABLE_II: dict[str, dict[str, float]] = {"canal": {"T_s": 0.0}, "otolith": {"tau_s": 0.0}}
 
 
 _DEFAULTS: dict[str, Any] = {
@@ -113,19 +156,34 @@ class HumanCentred(CueingAlgorithm):
             raise ConfigError(f"{nm}: parameter 'vestibular_prefilter' must be true or false, "
                               f"got {pre!r}")
         self.prefilter = pre
-        c = {k: check_number(p, "canal", k, positive=True, where=nm) for k in p["canal"]}
-        o = {k: check_number(p, "otolith", k, positive=True, where=nm) for k in p["otolith"]}
+        zero_ok = ("T_s", "tau_s")  # 0: the factor is absent (seeds/000 Table II)
+        c = {k: check_number(p, "canal", k, positive=k not in zero_ok,
+                             nonnegative=k in zero_ok, where=nm) for k in p["canal"]}
+        o = {k: check_number(p, "otolith", k, positive=k not in zero_ok,
+                             nonnegative=k in zero_ok, where=nm) for k in p["otolith"]}
         self.scales = np.array([check_number(p, a, "scale", where=nm)
                                 for a in ("heave", "roll", "pitch")])
+        self._direct = np.zeros(3)
+        self.blocks: dict[str, StateSpaceFilter] = {}
         if pre:
-            blocks = [otolith_filter(o["K"], o["tau_a"], o["tau_L"], o["tau_s"], dt,
-                                     "otolith (heave)"),
-                      canal_filter(c["T_L_roll"], c["T_a"], c["T_s"], dt, "canal (roll)"),
-                      canal_filter(c["T_L_pitch"], c["T_a"], c["T_s"], dt, "canal (pitch)")]
+            tfs = [("otolith (heave)", _otolith_tf(o["K"], o["tau_a"], o["tau_L"], o["tau_s"])),
+                   ("canal (roll)", _canal_tf(c["T_L_roll"], c["T_a"], c["T_s"])),
+                   ("canal (pitch)", _canal_tf(c["T_L_pitch"], c["T_a"], c["T_s"]))]
+            self.blocks = {lbl: from_transfer_function(num, den, dt, lbl)
+                           for lbl, (num, den) in tfs}
+            parts = [_strictly_proper_part(num, den) for _, (num, den) in tfs]
+            self._direct = np.array([d for d, _ in parts])
+            if np.any(self._direct != 0.0):
+                # biproper (T_s = tau_s = 0): the direct term needs the input's rate, so the
+                # filters run on a consistent path through the input, H = d + r(s) with r
+                # strictly proper (whose state gives its rate)
+                blocks = [from_transfer_function(r, den, dt, f"{lbl} (strictly proper part)")
+                          for (lbl, (_, den)), (_, r) in zip(tfs, parts, strict=True)]
+            else:
+                blocks = list(self.blocks.values())
             self.bank: FilterBank | None = FilterBank(blocks)
-            self.blocks = {b.label: b for b in blocks}
         else:
-            self.bank, self.blocks = None, {}
+            self.bank = None
         self._mask = self.platform.dof_mask.astype(float)
         self._u0 = np.zeros(3)
 
@@ -151,7 +209,13 @@ class HumanCentred(CueingAlgorithm):
     def step(self, sample: Sample, preview: np.ndarray | None,
              state: PlatformState) -> PlatformCommand:
         u = self._inputs(sample)
-        if self.bank is not None:
+        if self.bank is not None and np.any(self._direct != 0.0):
+            pu, pv, _ = self._path.step(u)
+            y = self.bank.step(pu)  # (value, rate) of the strictly proper parts
+            val = (self._direct * pu + y[0::2]) * self.scales
+            rate = (self._direct * pv + y[1::2]) * self.scales
+            acc = (rate - self._prev_rate) / self.dt
+        elif self.bank is not None:
             y = self.bank.step(u)  # (value, rate) per block: heave, roll, pitch
             val, rate = y[0::2] * self.scales, y[1::2] * self.scales
             # the rates are filter states (continuous): their change is the step's mean
