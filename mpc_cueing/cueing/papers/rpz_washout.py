@@ -47,6 +47,8 @@ from ..filters import (
 )
 
 __all__ = ["FilterDesign", "design_washout_filter", "simulate_design_step", "RPZWashout",
+           "ChannelDesign", "FilterSet", "design_channel", "design_filters", "TABLE_2",
+           "LIMITS_001",
            "rpz_defaults", "HEAVE_THRESHOLD", "ROLL_RATE_THRESHOLD", "PITCH_RATE_THRESHOLD"]
 
 #: seeds/001 Table 2 (after Meiry): heave 0.01 g, roll 3 deg/s, pitch 3.6 deg/s.
@@ -204,46 +206,232 @@ def simulate_design_step(design: FilterDesign, dt: float = 0.01,
     return f.simulate(np.full(n, design.step), u0=0.0)
 
 
+# ---------------------------------------------------------------------- eq. 3-5, every filter
+@dataclass(frozen=True)
+class ChannelDesign:
+    """One filter designed by seeds/001 eq. 3-5 (:func:`design_channel`).
+
+    The filter is the second-order block of eq. 3 with ``k`` its scaling factor (the paper's
+    word): the low-pass ``k w^2 / (s^2 + 2 zeta w s + w^2)`` (tilt) and the high-pass
+    ``k s^2 / (s^2 + 2 zeta w s + w^2)`` (roll and pitch rates, heave). Reading ``k`` as the
+    static (low-pass) or high-frequency (high-pass) gain, the printed numerator ``k`` stands for
+    ``k w^2``; under it the first line of eq. 4, ``k xi w``, is exactly the peak of the
+    low-pass's impulse response (``xi`` the peak of ``1 / (s^2 + 2 zeta s + 1)``'s).
+
+    Attributes
+    ----------
+    scale, omega_n, zeta, xi : float
+        ``k``, natural frequency (rad/s), damping and eq. 5's ``xi``.
+    w_max, v_t, a_t : float or None
+        The workspace and the velocity and acceleration thresholds designed for (None: the
+        paper gives no number for this channel).
+    binding : tuple of str
+        The eq. 4 constraints met with equality (``position``, ``velocity``,
+        ``acceleration``).
+    products : dict
+        Each eq. 4 product ``k xi^n w^n`` with its bound (None where none is given).
+    """
+
+    scale: float
+    omega_n: float
+    zeta: float
+    xi: float
+    w_max: float | None
+    v_t: float | None
+    a_t: float | None
+    binding: tuple[str, ...]
+    products: dict[str, tuple[float, float | None]] = field(default_factory=dict)
+
+
+def design_channel(w_max: float | None, v_t: float | None = None, a_t: float | None = None,
+                   *, zeta: float = 2.0) -> ChannelDesign:
+    """``k`` and ``w_n`` of one filter from seeds/001 eq. 4-5.
+
+    Eq. 4 asks ``k r < W_max``, ``k r^2 < v_t``, ``k r^3 < a_t`` with ``r = xi w_n`` (units:
+    those of the channel's output per unit input, SI: rad for roll and pitch, m for heave).
+    For a given ``r`` the largest admissible ``k`` is the smallest of the bounds; the design
+    is the corner where the two tightest meet, the fastest filter (largest ``r``) that still
+    uses the full bound of the first: ``r`` = the smallest of ``v_t / W_max``,
+    ``sqrt(a_t / W_max)`` and ``a_t / v_t`` among the pairs given, and ``k`` from it. A
+    channel for which the paper gives only two of the three numbers is designed on those two
+    (the third is reported, not invented).
+
+    Parameters
+    ----------
+    w_max, v_t, a_t : float or None
+        Workspace, velocity and acceleration thresholds (> 0, or None when not given; at
+        least two are needed).
+    zeta : float
+        Damping, > 1 (eq. 5 is the over-damped peak; 2 in seeds/001-002).
+
+    Raises
+    ------
+    ValueError
+        For fewer than two bounds, a non-positive bound, or ``zeta <= 1``.
+    """
+    bounds = {"position": w_max, "velocity": v_t, "acceleration": a_t}
+    for name, v in bounds.items():
+        if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ValueError(f"design_channel: the {name} bound must be positive and finite "
+                             f"(or None), got {v!r}")
+    given = {k: float(v) for k, v in bounds.items() if v is not None}
+    if len(given) < 2:
+        raise ValueError("design_channel: eq. 4 needs at least two of w_max, v_t, a_t to fix "
+                         f"k and w_n, got {sorted(given) or 'none'}")
+    if not (isinstance(zeta, (int, float)) and zeta > 1):
+        raise ValueError(f"design_channel: zeta must be > 1 (eq. 5), got {zeta!r}")
+    xi = overdamped_peak(zeta)
+    n = {"position": 1, "velocity": 2, "acceleration": 3}
+    corners = []
+    names = list(given)
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            # k r^na = A and k r^nb = B  =>  r = (B / A)^(1 / (nb - na))
+            corners.append(((given[b] / given[a]) ** (1.0 / (n[b] - n[a])), (a, b)))
+    r, pair = min(corners)
+    k = min(given[c] / r ** n[c] for c in given)
+    prods = {c: (k * r ** n[c], bounds[c]) for c in n}
+    binding = tuple(c for c in given if abs(prods[c][0] - given[c]) <= 1e-9 * given[c])
+    return ChannelDesign(scale=float(k), omega_n=float(r / xi), zeta=float(zeta), xi=xi,
+                         w_max=None if w_max is None else float(w_max),
+                         v_t=None if v_t is None else float(v_t),
+                         a_t=None if a_t is None else float(a_t),
+                         binding=binding or pair, products=prods)
+
+
+#: seeds/001 Table 2 (Meiry's thresholds) as :func:`design_filters` takes them, SI.
+TABLE_2: dict[str, float] = {"roll_rate": ROLL_RATE_THRESHOLD,
+                             "pitch_rate": PITCH_RATE_THRESHOLD,
+                             "heave_acceleration": HEAVE_THRESHOLD}
+
+#: seeds/001 sec. 3: roll and pitch +-7 deg, heave +-0.175 m, actuators 1 m/s.
+LIMITS_001: dict[str, float] = {"roll": math.radians(7.0), "pitch": math.radians(7.0),
+                                "z": 0.175, "z_velocity": 1.0}
+
+
+@dataclass(frozen=True)
+class FilterSet:
+    """Every filter of seeds/001 Fig. 3, designed by eq. 3-5 (:func:`design_filters`).
+
+    Attributes
+    ----------
+    tilt_roll, tilt_pitch : ChannelDesign
+        The tilt low-passes of the lateral and the longitudinal specific force (workspace the
+        roll/pitch half-range, velocity threshold Table 2's roll/pitch rate).
+    roll, pitch : ChannelDesign
+        The high-passes of the roll and pitch rates (same bounds: the same design).
+    heave : ChannelDesign
+        The heave high-pass (workspace the z half-range, acceleration threshold Table 2's
+        0.01 g; the paper gives no heave velocity threshold).
+    heave_rate_limit : float
+        The heave rate limiter, m/s: the actuators' speed (1 m/s in the paper), the only
+        vertical rate the paper gives.
+    tilt_rate_limits : tuple of float
+        Roll and pitch tilt rate limits, rad/s: Table 2's thresholds.
+    angle_limit : float
+        Tilt angle limit, rad: the smaller roll/pitch half-range.
+    """
+
+    tilt_roll: ChannelDesign
+    tilt_pitch: ChannelDesign
+    roll: ChannelDesign
+    pitch: ChannelDesign
+    heave: ChannelDesign
+    heave_rate_limit: float
+    tilt_rate_limits: tuple[float, float]
+    angle_limit: float
+
+    def parameters(self) -> dict[str, Any]:
+        """The :class:`RPZWashout` parameters of this design. Its tilt block is shared by the
+        two axes: it takes the tighter (slower) of the two tilt designs, which keeps both
+        under their thresholds."""
+        tilt = min((self.tilt_roll, self.tilt_pitch), key=lambda d: d.omega_n)
+        return {
+            "heave": {"scale": self.heave.scale, "hp_omega": self.heave.omega_n,
+                      "hp_zeta": self.heave.zeta, "rate_limit": self.heave_rate_limit},
+            "tilt": {"scale": tilt.scale, "lp_omega": tilt.omega_n, "lp_zeta": tilt.zeta,
+                     "roll_rate_limit": self.tilt_rate_limits[0],
+                     "pitch_rate_limit": self.tilt_rate_limits[1],
+                     "angle_limit": self.angle_limit},
+            "roll": {"scale": self.roll.scale, "hp_omega": self.roll.omega_n,
+                     "hp_zeta": self.roll.zeta},
+            "pitch": {"scale": self.pitch.scale, "hp_omega": self.pitch.omega_n,
+                      "hp_zeta": self.pitch.zeta},
+        }
+
+
+def design_filters(limits: Platform | Mapping[str, float] | None = None,
+                   thresholds: Mapping[str, float] | None = None, *,
+                   zeta: float = 2.0) -> FilterSet:
+    """Design every filter of seeds/001 Fig. 3 from a workspace and perception thresholds.
+
+    Parameters
+    ----------
+    limits : Platform or mapping, optional
+        A platform (its roll, pitch and z half-ranges and z velocity limit), or a mapping with
+        ``roll``, ``pitch`` (rad), ``z`` (m) half-ranges and ``z_velocity`` (m/s); missing
+        keys take :data:`LIMITS_001` (the paper's: 7 deg, 0.175 m, 1 m/s).
+    thresholds : mapping, optional
+        ``roll_rate``, ``pitch_rate`` (rad/s) and ``heave_acceleration`` (m/s^2); missing keys
+        take :data:`TABLE_2`.
+    zeta : float
+        Damping of every filter (> 1).
+
+    Returns
+    -------
+    FilterSet
+
+    Raises
+    ------
+    ValueError
+        For an unknown key or a non-positive value (naming it).
+    """
+    lim = dict(LIMITS_001)
+    if isinstance(limits, Platform):
+        mask = limits.dof_mask
+        for key, j in (("z", 2), ("roll", 3), ("pitch", 4)):
+            h = limits.half_range(j)
+            if mask[j] and math.isfinite(h) and h > 0:
+                lim[key] = h
+        vz = float(limits.limits.velocity[2])
+        if mask[2] and math.isfinite(vz) and vz > 0:
+            lim["z_velocity"] = vz
+    elif limits is not None:
+        unknown = sorted(set(limits) - set(LIMITS_001))
+        if unknown:
+            raise ValueError(f"design_filters: unknown limit(s) {unknown}; expected "
+                             f"{sorted(LIMITS_001)}")
+        lim.update({k: float(v) for k, v in limits.items()})
+    thr = dict(TABLE_2)
+    if thresholds is not None:
+        unknown = sorted(set(thresholds) - set(TABLE_2))
+        if unknown:
+            raise ValueError(f"design_filters: unknown threshold(s) {unknown}; expected "
+                             f"{sorted(TABLE_2)}")
+        thr.update({k: float(v) for k, v in thresholds.items()})
+    for name, v in (*lim.items(), *thr.items()):
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"design_filters: {name} must be positive and finite, got {v!r}")
+    rd = design_channel(lim["roll"], thr["roll_rate"], zeta=zeta)
+    pd = design_channel(lim["pitch"], thr["pitch_rate"], zeta=zeta)
+    hd = design_channel(lim["z"], None, thr["heave_acceleration"], zeta=zeta)
+    return FilterSet(tilt_roll=rd, tilt_pitch=pd, roll=rd, pitch=pd, heave=hd,
+                     heave_rate_limit=lim["z_velocity"],
+                     tilt_rate_limits=(thr["roll_rate"], thr["pitch_rate"]),
+                     angle_limit=min(lim["roll"], lim["pitch"]))
+
+
 # ---------------------------------------------------------------------- defaults
 def rpz_defaults(platform: Platform) -> dict[str, Any]:
-    """Parameters of :class:`RPZWashout` for ``platform``.
+    """Parameters of :class:`RPZWashout` for ``platform``: :func:`design_filters` on its
+    limits with Table 2's thresholds (:meth:`FilterSet.parameters`).
 
-    * heave: :func:`design_washout_filter` with ``W_max`` half the platform's z half-range
-      (the other half is left to roll and pitch on shared actuators), ``v_t`` =
-      :data:`HEAVE_VELOCITY_THRESHOLD`, ``a_t`` = 0.01 g (Table 2), ``zeta = 2``, design step
-      1 m/s^2; the rate limit is half the z velocity limit (1 m/s actuators in the paper);
-    * tilt: angle limit 60 % of the smaller roll/pitch half-range (the paper's 7 deg gives
-      4.2 deg), rate limits at Table 2's thresholds, low-pass 5 rad/s critically damped (not
-      given in the paper; as :func:`~mpc_cueing.cueing.classical.classical_defaults`), scale
-      0.6;
-    * roll and pitch rates: scale 0.5 and ``hp_omega`` so that a 0.35 rad/s rate keeps the
-      angle within 25 % of the half-range (``k r / w``, the L1 bound of ``k / (s + w)``).
-
-    A platform without finite limits gets the paper's numbers (7 deg, 0.175 m).
+    A platform without finite limits gets the paper's numbers (7 deg, 0.175 m, 1 m/s); one
+    without heave gets a heave scale of 0.
     """
-    lim = platform.limits
-    mask = platform.dof_mask
-
-    def half(j: int, default: float) -> float:
-        h = platform.half_range(j)
-        return h if mask[j] and math.isfinite(h) and h > 0 else default
-
-    zh = half(2, 0.175)
-    ang = min(half(3, math.radians(7.0)), half(4, math.radians(7.0)))
-    d = design_washout_filter(0.5 * zh, HEAVE_VELOCITY_THRESHOLD, HEAVE_THRESHOLD, zeta=2.0,
-                              step=HEAVE_DESIGN_STEP)
-    vz = float(lim.velocity[2]) if mask[2] and math.isfinite(lim.velocity[2]) else 1.0
-    out: dict[str, Any] = {
-        "heave": {"scale": d.scale if mask[2] else 0.0, "hp_omega": d.omega_n,
-                  "hp_zeta": d.zeta, "rate_limit": 0.5 * vz},
-        "tilt": {"scale": 0.6, "lp_omega": 5.0, "lp_zeta": 1.0,
-                 "roll_rate_limit": ROLL_RATE_THRESHOLD,
-                 "pitch_rate_limit": PITCH_RATE_THRESHOLD, "angle_limit": 0.6 * ang},
-    }
-    for j, name in ((3, "roll"), (4, "pitch")):
-        k = 0.5
-        w = max(k * 0.35 / (0.25 * half(j, math.radians(7.0))), 0.1)
-        out[name] = {"scale": k, "hp_omega": w}
+    out = design_filters(platform).parameters()
+    if not platform.dof_mask[2]:
+        out["heave"]["scale"] = 0.0
     return out
 
 
@@ -252,8 +440,8 @@ _GENERIC: dict[str, Any] = {
     "tilt": {"scale": 0.6, "lp_omega": 5.0, "lp_zeta": 1.0,
              "roll_rate_limit": ROLL_RATE_THRESHOLD, "pitch_rate_limit": PITCH_RATE_THRESHOLD,
              "angle_limit": math.radians(4.2)},
-    "roll": {"scale": 0.5, "hp_omega": 1.0},
-    "pitch": {"scale": 0.5, "hp_omega": 1.0},
+    "roll": {"scale": 0.5, "hp_omega": 1.0, "hp_zeta": 2.0},
+    "pitch": {"scale": 0.5, "hp_omega": 1.0, "hp_zeta": 2.0},
 }
 
 
@@ -300,10 +488,21 @@ class RPZWashout(CueingAlgorithm):
         blocks = [translational_washout(k, w, z, 0.0, dt, "heave washout"),
                   tilt_low_pass(lw, lz, dt, "tilt low-pass x"),
                   tilt_low_pass(lw, lz, dt, "tilt low-pass y")]
+        self._second_order = []
         for axis in ("roll", "pitch"):
             ks = check_number(p, axis, "scale", nonnegative=True, where=nm)
             ws = check_number(p, axis, "hp_omega", nonnegative=True, where=nm)
-            blocks.append(rotational_washout(ks, ws, dt, f"{axis} washout"))
+            zs = check_number(p, axis, "hp_zeta", nonnegative=True, where=nm)
+            if zs > 0:
+                if ws <= 0:
+                    raise ConfigError(f"{nm}: parameter '{axis}.hp_omega' must be positive "
+                                      f"for the second-order high-pass (hp_zeta > 0), got {ws}")
+                # k s^2 / (s^2 + 2 zeta w s + w^2) on the rate, integrated: the angle is the
+                # velocity output of k / (s^2 + 2 zeta w s + w^2) fed with the rate
+                blocks.append(translational_washout(ks, ws, zs, 0.0, dt, f"{axis} washout"))
+            else:
+                blocks.append(rotational_washout(ks, ws, dt, f"{axis} washout"))
+            self._second_order.append(zs > 0)
         self.bank = FilterBank(blocks)
         self.blocks = {b.label: b for b in blocks}
         self._max_sin = math.sin(al) if 0 < al < math.pi / 2 else 1.0
@@ -342,6 +541,7 @@ class RPZWashout(CueingAlgorithm):
         self.tilt_roll.reset(float(state.pose[3]))
         self.tilt_pitch.reset(float(state.pose[4]))
         self._heave.reset(float(state.pose[2]))
+        self._prev_rot_rate = np.zeros(2)
 
     def step(self, sample: Sample, preview: np.ndarray | None,
              state: PlatformState) -> PlatformCommand:
@@ -354,8 +554,19 @@ class RPZWashout(CueingAlgorithm):
             self._heave.rate = zr
         th, th_r, th_a = self.tilt_pitch.step(tilt_target(y[3], "pitch", self._max_sin))
         ph, ph_r, ph_a = self.tilt_roll.step(tilt_target(y[5], "roll", self._max_sin))
-        pose = np.array([0.0, 0.0, z, ph + y[7], th + y[10], 0.0])
-        vel = np.array([0.0, 0.0, zr, ph_r + y[8], th_r + y[11], 0.0])
-        acc = np.array([0.0, 0.0, za, ph_a + y[9], th_a + y[12], 0.0])
+        rot = []
+        for i, j in enumerate((7, 10)):
+            if self._second_order[i]:
+                # outputs (integral of the angle, angle, rate): the angle's acceleration is
+                # the rate's change over the step
+                ang, rate = y[j + 1], y[j + 2]
+                rot.append((ang, rate, (rate - self._prev_rot_rate[i]) / self.dt))
+                self._prev_rot_rate[i] = rate
+            else:
+                rot.append((y[j], y[j + 1], y[j + 2]))
+        (ra, rr_, racc), (pa, pr_, pacc) = rot
+        pose = np.array([0.0, 0.0, z, ph + ra, th + pa, 0.0])
+        vel = np.array([0.0, 0.0, zr, ph_r + rr_, th_r + pr_, 0.0])
+        acc = np.array([0.0, 0.0, za, ph_a + racc, th_a + pacc, 0.0])
         m = self._mask
         return PlatformCommand(pose * m, vel * m, acc * m)
