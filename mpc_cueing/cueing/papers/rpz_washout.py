@@ -249,10 +249,11 @@ def design_channel(w_max: float | None, v_t: float | None = None, a_t: float | N
 
     Eq. 4 asks ``k r < W_max``, ``k r^2 < v_t``, ``k r^3 < a_t`` with ``r = xi w_n`` (units:
     those of the channel's output per unit input, SI: rad for roll and pitch, m for heave).
-    For a given ``r`` the largest admissible ``k`` is the smallest of the bounds; the design
-    is the corner where the two tightest meet, the fastest filter (largest ``r``) that still
-    uses the full bound of the first: ``r`` = the smallest of ``v_t / W_max``,
-    ``sqrt(a_t / W_max)`` and ``a_t / v_t`` among the pairs given, and ``k`` from it. A
+    For a given ``r`` the largest admissible ``k`` is the smallest of the bounds, and for
+    small ``r`` that is the lowest-order one (``W_max`` when given). The design is the fastest
+    filter (largest ``r``) that still uses that bound in full, the first corner where another
+    bound meets it: ``r = min(v_t / W_max, sqrt(a_t / W_max))`` (``a_t / v_t`` without
+    ``W_max``), ``k = W_max / r``; two constraints bind, the third holds. A
     channel for which the paper gives only two of the three numbers is designed on those two
     (the third is reported, not invented).
 
@@ -282,13 +283,12 @@ def design_channel(w_max: float | None, v_t: float | None = None, a_t: float | N
         raise ValueError(f"design_channel: zeta must be > 1 (eq. 5), got {zeta!r}")
     xi = overdamped_peak(zeta)
     n = {"position": 1, "velocity": 2, "acceleration": 3}
-    corners = []
+    # for small r the lowest-order bound is the tightest; the design is the first r where
+    # another bound meets it: k r^na = A and k r^nb = B  =>  r = (B / A)^(1 / (nb - na))
     names = list(given)
-    for i, a in enumerate(names):
-        for b in names[i + 1:]:
-            # k r^na = A and k r^nb = B  =>  r = (B / A)^(1 / (nb - na))
-            corners.append(((given[b] / given[a]) ** (1.0 / (n[b] - n[a])), (a, b)))
-    r, pair = min(corners)
+    first = names[0]
+    r, pair = min(((given[b] / given[first]) ** (1.0 / (n[b] - n[first])), (first, b))
+                  for b in names[1:])
     k = min(given[c] / r ** n[c] for c in given)
     prods = {c: (k * r ** n[c], bounds[c]) for c in n}
     binding = tuple(c for c in given if abs(prods[c][0] - given[c]) <= 1e-9 * given[c])
