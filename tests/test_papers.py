@@ -223,13 +223,16 @@ def test_vestibular_prefilters_are_reid_nahon() -> None:
 
 
 def _stroke_span(res) -> float:
-    lengths = res.lengths
-    return float(np.max(np.abs(lengths - lengths[0])))
+    # the strokes that impose the achieved motion: the inverse vertical model (seeds/000
+    # eq. 6-10), not the quasi-static strokes of the pose
+    inv = res.platform.dynamic_strokes(res.t, res.pose, res.velocity, res.acceleration)
+    return float(np.max(np.abs(inv.strokes - inv.strokes[0])))
 
 
 def test_human_centred_needs_smaller_strokes_on_brake(record_property) -> None:
-    """seeds/000's claim: the strokes computed from the perceived body motion are smaller
-    than those of the raw motion. The reduction on `brake` is reported."""
+    """seeds/000's claim: the strokes computed from the perceived body motion by the inverse
+    vertical model are smaller than those of the raw motion. The reduction on `brake` is
+    reported."""
     from mpc_cueing.harness import simulate
     from mpc_cueing.vehicle import make_scenario
 

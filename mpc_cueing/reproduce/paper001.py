@@ -47,7 +47,7 @@ def _design_claims() -> list[Claim]:
     rows = [Claim(_P, "eq. 5: xi at zeta = 2 (peak of the impulse response of "
                       "1/(s^2 + 4 s + 1))", 0.2186, xi_sim, "abs", 5e-4, "",
                   "scipy.signal.impulse of 1/(s^2 + 4 s + 1), its peak; eq. 5 gives "
-                  f"{overdamped_peak(2.0):.5f}", "", {"eq. 5": overdamped_peak(2.0)})]
+                  f"{overdamped_peak(2.0):.5f}", "", "", {"eq. 5": overdamped_peak(2.0)})]
     for name, label in (("tilt_pitch", "pitch tilt low-pass"), ("tilt_roll",
                                                                "roll tilt low-pass")):
         c = getattr(d, name)
@@ -92,8 +92,8 @@ def _run(name: str, window: tuple[float, float] | None, params: dict[str, Any] |
 def _cueing_claims(quick: bool, figures: Path | None) -> list[Claim]:
     tilt_only = {"roll": {"scale": 0.0}, "pitch": {"scale": 0.0}}
     rows = []
-    drives = {"brake": (78.0, 90.0) if quick else (60.0, 105.0), "lane-change": None,
-              "city": (0.0, 15.0) if quick else None}
+    drives = {"brake": (79.0, 87.0) if quick else (60.0, 105.0), "lane-change": None,
+              "city": (0.0, 10.0) if quick else None}
     # tilt rates: the rate channels off, so the pose's rate is the tilt's
     peaks = {}
     for name, win in drives.items():

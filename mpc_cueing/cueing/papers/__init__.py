@@ -9,7 +9,8 @@ registry name          module                   seed and where it applies
                                                 hexapods, ``ideal-6dof``). Needs the
                                                 trajectory's ``attitude`` and ``heave``.
 ``rpz-washout-001``    :mod:`.rpz_washout`      seeds/001: roll/pitch/heave classical MCA of
-                                                Fig. 3 with the eq. 3-5 design; platforms with
+                                                Fig. 3, every filter designed by eq. 3-5
+                                                (``design_filters``); platforms with
                                                 roll and pitch (``rpz-3dof``; also hexapods,
                                                 ``vehicle-4post``, ``ideal-6dof``).
 ``rail-yaw-002``       :mod:`.rail_yaw`         seeds/002: rail + yaw high-pass cueing
@@ -28,6 +29,15 @@ Each raises :class:`~mpc_cueing.cueing.base.ConfigError` on a platform that lack
 its strategy needs.
 """
 
-from .rpz_washout import FilterDesign, design_washout_filter, simulate_design_step
+from .rpz_washout import (
+    ChannelDesign,
+    FilterDesign,
+    FilterSet,
+    design_channel,
+    design_filters,
+    design_washout_filter,
+    simulate_design_step,
+)
 
-__all__ = ["FilterDesign", "design_washout_filter", "simulate_design_step"]
+__all__ = ["ChannelDesign", "FilterDesign", "FilterSet", "design_channel", "design_filters",
+           "design_washout_filter", "simulate_design_step"]

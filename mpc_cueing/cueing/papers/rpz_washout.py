@@ -9,18 +9,25 @@ Strategy (Fig. 3), in CONVENTIONS.md signs:
   ``theta = -asin(f_x / g)`` and ``phi = asin(f_y / g)`` (eq. 1-2; the paper writes
   ``alpha = asin(a / g)`` in its own signs), rate-limited to the perception thresholds of
   Table 2 (roll 3 deg/s, pitch 3.6 deg/s) and limited in angle;
-* the roll and pitch rates are scaled, high-passed (first order), integrated and added to the
-  tilt angles;
+* the roll and pitch rates are scaled and high-passed, ``k s^2 / (s^2 + 2 zeta w s + w^2)``
+  (``roll``/``pitch``: ``scale``, ``hp_omega``, ``hp_zeta``; ``hp_zeta = 0`` gives the
+  first-order ``k s / (s + w)`` instead), integrated and added to the tilt angles;
 * the vertical specific force ``f_z - g`` is high-passed by the eq. 3 filter (``heave``:
   ``z / a = k / (s^2 + 2 zeta w s + w^2)``, the double-integrated 2nd-order high-pass),
   rate-limited (``heave.rate_limit``) and gives the heave displacement.
 
+Design (:func:`design_filters`, the defaults of :func:`rpz_defaults`): every one of these
+filters from eq. 3-5 with the platform's workspace and Table 2's thresholds: the tilt
+low-passes and the rate high-passes from the roll/pitch half-range and Table 2's rate
+thresholds, the heave high-pass from the z half-range and Table 2's 0.01 g; the heave rate
+limit is the actuators' speed (the paper's 1 m/s; Table 2 has no heave velocity threshold).
+:func:`design_washout_filter` is the earlier single-channel heave design (its velocity bound
+chosen, not the paper's), kept for the tuner's starting point.
+
 Applies to platforms with roll and pitch (the paper's ``rpz-3dof``; also ``vehicle-4post``,
 the hexapods and ``ideal-6dof``, where x, y and yaw stay at zero); a platform without roll or
-pitch (``rail-yaw-2dof``) raises :class:`ConfigError`.
-
-The design function :func:`design_washout_filter` and the default parameters are documented
-below; all linear blocks are exact-ZOH discretisations (:mod:`mpc_cueing.cueing.filters`).
+pitch (``rail-yaw-2dof``) raises :class:`ConfigError`. All linear blocks are exact-ZOH
+discretisations (:mod:`mpc_cueing.cueing.filters`).
 """
 
 from __future__ import annotations
@@ -451,8 +458,9 @@ class RPZWashout(CueingAlgorithm):
     Parameters (SI): ``heave`` (``scale``, ``hp_omega`` rad/s, ``hp_zeta``, ``rate_limit``
     m/s, 0 = none), ``tilt`` (``scale``, ``lp_omega`` rad/s, ``lp_zeta``,
     ``roll_rate_limit`` and ``pitch_rate_limit`` rad/s, 0 = none, ``angle_limit`` rad,
-    0 = none), ``roll`` and ``pitch`` (``scale``, ``hp_omega`` rad/s). Defaults:
-    :func:`rpz_defaults`.
+    0 = none), ``roll`` and ``pitch`` (``scale``, ``hp_omega`` rad/s, ``hp_zeta``: > 0 the
+    second-order high-pass, 0 the first-order one). Defaults: :func:`rpz_defaults`
+    (:func:`design_filters` on the platform).
     """
 
     name = "rpz-washout-001"
