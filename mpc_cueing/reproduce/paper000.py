@@ -92,8 +92,9 @@ def _canal_claims(figures: Path | None) -> list[Claim]:
         Claim(_P, "Fig. 6: the roll canal is flat up to 20 rad/s (min gain over 1-20 rad/s)",
               1.0, float(g_paper[band].min()), "min", _3DB, "",
               "|H(jw)| of the toolkit's reid-nahon canal with Table II's parameters "
-              "(T_L 6.1 s, T_a 30 s, no T_s: TABLE_II_000), checked against scipy.signal.freqs; "
-              "tolerance 3 dB",
+              "(T_L 6.1 s, T_a 30 s; the table lists no T_s and eq. 3 has two factors: "
+              "TABLE_II_000), checked against scipy.signal.freqs; tolerance 3 dB; Reid & "
+              "Nahon's T_s = 0.1 s gives 0.45 at 20 rad/s",
               "", fig, details),
         Claim(_P, "Fig. 6: the roll canal is flat from 0 rad/s (gain at 0.1 rad/s)", 1.0,
               pts["0.1 rad/s"][0], "min", _3DB, "",
@@ -135,7 +136,8 @@ def _amplitude_claims(figures: Path | None) -> list[Claim]:
             _P, f"sec. IV.E: the vestibular model lowers the {label} amplitude by at most 10 %",
             0.10, red, "max", 0.0, "",
             "brake (80 s accelerating, braking, 105 s), class B road: the recorded signal "
-            "through the Table II model (reid-nahon with TABLE_II_000), 1 - peak out / peak in",
+            "through the Table II model (reid-nahon with TABLE_II_000: no T_s, no tau_s, as "
+            "the table lists), 1 - peak out / peak in; details: flat road, Reid & Nahon",
             "", fig if key == "pitch_rate" else "", det))
     return out
 
@@ -184,7 +186,7 @@ def _strokes_claim(figures: Path | None) -> list[Claim]:
                          "q1 + road": runs["recorded"][1][:, 0]},
                      "m", "seeds/000 Fig. 11: front-left stroke, brake", figures / fig)
     return [Claim(
-        _P, "Fig. 11: the strokes from the perceived motion are smaller (peak reduction)",
+        _P, "Fig. 11: the strokes from the perceived motion are smaller (peak reduction, > 0)",
         0.0, red, "min", 0.0, "",
         "brake body motion (flat road) through human-centred-000 with Table II's model and "
         "without it, strokes from the inverse vertical model (dynamic_strokes); the heave "

@@ -1,8 +1,8 @@
 """Run the registered papers' reproductions and write ``papers.md`` and ``papers.json``.
 
 ``papers.md`` has one table row per claim: the paper's value, the toolkit's, the tolerance
-and how they are compared, whether it holds, the method and (where it does not hold, or holds
-only under a reading of a damaged text) why. ``papers.json`` holds every field of every
+and how they are compared, whether it holds, the method (with the reading of a damaged text
+it rests on) and, where it does not hold, why. ``papers.json`` holds every field of every
 :class:`~mpc_cueing.reproduce.claims.Claim` plus ``holds``. Figures go to ``figures/`` next
 to them; the table links them.
 """
@@ -22,9 +22,6 @@ from .claims import Claim
 from .registry import claims_of, parse_papers
 
 __all__ = ["run_papers", "write_report", "markdown_table", "format_value"]
-
-_OPS = {"abs": "±", "rel": "± rel.", "max": "≤ +", "min": "≥ −", "true": ""}
-
 
 def run_papers(papers: Sequence[str] | str | None = None, *, quick: bool = False,
                figures: Path | None = None, progress: TextIO | None = sys.stderr,
@@ -120,8 +117,9 @@ def write_report(results: dict[str, dict[str, Any]], output_dir: Path, *,
     held = sum(c.holds for r in results.values() for c in r["claims"])
     md = ["# The seed papers reproduced", "",
           f"mpc-cueing {__version__}{' (quick form)' if quick else ''}: {held} of {n} claims "
-          "hold. Each row runs the paper's own setup; `why` says, where a claim does not hold "
-          "or rests on a reading of a damaged text, why and what was tried.", "",
+          "hold. Each row runs the paper's own setup (the method says how, and which reading "
+          "of a damaged text it rests on); where a claim does not hold, `why` says why and "
+          "what was tried.", "",
           markdown_table(results)]
     md_path = output_dir / "papers.md"
     json_path = output_dir / "papers.json"
