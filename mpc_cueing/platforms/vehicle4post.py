@@ -747,7 +747,11 @@ class FourPostPlatform(Platform):
     pose: no spring deflection, ``q = z_c = z + y_i roll - x_i pitch``), which is what the
     position limits and the safety projection use. The strokes that impose a *motion* depend
     on its derivatives (suspension dynamics): :meth:`dynamic_strokes` (the inverse model), and
-    the ``hydraulic`` actuator model drives the full chain.
+    the ``hydraulic`` actuator model drives the full chain (its piston strokes are its
+    ``last_strokes``). So a run's ``lengths`` are quasi-static strokes; seeds/000's strokes
+    (its Fig. 11) are :meth:`dynamic_strokes` of the run's pose, velocity and acceleration,
+    with the road excitation added by :func:`superpose_road`. The cueing algorithm
+    ``human-centred-000`` commands the (perceived) body motion, never strokes.
 
     Attributes
     ----------
