@@ -202,8 +202,7 @@ def _fig13_claim(quick: bool, figures: Path | None) -> list[Claim]:
 
     p = load_platform("vehicle-4post")
     traj = _brake("B")
-    lo = int(78.0 / DT)
-    hi = lo + int((6.0 if quick else 20.0) / DT)
+    lo, hi = (int(78.0 / DT), int(84.0 / DT)) if quick else (0, traj.n)
     win = traj.slice(lo, hi)
     alg = make_algorithm("human-centred-000", p, DT, parameters={"vestibular_prefilter": False})
     res = simulate(alg, p, win, actuator="hydraulic", progress=False)
@@ -220,8 +219,9 @@ def _fig13_claim(quick: bool, figures: Path | None) -> list[Claim]:
     return [Claim(
         _P, "Fig. 13: the body driven by the controlled strokes has the imposed heave's "
         "amplitude (relative peak difference)", 0.0, amp, "max", 0.05, "",
-        f"brake on the class B road, {hi - lo} samples from 78 s: inverse model -> PI -> "
-        "servo valve and cylinder -> direct model (vehicle-4post 'hydraulic' actuator model)",
+        f"brake on the class B road, {(hi - lo) * DT:g} s from {lo * DT:g} s: inverse model "
+        "-> PI -> servo valve and cylinder -> direct model (vehicle-4post 'hydraulic' "
+        "actuator model)",
         "", fig, {"max error / peak": err, "correlation": corr})]
 
 
@@ -231,7 +231,8 @@ def claims(quick: bool = False, figures: Path | None = None) -> list[Claim]:
     Parameters
     ----------
     quick : bool
-        A 6 s window instead of 20 s for the hydraulic run of Fig. 13; the rest is the same.
+        The hydraulic run of Fig. 13 on 6 s of the braking instead of the whole manoeuvre;
+        the rest is the same.
     figures : Path, optional
         Directory for the figures (Fig. 6, 10, 11, 13); created if missing.
     """
