@@ -47,10 +47,17 @@ def test_platform_limits_are_read() -> None:
 @given(w=st.floats(0.01, 1.0), v=st.floats(0.005, 1.0), a=st.floats(0.005, 5.0),
        zeta=st.floats(1.05, 4.0))
 def test_every_bound_is_met_and_two_bind(w: float, v: float, a: float, zeta: float) -> None:
+    free = design_channel(w, v, a, zeta=zeta, k_max=1e9)
     c = design_channel(w, v, a, zeta=zeta)
-    for name, (prod, bound) in c.products.items():
-        assert prod <= bound * (1 + 1e-9), name
-    assert len(c.binding) >= 2
+    for d in (free, c):
+        for name, (prod, bound) in d.products.items():
+            assert prod <= bound * (1 + 1e-9), name
+    assert len(free.binding) >= 2  # the corner
+    if free.scale <= 1.0:
+        assert c == free
+    else:  # capped: unit scale, the fastest filter inside every bound (one binds)
+        assert c.scale == 1.0 and len(c.binding) >= 1
+        assert c.omega_n >= free.omega_n * (1 - 1e-12)
 
 
 def test_first_product_is_the_impulse_peak() -> None:
@@ -68,6 +75,14 @@ def test_first_product_is_the_impulse_peak() -> None:
 def test_bad_inputs_name_the_key(kw: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         design_filters(**kw)
+
+
+def test_scale_is_capped_on_a_large_workspace() -> None:
+    # the hexapod's 30 deg against 3 deg/s: the corner would amplify five times
+    c = design_channel(math.radians(30.0), math.radians(3.0))
+    assert c.scale == 1.0
+    assert c.omega_n * c.xi == pytest.approx(math.sqrt(math.radians(3.0)))
+    assert c.binding == ("velocity",)
 
 
 def test_design_channel_needs_two_bounds() -> None:

@@ -234,7 +234,7 @@ class ChannelDesign:
         paper gives no number for this channel).
     binding : tuple of str
         The eq. 4 constraints met with equality (``position``, ``velocity``,
-        ``acceleration``).
+        ``acceleration``): two at the corner, one where the scale hit ``k_max``.
     products : dict
         Each eq. 4 product ``k xi^n w^n`` with its bound (None where none is given).
     """
@@ -251,7 +251,7 @@ class ChannelDesign:
 
 
 def design_channel(w_max: float | None, v_t: float | None = None, a_t: float | None = None,
-                   *, zeta: float = 2.0) -> ChannelDesign:
+                   *, zeta: float = 2.0, k_max: float = 1.0) -> ChannelDesign:
     """``k`` and ``w_n`` of one filter from seeds/001 eq. 4-5.
 
     Eq. 4 asks ``k r < W_max``, ``k r^2 < v_t``, ``k r^3 < a_t`` with ``r = xi w_n`` (units:
@@ -260,7 +260,9 @@ def design_channel(w_max: float | None, v_t: float | None = None, a_t: float | N
     small ``r`` that is the lowest-order one (``W_max`` when given). The design is the fastest
     filter (largest ``r``) that still uses that bound in full, the first corner where another
     bound meets it: ``r = min(v_t / W_max, sqrt(a_t / W_max))`` (``a_t / v_t`` without
-    ``W_max``), ``k = W_max / r``; two constraints bind, the third holds. A
+    ``W_max``), ``k = W_max / r``; two constraints bind, the third holds. Where that ``k``
+    exceeds ``k_max`` (a large workspace against small thresholds: the corner would amplify
+    the vehicle's motion), ``k = k_max`` and ``r`` is the largest that meets every bound. A
     channel for which the paper gives only two of the three numbers is designed on those two
     (the third is reported, not invented).
 
@@ -271,11 +273,13 @@ def design_channel(w_max: float | None, v_t: float | None = None, a_t: float | N
         least two are needed).
     zeta : float
         Damping, > 1 (eq. 5 is the over-damped peak; 2 in seeds/001-002).
+    k_max : float
+        Largest scale (1: never amplify), > 0.
 
     Raises
     ------
     ValueError
-        For fewer than two bounds, a non-positive bound, or ``zeta <= 1``.
+        For fewer than two bounds, a non-positive bound or ``k_max``, or ``zeta <= 1``.
     """
     bounds = {"position": w_max, "velocity": v_t, "acceleration": a_t}
     for name, v in bounds.items():
@@ -294,16 +298,20 @@ def design_channel(w_max: float | None, v_t: float | None = None, a_t: float | N
     # another bound meets it: k r^na = A and k r^nb = B  =>  r = (B / A)^(1 / (nb - na))
     names = list(given)
     first = names[0]
-    r, pair = min(((given[b] / given[first]) ** (1.0 / (n[b] - n[first])), (first, b))
-                  for b in names[1:])
+    r = min((given[b] / given[first]) ** (1.0 / (n[b] - n[first])) for b in names[1:])
     k = min(given[c] / r ** n[c] for c in given)
+    if not (isinstance(k_max, (int, float)) and math.isfinite(k_max) and k_max > 0):
+        raise ValueError(f"design_channel: k_max must be positive and finite, got {k_max!r}")
+    if k > k_max:
+        k = float(k_max)
+        r = min((given[c] / k) ** (1.0 / n[c]) for c in given)
     prods = {c: (k * r ** n[c], bounds[c]) for c in n}
     binding = tuple(c for c in given if abs(prods[c][0] - given[c]) <= 1e-9 * given[c])
     return ChannelDesign(scale=float(k), omega_n=float(r / xi), zeta=float(zeta), xi=xi,
                          w_max=None if w_max is None else float(w_max),
                          v_t=None if v_t is None else float(v_t),
                          a_t=None if a_t is None else float(a_t),
-                         binding=binding or pair, products=prods)
+                         binding=binding, products=prods)
 
 
 #: seeds/001 Table 2 (Meiry's thresholds) as :func:`design_filters` takes them, SI.
@@ -369,7 +377,7 @@ class FilterSet:
 
 def design_filters(limits: Platform | Mapping[str, float] | None = None,
                    thresholds: Mapping[str, float] | None = None, *,
-                   zeta: float = 2.0) -> FilterSet:
+                   zeta: float = 2.0, k_max: float = 1.0) -> FilterSet:
     """Design every filter of seeds/001 Fig. 3 from a workspace and perception thresholds.
 
     Parameters
@@ -383,6 +391,8 @@ def design_filters(limits: Platform | Mapping[str, float] | None = None,
         take :data:`TABLE_2`.
     zeta : float
         Damping of every filter (> 1).
+    k_max : float
+        Largest scale of any filter (1: never amplify; :func:`design_channel`).
 
     Returns
     -------
@@ -419,9 +429,9 @@ def design_filters(limits: Platform | Mapping[str, float] | None = None,
     for name, v in (*lim.items(), *thr.items()):
         if not (math.isfinite(v) and v > 0):
             raise ValueError(f"design_filters: {name} must be positive and finite, got {v!r}")
-    rd = design_channel(lim["roll"], thr["roll_rate"], zeta=zeta)
-    pd = design_channel(lim["pitch"], thr["pitch_rate"], zeta=zeta)
-    hd = design_channel(lim["z"], None, thr["heave_acceleration"], zeta=zeta)
+    rd = design_channel(lim["roll"], thr["roll_rate"], zeta=zeta, k_max=k_max)
+    pd = design_channel(lim["pitch"], thr["pitch_rate"], zeta=zeta, k_max=k_max)
+    hd = design_channel(lim["z"], None, thr["heave_acceleration"], zeta=zeta, k_max=k_max)
     return FilterSet(tilt_roll=rd, tilt_pitch=pd, roll=rd, pitch=pd, heave=hd,
                      heave_rate_limit=lim["z_velocity"],
                      tilt_rate_limits=(thr["roll_rate"], thr["pitch_rate"]),
