@@ -11,7 +11,13 @@ __all__ = ["add_cli", "cmd_papers"]
 
 
 def add_cli(sub: Any) -> None:
-    """Register ``papers`` on the ``mpc-cueing`` subparsers."""
+    """Register ``papers`` on the ``mpc-cueing`` subparsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The subparsers of the ``mpc-cueing`` parser.
+    """
     s = sub.add_parser("papers", help="reproduce the seed papers' claims (papers.md, .json)",
                        description=(
                            "Run each seed paper's own setup and check its quantitative claims: "
@@ -28,7 +34,13 @@ def add_cli(sub: Any) -> None:
 
 
 def cmd_papers(args: argparse.Namespace) -> int:
-    """Run the papers and write the report; 0 even when a claim does not hold."""
+    """Run the papers and write the report; 0 even when a claim does not hold.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``output_dir``, ``quick`` and ``paper`` of the command line.
+    """
     from .registry import parse_papers
     from .report import run_papers, write_report
 

@@ -41,7 +41,13 @@ _P = "000"
 
 def amplitude_reduction(x: np.ndarray, y: np.ndarray) -> float:
     """``1 - max|y| / max|x|``: how much a model lowered a signal's amplitude (the paper's
-    measure of sec. IV.E)."""
+    measure of sec. IV.E).
+
+    Parameters
+    ----------
+    x, y : ndarray
+        The signal into the model and what came out, same unit.
+    """
     return 1.0 - float(np.max(np.abs(y))) / float(np.max(np.abs(x)))
 
 

@@ -31,7 +31,12 @@ def paper_numbers() -> list[str]:
 
 
 def load_paper(number: str) -> ModuleType:
-    """The module of paper ``number`` (``"000"`` ...), imported now.
+    """The module of paper ``number``, imported now.
+
+    Parameters
+    ----------
+    number : str
+        Seed number, ``"000"`` ... (``"0"`` is read as ``"000"``).
 
     Raises
     ------
@@ -46,7 +51,17 @@ def load_paper(number: str) -> ModuleType:
 
 
 def claims_of(number: str, quick: bool = False, figures: Path | None = None) -> list[Claim]:
-    """Run paper ``number``'s reproduction and return its claim rows."""
+    """Run paper ``number``'s reproduction and return its claim rows.
+
+    Parameters
+    ----------
+    number : str
+        Seed number.
+    quick : bool
+        The quick form (shorter runs, the same comparisons).
+    figures : Path, optional
+        Directory for the paper's figures.
+    """
     mod = load_paper(number)
     fn: ClaimsFunction = mod.claims
     return list(fn(quick=quick, figures=figures))
@@ -58,7 +73,12 @@ def _normalise(number: str) -> str:
 
 
 def parse_papers(spec: str | Sequence[str] | None) -> list[str]:
-    """The papers a ``--paper N[,N]`` option asks for (all registered ones for None).
+    """The papers a ``--paper N[,N]`` option asks for.
+
+    Parameters
+    ----------
+    spec : str or sequence of str or None
+        ``"000,001"`` or a list of such strings; None for every registered paper.
 
     Raises
     ------

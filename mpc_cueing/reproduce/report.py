@@ -13,7 +13,7 @@ import json
 import math
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -24,8 +24,8 @@ from .registry import claims_of, parse_papers
 __all__ = ["run_papers", "write_report", "markdown_table", "format_value"]
 
 def run_papers(papers: Sequence[str] | str | None = None, *, quick: bool = False,
-               figures: Path | None = None, progress: TextIO | None = sys.stderr,
-               runner: Callable[..., list[Claim]] = claims_of) -> dict[str, dict[str, Any]]:
+               figures: Path | None = None, progress: TextIO | None = sys.stderr
+               ) -> dict[str, dict[str, Any]]:
     """Run each paper's ``claims`` and time it.
 
     Parameters
@@ -52,7 +52,7 @@ def run_papers(papers: Sequence[str] | str | None = None, *, quick: bool = False
         if progress is not None:
             print(f"mpc-cueing papers: {num} ...", file=progress, flush=True)
         t0 = time.perf_counter()
-        rows = runner(num, quick=quick, figures=figures)
+        rows = claims_of(num, quick=quick, figures=figures)
         dt = time.perf_counter() - t0
         for r in rows:
             if not isinstance(r, Claim):
@@ -66,7 +66,15 @@ def run_papers(papers: Sequence[str] | str | None = None, *, quick: bool = False
 
 
 def format_value(v: float | bool, unit: str = "") -> str:
-    """A value for the table: booleans as yes/no, numbers to 4 significant digits."""
+    """A value for the table: booleans as yes/no, numbers to 4 significant digits.
+
+    Parameters
+    ----------
+    v : float or bool
+        The value.
+    unit : str
+        Appended after a number.
+    """
     if isinstance(v, bool):
         return "yes" if v else "no"
     x = float(v)
@@ -90,7 +98,13 @@ def _cell(text: str) -> str:
 
 
 def markdown_table(results: dict[str, dict[str, Any]]) -> str:
-    """The claims of ``results`` (:func:`run_papers`) as one markdown table."""
+    """The claims of ``results`` as one markdown table.
+
+    Parameters
+    ----------
+    results : dict
+        What :func:`run_papers` returns.
+    """
     head = ("| paper | claim | paper's value | toolkit | tolerance | holds | method | why |\n"
             "|---|---|---|---|---|---|---|---|\n")
     lines = []
@@ -106,6 +120,15 @@ def markdown_table(results: dict[str, dict[str, Any]]) -> str:
 def write_report(results: dict[str, dict[str, Any]], output_dir: Path, *,
                  quick: bool = False) -> tuple[Path, Path]:
     """Write ``papers.md`` and ``papers.json`` into ``output_dir`` (created).
+
+    Parameters
+    ----------
+    results : dict
+        What :func:`run_papers` returns.
+    output_dir : Path
+        Where the two files go (``figures/`` beside them is the run's).
+    quick : bool
+        Whether the runs were the quick form (said in the header and the JSON).
 
     Returns
     -------
