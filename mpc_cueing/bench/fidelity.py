@@ -304,6 +304,23 @@ def _status_cell(row: dict[str, Any]) -> str:
     return first if len(first) < 90 else first[:87] + "..."
 
 
+def _false_cue_cell(channels: dict[str, Any] | None) -> str:
+    """Above-threshold false cues (:func:`mpc_cueing.metrics.false_cue_events`): all six
+    channels, then the roll and pitch rates (the cues tilt coordination gives away)."""
+    if not channels:
+        return "—"
+    total = sum(int(ch["false_cues"]) for ch in channels.values())
+    return f"{total} / {channels['omega_x']['false_cues']} / {channels['omega_y']['false_cues']}"
+
+
+def _roll_pitch_rms_cell(channels: dict[str, Any] | None) -> str:
+    """Perceived roll- and pitch-rate RMS errors, deg/s."""
+    if not channels:
+        return "—"
+    return " / ".join(fmt(None if channels[c]["rms_error"] is None
+                          else channels[c]["rms_error"] * RAD2DEG) for c in ("omega_x", "omega_y"))
+
+
 def tuned_table(algorithm: str, platform: str) -> str | None:
     """The package-data file of ``algorithm``'s tuned parameters on ``platform``, if shipped
     (``mpc_cueing/tuned/<platform>-<algorithm>.json``, merged over the defaults by the
@@ -333,7 +350,8 @@ def platform_tables(platform: str, plat: dict[str, Any]) -> str:
                      f"shipped for this platform.")
     lines.append("")
     head = ["algorithm", "score (thr)", "ratio", "f RMS ratio", "f RMS (m/s²)",
-            "ω RMS (deg/s)", "false cues", "workspace", "actuator", "violations", "clamps",
+            "ω RMS (deg/s)", "ω_x / ω_y RMS (deg/s)", "false cues (all / ω_x / ω_y)",
+            "workspace", "actuator", "violations", "clamps",
             "step ms median / p99 / max", "real-time x"]
     body = []
     for label, row in rows.items():
@@ -344,7 +362,7 @@ def platform_tables(platform: str, plat: dict[str, Any]) -> str:
         ps = row["per_scenario"]
         f_rms = _mean([d["f_rms"] for d in ps.values()])
         w_rms = _mean([d["omega_rms"] for d in ps.values()])
-        fc = sum(ch["false_cues"] for ch in s["channels"].values())
+        fc = _false_cue_cell(s["channels"])
         ratio = fmt_ratio(s["ratio"])
         if s["ratio_worst"] is not None and len(ps) > 1:
             ratio += f" [{fmt_ratio(s['ratio_worst'])}]"
@@ -353,7 +371,8 @@ def platform_tables(platform: str, plat: dict[str, Any]) -> str:
             f_ratio += f" [{fmt_ratio(s['f_ratio_worst'])}]"
         label_cell = label + (" (partial)" if row["reasons"] else "")
         body.append([label_cell, fmt(s["score"]), ratio, f_ratio, fmt(f_rms),
-                     fmt(None if w_rms is None else w_rms * RAD2DEG), fc,
+                     fmt(None if w_rms is None else w_rms * RAD2DEG),
+                     _roll_pitch_rms_cell(s["channels"]), fc,
                      f"{100 * s['workspace_peak']:.0f} %", f"{100 * s['actuator_peak']:.0f} %",
                      s["violations"], s["clamps"],
                      f"{fmt(s['solve_ms_median'])} / {fmt(s['solve_ms_p99'])} / "
@@ -404,17 +423,19 @@ def platform_tables(platform: str, plat: dict[str, Any]) -> str:
             d = row["per_scenario"].get(sc)
             if d is None:
                 why = row["reasons"].get(sc, "not run")
-                body.append([label, "—", "—", "—", "—", "—", "—", why[:90]])
+                body.append([label, "—", "—", "—", "—", "—", "—", "—", "—", why[:90]])
                 continue
             diag = d.get("diagnostics") or {}
             note = (f"{diag['fallbacks']} fallbacks of {diag.get('steps', '?')} steps"
                     if isinstance(diag.get("fallbacks"), int) and diag["fallbacks"] else "")
             body.append([label, fmt(d["score"]), fmt_ratio(d["ratio"]), fmt_ratio(d["f_ratio"]),
-                         fmt_ratio(d["omega_ratio"]),
+                         fmt_ratio(d["omega_ratio"]), _roll_pitch_rms_cell(d.get("channels")),
+                         _false_cue_cell(d.get("channels")),
                          f"{100 * max(d['workspace_use'].values(), default=0.0):.0f} %",
                          d["violations"], note])
         lines += [f"### {sc}\n",
                   markdown_table(["algorithm", "score", "ratio", "f RMS ratio", "ω RMS ratio",
+                                  "ω_x / ω_y RMS (deg/s)", "false cues (all / ω_x / ω_y)",
                                   "workspace", "violations", "note"], body)]
     return "\n".join(lines) + "\n"
 
@@ -423,7 +444,8 @@ def headline_table(summary: dict[str, Any]) -> str:
     """One table over all platforms: score, ratios, violations and step time per row that ran
     (rows that do not apply to a platform are in that platform's table, with the reason)."""
     head = ["platform", "algorithm", "score (thr)", "ratio to classical", "f RMS ratio",
-            "violations", "step ms median / max"]
+            "ω_x / ω_y RMS (deg/s)", "false cues (all / ω_x / ω_y)", "violations",
+            "step ms median / max"]
     body = []
     for p, plat in summary.items():
         for label, row in plat["rows"].items():
@@ -431,7 +453,8 @@ def headline_table(summary: dict[str, Any]) -> str:
             if not s:
                 continue  # not applicable here: the platform's own table says why
             body.append([p, label, fmt(s["score"]), fmt_ratio(s["ratio"]),
-                         fmt_ratio(s["f_ratio"]), s["violations"],
+                         fmt_ratio(s["f_ratio"]), _roll_pitch_rms_cell(s["channels"]),
+                         _false_cue_cell(s["channels"]), s["violations"],
                          f"{fmt(s['solve_ms_median'])} / {fmt(s['solve_ms_max'])}"])
     return markdown_table(head, body)
 

@@ -112,11 +112,22 @@ def _inner_solver(alg: Any, mode: str) -> Any:
     return getattr(solver, "inner", solver)
 
 
+def _refuse_false_cue(alg: Any) -> None:
+    """Raise for a controller with the false-cue hinge: its rows' bounds need the vehicle's
+    perception state and the predicted reference's perceived rates, which the generated
+    bounds function does not compute."""
+    if getattr(alg.qp, "fc", None) is not None:
+        raise ValueError("the MPC C export does not carry the false-cue hinge: export a "
+                         "controller with false_cue.weight = 0 (got "
+                         f"{alg.parameters['false_cue']['weight']!r})")
+
+
 def mpc_functions(alg: Any, mode: str = "preview") -> list[Any]:
     """The CasADi functions of a built :class:`~mpc_cueing.cueing.mpc.controller.MPCCueing`
     (see the module docstring); the cost of ``mode``'s QP (:func:`_cost_qp`)."""
     import casadi as ca
 
+    _refuse_false_cue(alg)
     qp, m = alg.qp, alg.model
     qc = _cost_qp(alg, mode)
     nd, nz, H = m.nd, m.nz, alg.H
@@ -669,6 +680,7 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
 
     if alg.qp is None:
         raise ValueError("the MPC C export needs a configured MPC controller")
+    _refuse_false_cue(alg)
     if getattr(alg, "_backend", "osqp") != "osqp":
         # the generated solver is OSQP's: the same controller on the OSQP backend
         params = alg.parameters

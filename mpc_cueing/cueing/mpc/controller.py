@@ -175,6 +175,17 @@ class MPCCueing(CueingAlgorithm):
         0.70), step steer 0.73 (0.75), lap 0.59 (0.60), bumpy road 0.88 (0.85), slalom 0.92
         (0.81), geometric mean 0.69 (0.71). Discounting the lateral force as well (0.4 s)
         gave slalom 0.72 but step steer 1.28 and city 0.91.
+    false_cue : table
+        The false-cue hinge (:mod:`~mpc_cueing.cueing.mpc.false_cue`): ``weight`` (a number or
+        three, omega_x, omega_y, omega_z: the cost of the simulator's perceived rotation rate
+        beyond the band, per perceived threshold, per second; 0 = off, the default), the band
+        being ``[-threshold, threshold]`` perceived thresholds widened to the vehicle's own
+        perceived rate; ``points`` (hinge instants in the horizon, default 16); ``threshold``
+        (default 1.0, in the perception model's perceived thresholds). Rotation below the
+        canals' threshold stays free and the quadratic error cost is unchanged; a rotation the
+        vehicle does not make, or of the opposite sign, costs linearly beyond threshold. The
+        offline design (:func:`solve_offline`) and the C export do not carry it (the export
+        refuses it).
     fallback : table
         ``washout_frequency`` (Hz, of the critically damped washout to neutral, default 0.3).
     linearisation : table
@@ -241,6 +252,7 @@ class MPCCueing(CueingAlgorithm):
                 "osqp": dict(DEFAULTS["osqp"]),
                 "piqp": dict(DEFAULTS["piqp"]),
             },
+            "false_cue": {"weight": 0.0, "points": 16, "threshold": 1.0},
             "fallback": {"washout_frequency": 0.3},
             "linearisation": {"yaw_step": 0.05},
             "predictor": {"kind": "preview", "decay_time": 1.0, "lowpass_time": 1.0},
@@ -279,6 +291,19 @@ class MPCCueing(CueingAlgorithm):
         if np.asarray(w["acceleration"]).min() <= 0 and np.asarray(w["jerk"]).min() <= 0:
             raise ConfigError("mpc: weights.acceleration or weights.jerk must be positive "
                               "(the QP needs a positive definite input weight)")
+        fc = p["false_cue"]
+        fcw = np.asarray(fc["weight"], dtype=float) if not isinstance(fc["weight"], bool) else None
+        if (fcw is None or fcw.shape not in ((), (3,)) or np.any(fcw < 0)
+                or not np.all(np.isfinite(fcw))):
+            raise ConfigError(f"mpc: false_cue.weight must be a non-negative number or three "
+                              f"(omega_x, omega_y, omega_z; 0 = off), got {fc['weight']!r}")
+        if isinstance(fc["points"], bool) or not isinstance(fc["points"], int) or fc["points"] < 1:
+            raise ConfigError(f"mpc: false_cue.points must be a positive integer, got "
+                              f"{fc['points']!r}")
+        fct = fc["threshold"]
+        if isinstance(fct, bool) or not isinstance(fct, (int, float)) or not 0 <= fct < math.inf:
+            raise ConfigError(f"mpc: false_cue.threshold must be a number >= 0 (in perceived "
+                              f"thresholds), got {fct!r}")
         c = p["constraints"]
         if not isinstance(c["points"], int) or c["points"] < 1:
             raise ConfigError(f"mpc: constraints.points must be a positive integer, got "
@@ -362,7 +387,8 @@ class MPCCueing(CueingAlgorithm):
         self.blocks = make_blocks(H, nb, int(round(fb)))
         self.model = PredictionModel.build(self.platform, perception, dt)
         self.lifted = LiftedModel.build(self.model, self.blocks)
-        cfg = {"weights": w, "constraints": {**c, "tilt_rate_limit": tilt or None}}
+        cfg = {"weights": w, "constraints": {**c, "tilt_rate_limit": tilt or None},
+               "false_cue": fc}
         thr = _six_thresholds(perception)
         self.qp = CondensedQP(self.model, self.lifted, self.platform, cfg, thr)
         self._backend = s["backend"]
@@ -529,6 +555,7 @@ class MPCCueing(CueingAlgorithm):
             self._P_pending.discard(active)
         q = qc.linear_cost(s0, self._z_sim - self._z_veh, r, a_prev)
         l, u = qp.bounds(s0)
+        qp.false_cue_bounds(s0, self._z_sim, self._z_veh, r, l, u)
         if qp.na and self._actuator_linearisation(s0, l, u):
             self._A_version += 1
         A = None

@@ -28,6 +28,7 @@ from ...qp import (
     SparsePattern,
     make_backend,
 )
+from .false_cue import FalseCueRows
 from .model import at_yaw
 from .rescue import RESCUE_DEFAULTS, RescuedSolver
 from .whiten import WhitenedSolver
@@ -278,11 +279,34 @@ class CondensedQP:
                                    ) if any(g.soft for g in rows) else np.zeros(0, int)
         n_soft = soft_rows.size
         self.n_soft = n_soft
-        n = nu + n_soft
-        self.n, self.m = n, m
-        A = np.zeros((m, n))
-        A[:, :nu] = A_U
+        # false-cue hinge (false_cue.py): its slacks after the soft ones, three rows per slack
+        fc = config.get("false_cue") or {}
+        fcw = np.broadcast_to(np.asarray(fc.get("weight", 0.0), float), (3,))
+        self.fc = (FalseCueRows(lifted, sa, thr, fcw, int(fc.get("points", 16)),
+                                float(fc.get("threshold", 1.0)), dt)
+                   if np.any(fcw > 0) else None)
+        K = self.fc.K if self.fc is not None else 0
+        self.n_fc = K
+        n = nu + n_soft + K
+        self.n, self.m = n, m + 3 * K
+        A = np.zeros((m + 3 * K, n))
+        A[:m, :nu] = A_U
         A[soft_rows, nu + np.arange(n_soft)] = 1.0
+        if self.fc is not None:
+            cols = nu + n_soft + np.arange(K)
+            for k, (name, sign) in enumerate((("false_cue_hi", -1.0), ("false_cue_lo", 1.0))):
+                r0 = m + k * K
+                A[r0:r0 + K, :nu] = self.fc.G
+                A[r0 + np.arange(K), cols] = sign
+                rows.append(_RowGroup(name, r0, r0 + K, False))
+            A[m + 2 * K + np.arange(K), cols] = 1.0
+            rows.append(_RowGroup("false_cue_slack", m + 2 * K, m + 3 * K, False))
+            inf = np.full(K, np.inf)
+            L += [-inf, -np.full(K, self.fc.threshold), np.zeros(K)]
+            U += [np.full(K, self.fc.threshold), inf, inf]
+            F += [np.zeros((K, ns))] * 3
+            self.groups = {g.name: g for g in rows}
+            m = m + 3 * K
         self.A = A
         mask = A != 0
         # structural pattern of the actuator rows: every DOF of the blocks up to the point
@@ -305,14 +329,15 @@ class CondensedQP:
             soft_w[k0:k0 + nd] = float(c["terminal_penalty"])
         self.P = np.zeros((n, n))
         self.P[:nu, :nu] = 2.0 * P
-        self.P[nu:, nu:] = np.diag(2.0 * soft_w)
+        self.P[nu:, nu:] = np.diag(np.concatenate(
+            [2.0 * soft_w, self.fc.p_diag if self.fc is not None else []]))
         self.Q_s, self.Q_z, self.Q_r, self.Q_a = (2.0 * self.Q_s, 2.0 * self.Q_z,
                                                   2.0 * self.Q_r, 2.0 * self.Q_a)
         # upper triangle of the input block and the slack diagonal: the structure P keeps when
         # the yaw linearisation moves (OSQP's Px updates need a fixed pattern)
         self.P_mask = np.zeros((n, n), dtype=bool)
         self.P_mask[:nu, :nu] = np.triu(np.ones((nu, nu), dtype=bool))
-        self.P_mask[nu:, nu:] = np.eye(n_soft, dtype=bool)
+        self.P_mask[nu:, nu:] = np.eye(n_soft + K, dtype=bool)
         # actuator helpers
         act_lim = platform.actuator_limits if c["actuators"] else None
         if act_lim is not None and act_lim.n and np.all(np.isfinite(act_lim.max_acceleration)):
@@ -387,7 +412,20 @@ class CondensedQP:
         acceleration ``a_prev`` (nd)."""
         q = np.zeros(self.n)
         q[:self.nu] = self.Q_s @ s0 + self.Q_z @ dz + self.Q_r @ r + self.Q_a @ a_prev
+        if self.fc is not None:
+            q[self.nu + self.n_soft:] = self.fc.q
         return q
+
+    def false_cue_bounds(self, s0: np.ndarray, z_sim: np.ndarray, z_veh: np.ndarray,
+                         r: np.ndarray, l: np.ndarray, u: np.ndarray) -> None:
+        """Set the false-cue hinge rows of ``l``, ``u`` in place (a no-op without the hinge)
+        for the platform state ``s0``, the simulator's and the vehicle's perception states
+        and the predicted reference deviation ``r`` (H * 6)."""
+        if self.fc is None:
+            return
+        hi, lo = self.fc.bounds(s0, z_sim, z_veh, r)
+        u[self.groups["false_cue_hi"].start:self.groups["false_cue_hi"].stop] = hi
+        l[self.groups["false_cue_lo"].start:self.groups["false_cue_lo"].stop] = lo
 
     def bounds(self, s0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``l, u`` of the fixed rows for ``s0`` (actuator rows are set by

@@ -1,0 +1,135 @@
+"""False-cue control in the MPC's cost: perceived rotation below the canals' threshold is free,
+rotation beyond it is not.
+
+Tilt coordination buys a sustained specific force with a rotation of the platform; the
+semicircular canals feel that rotation when its perceived rate exceeds their threshold, and a
+rotation the vehicle does not make is a false cue (:func:`mpc_cueing.metrics.false_cue_events`).
+The quadratic perceived-error cost weighs such a rotation like any other error, so the plan
+trades it against force freely. This term adds a hinge: for each rotation channel ``c`` with
+a weight and each hinge instant ``k`` of the horizon, a slack ``s_k`` (in perceived thresholds)
+with the rows::
+
+    y_k / thr_c - s_k <= hi_k,     y_k / thr_c + s_k >= lo_k,     s_k >= 0,
+
+``y_k`` the simulator's perceived rate (affine in the block inputs), ``hi_k = max(theta,
+y_ref_k / thr_c)``, ``lo_k = min(-theta, y_ref_k / thr_c)`` with ``y_ref`` the vehicle's
+perceived rate over the predicted reference and ``theta`` the threshold factor. At the
+optimum ``s_k`` is the distance of ``y_k`` from the band ``[lo_k, hi_k]``: zero while the
+perceived rotation stays below threshold (or between zero and what the vehicle itself does),
+linear beyond it. Its cost is ``w_c tau_k (s_k + epsilon s_k^2)`` (``tau_k`` the horizon time
+the instant stands for, s): linear, with a small quadratic part (:data:`QUADRATIC`) so the
+Hessian stays positive definite for the active-set backend. A rotation the vehicle makes
+itself is never penalised by the hinge (the band reaches it), only one of the wrong sign or
+one the vehicle does not make, the two kinds the metrics count.
+
+The rotation rows of the perceived output do not depend on the platform's yaw (the canals
+read the Euler-angle rates; the yaw linearisation of
+:class:`~mpc_cueing.cueing.mpc.model.PredictionModel` rotates the translational
+accelerations only), so the rows are built once.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+__all__ = ["FalseCueRows", "QUADRATIC", "false_cue_points"]
+
+#: Quadratic part of the hinge's cost relative to its linear part, per threshold: the
+#: hinge is linear to this fraction over the first threshold beyond the band.
+QUADRATIC = 1e-2
+
+#: The rotation channels (indices in f_x .. omega_z) the hinge may act on.
+ROTATION = (3, 4, 5)
+
+
+def false_cue_points(blocks: tuple[int, ...] | list[int], n_points: int) -> np.ndarray:
+    """Hinge instants (sample indices, increasing): sample 0 (the move applied now), the ends
+    of the blocks, thinned geometrically to ``n_points`` when there are more (dense at the
+    start, where the plan is applied), and the last sample."""
+    ends = np.cumsum(np.asarray(blocks, int)) - 1
+    if ends.size > n_points:
+        pick = np.unique(np.round(np.geomspace(1, ends.size, n_points)).astype(int) - 1)
+        ends = ends[pick]
+    return np.array(sorted({0, int(ends[-1])} | {int(e) for e in ends}), dtype=int)
+
+
+class FalseCueRows:
+    """The hinge's slacks, rows and cost for a lifted model (see the module docstring).
+
+    Parameters
+    ----------
+    lifted : LiftedModel
+        The lifted prediction (its yaw-0 outputs; the rotation rows do not depend on yaw).
+    sa : ndarray, shape (nu,)
+        Input scaling (``U = sa * U~``) of the condensed QP.
+    thresholds : ndarray, shape (6,)
+        Perceived thresholds of the six channels (SI, as the model perceives them).
+    weights : ndarray, shape (3,)
+        Hinge weight of omega_x, omega_y, omega_z (per threshold beyond the band, per
+        second); 0 = no hinge on that channel.
+    n_points : int
+        Hinge instants in the horizon (:func:`false_cue_points`).
+    threshold : float
+        The band's half width in perceived thresholds (``theta``).
+    dt : float
+        Control step, s.
+
+    Attributes
+    ----------
+    K : int
+        Number of slacks (instants x channels), instant-major.
+    channels : ndarray of int
+        The channels (3..5) with a hinge.
+    points : ndarray of int
+        The hinge instants.
+    q : ndarray, shape (K,)
+        Linear cost of the slacks (QP convention ``x' P x / 2 + q' x``).
+    p_diag : ndarray, shape (K,)
+        Diagonal of ``P`` on the slacks.
+    """
+
+    def __init__(self, lifted: Any, sa: np.ndarray, thresholds: np.ndarray,
+                 weights: np.ndarray, n_points: int, threshold: float, dt: float) -> None:
+        w = np.asarray(weights, float)
+        self.channels = np.array([ROTATION[i] for i in np.flatnonzero(w > 0)], dtype=int)
+        self.points = false_cue_points(lifted.blocks, n_points)
+        H = lifted.H
+        thr = np.asarray(thresholds, float)[self.channels]
+        npt, nch = self.points.size, self.channels.size
+        self.K = npt * nch
+        self.threshold = float(threshold)
+        pts, ch = self.points, self.channels
+        inv = np.tile(1.0 / thr, npt)  # (K,), instant-major
+        self.G = lifted.Gam_e[pts][:, ch, :].reshape(self.K, -1) * sa[None, :] * inv[:, None]
+        self.Phi = lifted.Phi_e[pts][:, ch, :].reshape(self.K, -1) * inv[:, None]
+        self.Psi = lifted.Psi[pts][:, ch, :].reshape(self.K, -1) * inv[:, None]
+        rows = (6 * pts[:, None] + ch[None, :]).ravel()
+        self.Xi = lifted.Xi[rows] * inv[:, None]
+        # each instant stands for the horizon time between the midpoints to its neighbours
+        t = pts.astype(float)
+        edges = np.concatenate([[-0.5], 0.5 * (t[1:] + t[:-1]), [H - 0.5]])
+        tau = np.diff(edges) * dt
+        wk = np.repeat(tau, nch) * np.tile(w[ch - 3], npt)
+        self.q = wk
+        self.p_diag = 2.0 * QUADRATIC * wk
+
+    def perceived(self, s0: np.ndarray, z_sim: np.ndarray, x_u: np.ndarray) -> np.ndarray:
+        """The simulator's perceived rates (K,) in thresholds at the hinge instants for the
+        scaled inputs ``x_u`` (the prediction the rows constrain)."""
+        return self.Phi @ s0 + self.Psi @ z_sim + self.G @ x_u
+
+    def band(self, z_veh: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``lo, hi`` (K,) of the band, in thresholds, for the vehicle's perception state
+        ``z_veh`` and the predicted reference deviation ``r`` (H * 6)."""
+        y_ref = self.Psi @ z_veh + self.Xi @ r
+        return np.minimum(-self.threshold, y_ref), np.maximum(self.threshold, y_ref)
+
+    def bounds(self, s0: np.ndarray, z_sim: np.ndarray, z_veh: np.ndarray, r: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """``(u_hi, l_lo)``: the upper bound of the ``y - s`` rows and the lower bound of the
+        ``y + s`` rows (the affine part of ``y`` moved to the bound side)."""
+        off = self.Phi @ s0 + self.Psi @ z_sim
+        lo, hi = self.band(z_veh, r)
+        return hi - off, lo - off
