@@ -1,0 +1,201 @@
+"""The MPC's false-cue hinge (:mod:`mpc_cueing.cueing.mpc.false_cue`): zero below threshold,
+linear above, the same on every backend, and fewer above-threshold rotation cues in closed
+loop."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mpc_cueing.constants import G
+from mpc_cueing.cueing.base import ConfigError
+from mpc_cueing.cueing.mpc import MPCCueing
+from mpc_cueing.cueing.mpc.false_cue import QUADRATIC, false_cue_points
+from mpc_cueing.harness import simulate
+from mpc_cueing.perception import get_perception
+from mpc_cueing.perception.base import REST
+from mpc_cueing.platforms import load_platform
+from mpc_cueing.qp import installed_backends, make_backend
+from mpc_cueing.signals import Trajectory
+
+DT = 0.01
+SMALL = {"horizon": 0.6, "n_blocks": 6, "first_block": 0.05, "constraints": {"points": 4}}
+EXACT = {"daqp": {}, "osqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 50000},
+         "piqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 400}}
+
+
+def _hinge_qp(y_d: float, w: float, band: tuple[float, float]):
+    """The hinge on one perceived rate ``y`` (the decision variable itself), in the rows the
+    controller uses: min (y - y_d)^2 / 2 + w (s + QUADRATIC s^2) with ``y - s <= hi``,
+    ``y + s >= lo``, ``s >= 0``."""
+    lo, hi = band
+    P = np.diag([1.0, 2.0 * QUADRATIC * w])
+    q = np.array([-y_d, w])
+    A = np.array([[1.0, -1.0], [1.0, 1.0], [0.0, 1.0]])
+    big = 1e30
+    return P, q, A, np.array([-big, lo, 0.0]), np.array([hi, big, big])
+
+
+def _closed_form(y_d: float, w: float, band: tuple[float, float]) -> tuple[float, float]:
+    """Its optimum: ``y = y_d`` inside the band; beyond it the linear part shifts the optimum
+    back by ``w`` (a subgradient step), the quadratic part by a factor, never past the
+    band's edge."""
+    lo, hi = band
+    e = 2.0 * QUADRATIC * w
+    if lo <= y_d <= hi:
+        return y_d, 0.0
+    if y_d > hi:
+        y = max(hi, (y_d - w + e * hi) / (1.0 + e))
+        return y, y - hi
+    y = min(lo, (y_d + w + e * lo) / (1.0 + e))
+    return y, lo - y
+
+
+@pytest.mark.parametrize("backend", installed_backends())
+@settings(max_examples=40, deadline=None)
+@given(y_d=st.floats(-20, 20), w=st.floats(0.01, 10), lo=st.floats(-3, -0.1),
+       hi=st.floats(0.1, 3))
+def test_one_step_hinge_is_zero_below_threshold_and_linear_above(backend, y_d, w, lo, hi):
+    P, q, A, l, u = _hinge_qp(y_d, w, (lo, hi))
+    s = make_backend(backend, EXACT[backend])
+    s.setup(P, q, A, l, u)
+    res = s.solve()
+    assert res.ok
+    y, slack = _closed_form(y_d, w, (lo, hi))
+    # (PIQP's interior point converges slowly at the kink y_d = hi, where complementarity
+    # is not strict)
+    tol = {"daqp": 1e-8, "osqp": 1e-5, "piqp": 1e-4}[backend] * max(1.0, abs(y_d))
+    assert res.x[0] == pytest.approx(y, abs=tol)
+    assert res.x[1] == pytest.approx(slack, abs=tol)
+
+
+def _mpc(weight, **extra):
+    plat = load_platform("hexapod")
+    perc = get_perception("reid-nahon")
+    p = {**SMALL, "false_cue": {"weight": weight, "points": 6}, **extra}
+    return MPCCueing(plat, DT, perc, p)
+
+
+def test_hinge_rows_measure_the_perceived_rate_beyond_the_band():
+    """The rows' perceived rates are those of the CasADi step function run sample by sample,
+    the band is the vehicle's perceived rate (its own simulator) widened to +-threshold."""
+    alg = _mpc([1.0, 2.0, 0.0])
+    qp, m, fc = alg.qp, alg.model, alg.qp.fc
+    assert fc is not None and list(fc.channels) == [3, 4]
+    rng = np.random.default_rng(3)
+    nd = m.nd
+    s0 = np.concatenate([rng.uniform(-0.05, 0.05, nd), rng.uniform(-0.1, 0.1, nd)])
+    z_sim, z_veh = rng.normal(0, 0.2, m.nz), rng.normal(0, 0.2, m.nz)
+    preview = REST + rng.normal(0, 1.0, (alg.H, 6)) * np.array([1, 1, 1, 0.1, 0.1, 0.1])
+    x = np.zeros(qp.n)
+    x[:qp.nu] = rng.uniform(-1, 1, qp.nu)
+    acc = qp.accelerations(x)[alg.lifted.block_of_sample]
+    ys, s, z = [], s0.copy(), z_sim.copy()
+    for i in range(alg.H):
+        s, z, y = (np.array(v).ravel() for v in m.step(s, z, acc[i]))
+        ys.append(y)
+    thr = alg.perception.perceived_thresholds
+    y_sim = (np.array(ys)[fc.points][:, [3, 4]] / thr[[3, 4]]).ravel()
+    np.testing.assert_allclose(fc.perceived(s0, z_sim, x[:qp.nu]), y_sim, atol=1e-9)
+    y_ref = alg.perception.simulate(preview - REST, DT, x0=z_veh)
+    y_ref = (y_ref[fc.points][:, [3, 4]] / thr[[3, 4]]).ravel()
+    lo, hi = fc.band(z_veh, (preview - REST).ravel())
+    np.testing.assert_allclose(hi, np.maximum(1.0, y_ref), atol=1e-9)
+    np.testing.assert_allclose(lo, np.minimum(-1.0, y_ref), atol=1e-9)
+    # the rows of the assembled QP, with the bounds the controller sets
+    l, u = qp.bounds(s0)
+    qp.false_cue_bounds(s0, z_sim, z_veh, (preview - REST).ravel(), l, u)
+    gh, gl = qp.groups["false_cue_hi"], qp.groups["false_cue_lo"]
+    sl = x.copy()
+    sl[qp.nu + qp.n_soft:] = np.maximum(0, np.maximum(y_sim - hi, lo - y_sim))
+    assert np.all(qp.A[gh.start:gh.stop] @ sl <= u[gh.start:gh.stop] + 1e-9)
+    assert np.all(qp.A[gl.start:gl.stop] @ sl >= l[gl.start:gl.stop] - 1e-9)
+    # the slacks' cost: linear in thresholds times the time each instant stands for
+    assert fc.q.sum() == pytest.approx(alg.H * DT * 3.0, rel=1e-12)
+
+
+def test_false_cue_points_cover_the_horizon():
+    pts = false_cue_points([1, 2, 4, 8, 16], 3)
+    assert pts[0] == 0 and pts[-1] == 30 and np.all(np.diff(pts) > 0)
+    assert list(false_cue_points([5, 5], 16)) == [0, 4, 9]
+
+
+@pytest.mark.parametrize("backend", [b for b in ("daqp", "osqp") if b in installed_backends()])
+def test_backends_solve_the_hinge_qp_alike(backend):
+    """The closed-loop QP of a tilt-coordination step with the hinge on, DAQP and OSQP
+    against PIQP at a tight tolerance."""
+    alg = _mpc(5.0)
+    qp = alg.qp
+    rng = np.random.default_rng(5)
+    nd = alg.model.nd
+    s0 = np.concatenate([rng.uniform(-0.02, 0.02, nd), rng.uniform(-0.05, 0.05, nd)])
+    z_sim = alg.model.steady_state(np.zeros(6))
+    z_veh = alg.model.steady_state(np.zeros(6))
+    preview = np.repeat((REST + np.array([0, 2.0, 0, 0, 0, 0]))[None, :], alg.H, axis=0)
+    r = (preview - REST).ravel()
+    q = qp.linear_cost(s0, z_sim - z_veh, r, np.zeros(nd))
+    l, u = qp.bounds(s0)
+    qp.false_cue_bounds(s0, z_sim, z_veh, r, l, u)
+    alg._actuator_linearisation(s0, l, u)
+    l, u = np.clip(l, -1e30, 1e30), np.clip(u, -1e30, 1e30)
+    out = {}
+    for name in ("piqp", backend):
+        s = make_backend(name, EXACT[name])
+        s.setup(qp.P, q, alg._A, l, u)
+        res = s.solve()
+        assert res.ok, (name, res.status)
+        out[name] = res.x
+    obj = {k: 0.5 * x @ qp.P @ x + q @ x for k, x in out.items()}
+    assert obj[backend] == pytest.approx(obj["piqp"], rel=1e-6, abs=1e-8)
+    np.testing.assert_allclose(out[backend][:nd], out["piqp"][:nd], atol=1e-4)
+
+
+def _tilt_step(seconds: float = 6.0) -> Trajectory:
+    """A sustained lateral force of 1.5 m/s^2 from 0.5 s: tilt coordination's input."""
+    t = np.arange(int(seconds / DT)) * DT
+    f = np.tile([0.0, 0.0, G], (t.size, 1))
+    f[:, 1] = np.where(t >= 0.5, 1.5, 0.0)
+    return Trajectory(t, f, np.zeros((t.size, 3)), name="tilt-step")
+
+
+def _above(result) -> float:
+    """Perceived roll-rate beyond threshold, integrated over the run (rad)."""
+    thr = result.perception.perceived_thresholds[3]
+    over = np.maximum(np.abs(result.perceived_simulated[:, 3]) - thr, 0.0)
+    return float(over.sum() * result.dt)
+
+
+def test_weight_reduces_the_above_threshold_rotation_of_a_tilt_step():
+    plat = load_platform("hexapod")
+    perc = get_perception("reid-nahon")
+    traj = _tilt_step()
+    base = {"horizon": 1.5, "n_blocks": 8, "first_block": 0.02}
+    runs = {}
+    for w in (0.0, 20.0):
+        alg = MPCCueing(plat, DT, perc, {**base, "false_cue": {"weight": w}})
+        res = simulate(alg, plat, traj, perc, preview="oracle")
+        assert not res.violations
+        runs[w] = _above(res)
+    assert runs[0.0] > 0  # without the hinge the tilt is felt
+    assert runs[20.0] < 0.5 * runs[0.0]
+
+
+def test_hinge_is_off_by_default_and_refused_by_the_c_export(tmp_path):
+    plat = load_platform("hexapod")
+    alg = MPCCueing(plat, DT, get_perception("reid-nahon"), SMALL)
+    assert alg.qp.fc is None and alg.qp.n_fc == 0
+    from mpc_cueing.export.mpc_codegen import export_mpc_c
+
+    with pytest.raises(ValueError, match="false_cue.weight"):
+        export_mpc_c(_mpc(1.0, solver={"backend": "osqp"}), tmp_path)
+
+
+@pytest.mark.parametrize("bad", [{"weight": -1.0}, {"weight": [1.0, 2.0]}, {"weight": True},
+                                 {"points": 0}, {"threshold": -0.5}, {"threshold": "one"}])
+def test_bad_false_cue_parameters_are_refused_by_name(bad):
+    key = next(iter(bad))
+    with pytest.raises(ConfigError, match=f"false_cue.{key}"):
+        MPCCueing(load_platform("hexapod"), DT, get_perception("reid-nahon"),
+                  {**SMALL, "false_cue": bad})
