@@ -41,7 +41,7 @@ from ...platforms.base import Platform, PlatformCommand, PlatformState
 from ...qp import BACKENDS, DEFAULTS, OSQPSolver, QPResult, QPSolver
 from ...qp.piqp_qpif import PIQPSettings
 from ...signals import Sample, Trajectory
-from ..base import ConfigError, CueingAlgorithm
+from ..base import ConfigError, CueingAlgorithm, find_tuned, merge_parameters
 from .model import LiftedModel, PredictionModel, make_blocks
 from .qp import CondensedQP, make_solver
 from .rescue import RESCUE_DEFAULTS
@@ -54,6 +54,11 @@ class MPCCueing(CueingAlgorithm):
 
     Parameters (``parameters`` table, SI)
     -------------------------------------
+    On a platform with a shipped table ``mpc_cueing/tuned/<preset>-mpc.json`` (found by the
+    platform's fingerprint, :func:`~mpc_cueing.cueing.base.find_tuned`: an edited copy of the
+    preset gets none) the defaults below are that table's values where it has one; the
+    caller's parameters go over it (``tuned_table``: its file, or None).
+
     horizon : float
         Prediction horizon, s (default 3.0); a multiple of ``dt``.
     n_blocks : int
@@ -213,6 +218,23 @@ class MPCCueing(CueingAlgorithm):
 
     name = "mpc"
     description = "model predictive cueing on the perception model (CasADi model, OSQP)"
+
+    def __init__(self, platform: Platform, dt: float = 0.01,
+                 perception: PerceptionModel | None = None,
+                 parameters: Mapping[str, Any] | None = None) -> None:
+        # a platform with a shipped MPC table (mpc_cueing/tuned/<preset>-mpc.json, found by
+        # the platform's fingerprint) starts from it; the caller's parameters go over it
+        found = find_tuned("mpc", platform)
+        if found.reason:
+            import warnings
+
+            warnings.warn(found.reason, UserWarning, stacklevel=2)
+        tuned = found.parameters
+        if tuned:
+            parameters = merge_parameters(merge_parameters(self.default_parameters(), tuned),
+                                          parameters)
+        self.tuned_table = found.path if tuned else None
+        super().__init__(platform, dt, perception, parameters)
 
     @classmethod
     def default_parameters(cls) -> dict[str, Any]:
@@ -1043,12 +1065,12 @@ def solve_offline(platform: Platform, perception: PerceptionModel | None,
     import piqp
     import scipy.sparse as sps
 
-    from ..base import merge_parameters
-
     t_start = time.perf_counter()
     perception = perception or IdentityPerception()
     dt = trajectory.dt
-    p = merge_parameters(MPCCueing.default_parameters(), parameters)
+    # the platform's shipped MPC table, as the controller has it (MPCCueing.__init__)
+    tuned = find_tuned("mpc", platform).parameters
+    p = merge_parameters(merge_parameters(MPCCueing.default_parameters(), tuned), parameters)
     w, c = p["weights"], p["constraints"]
     m_int = int(round(interval / dt))
     if m_int < 1 or abs(m_int * dt - interval) > 1e-9:

@@ -1,0 +1,91 @@
+"""Per-platform MPC tables (``mpc_cueing/tuned/<preset>-mpc.json``): found by the platform's
+fingerprint, applied under the caller's parameters, and what the rail-yaw rig's table is for."""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from mpc_cueing.bench.runner import load_trajectory
+from mpc_cueing.cueing.base import find_tuned, platform_fingerprint
+from mpc_cueing.cueing.mpc import MPCCueing
+from mpc_cueing.harness import simulate
+from mpc_cueing.metrics import compute_metrics
+from mpc_cueing.perception import get_perception
+from mpc_cueing.platforms import load_platform
+
+TUNED = Path(__file__).resolve().parents[1] / "mpc_cueing" / "tuned"
+DT = 0.01
+SMALL = {"horizon": 1.0, "n_blocks": 8, "first_block": 0.02}
+
+
+def _mpc_tables() -> list[Path]:
+    return sorted(TUNED.glob("*-mpc.json"))
+
+
+def test_a_small_rig_has_an_mpc_table_for_its_preset():
+    names = [json.loads(p.read_text())["platform"] for p in _mpc_tables()]
+    assert "rail-yaw-2dof" in names
+    for p in _mpc_tables():
+        doc = json.loads(p.read_text())
+        assert doc["algorithm"] == "mpc"
+        assert doc["platform_fingerprint"] == platform_fingerprint(load_platform(doc["platform"]))
+
+
+def test_the_table_is_found_by_fingerprint_and_applied_under_the_callers_parameters(tmp_path):
+    plat = load_platform("rail-yaw-2dof")
+    found = find_tuned("mpc", plat)
+    assert found.path is not None and found.path.name == "rail-yaw-2dof-mpc.json"
+    tuned = found.parameters
+    alg = MPCCueing(plat, DT, get_perception("reid-nahon"), SMALL)
+    assert alg.tuned_table is not None
+    p = alg.parameters
+    for table, values in tuned.items():
+        for key, v in values.items():
+            assert p[table][key] == v, f"{table}.{key}"
+    assert p["horizon"] == SMALL["horizon"]
+    # the caller's value wins over the table's
+    mine = [0.0, 0.0, 0.15, 1.0, 0.7, 0.0]
+    alg2 = MPCCueing(plat, DT, get_perception("reid-nahon"),
+                     {**SMALL, "hold": {"perceived_decay_time": mine}})
+    assert alg2.parameters["hold"]["perceived_decay_time"] == mine
+    # a platform without a table keeps the defaults
+    hexa = MPCCueing(load_platform("hexapod"), DT, get_perception("reid-nahon"), SMALL)
+    assert hexa.tuned_table is None
+    assert (hexa.parameters["hold"]["perceived_decay_time"]
+            == MPCCueing.default_parameters()["hold"]["perceived_decay_time"])
+    # an edited copy named like the preset: another platform, no table, and a warning
+    text = (Path(__file__).resolve().parents[1] / "mpc_cueing" / "platforms" / "presets"
+            / "rail-yaw-2dof.toml").read_text()
+    assert "x = 2.45" in text
+    path = tmp_path / "rail.toml"
+    path.write_text(text.replace("x = 2.45", "x = 2.0"))
+    edited = load_platform(str(path))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        alg3 = MPCCueing(edited, DT, get_perception("reid-nahon"), SMALL)
+    assert alg3.tuned_table is None
+    assert any("rail-yaw-2dof-mpc.json" in str(w.message) for w in caught)
+
+
+def test_rail_table_keeps_the_rail_off_the_roads_longitudinal_noise():
+    """On the bumpy road the vehicle's longitudinal force is road noise: the held preview's
+    guess of it is wrong a moment later, and chasing it with the rail gives perceived f_x
+    error the filter does not; the table's discount of the held f_x error prevents it."""
+    plat = load_platform("rail-yaw-2dof")
+    perc = get_perception("reid-nahon")
+    traj = load_trajectory("bumpy-road", DT, max_duration=6.0)
+    default_hold = MPCCueing.default_parameters()["hold"]["perceived_decay_time"]
+    err = {}
+    for label, extra in (("default", {"hold": {"perceived_decay_time": default_hold}}),
+                         ("table", {})):
+        alg = MPCCueing(plat, DT, perc, {**SMALL, **extra})
+        m = compute_metrics(simulate(alg, plat, traj, perc, preview="hold"))
+        assert m["violations"] == 0
+        err[label] = (m["channels"]["f_x"]["rms_error"], m["channels"]["f_x"]["false_cues"])
+    assert err["table"][0] < 0.8 * err["default"][0]
+    assert err["table"][1] <= err["default"][1]
+    assert np.isfinite(err["table"][0])
