@@ -193,6 +193,7 @@ def test_hinge_is_off_by_default_and_refused_by_the_c_export(tmp_path):
 
 
 @pytest.mark.parametrize("bad", [{"weight": -1.0}, {"weight": [1.0, 2.0]}, {"weight": True},
+                                 {"weight": "heavy"},
                                  {"points": 0}, {"threshold": -0.5}, {"threshold": "one"}])
 def test_bad_false_cue_parameters_are_refused_by_name(bad):
     key = next(iter(bad))

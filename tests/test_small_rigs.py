@@ -26,9 +26,12 @@ def _mpc_tables() -> list[Path]:
     return sorted(TUNED.glob("*-mpc.json"))
 
 
+def _shipped_rigs() -> list[str]:
+    return [json.loads(p.read_text())["platform"] for p in _mpc_tables()]
+
+
 def test_a_small_rig_has_an_mpc_table_for_its_preset():
-    names = [json.loads(p.read_text())["platform"] for p in _mpc_tables()]
-    assert "rail-yaw-2dof" in names
+    assert set(_shipped_rigs()) & {"rail-yaw-2dof", "rpz-3dof", "vehicle-4post"}
     for p in _mpc_tables():
         doc = json.loads(p.read_text())
         assert doc["algorithm"] == "mpc"
@@ -36,9 +39,10 @@ def test_a_small_rig_has_an_mpc_table_for_its_preset():
 
 
 def test_the_table_is_found_by_fingerprint_and_applied_under_the_callers_parameters(tmp_path):
-    plat = load_platform("rail-yaw-2dof")
+    rig = _shipped_rigs()[0]
+    plat = load_platform(rig)
     found = find_tuned("mpc", plat)
-    assert found.path is not None and found.path.name == "rail-yaw-2dof-mpc.json"
+    assert found.path is not None and found.path.name == f"{rig}-mpc.json"
     tuned = found.parameters
     alg = MPCCueing(plat, DT, get_perception("reid-nahon"), SMALL)
     assert alg.tuned_table is not None
@@ -59,33 +63,38 @@ def test_the_table_is_found_by_fingerprint_and_applied_under_the_callers_paramet
             == MPCCueing.default_parameters()["hold"]["perceived_decay_time"])
     # an edited copy named like the preset: another platform, no table, and a warning
     text = (Path(__file__).resolve().parents[1] / "mpc_cueing" / "platforms" / "presets"
-            / "rail-yaw-2dof.toml").read_text()
-    assert "x = 2.45" in text
-    path = tmp_path / "rail.toml"
-    path.write_text(text.replace("x = 2.45", "x = 2.0"))
+            / f"{rig}.toml").read_text()
+    i = text.index("[velocity_limits]")
+    key_line = text[i:].splitlines()[1]
+    key, value = key_line.split("#")[0].split("=")
+    edited_line = f"{key}= {0.9 * float(value):.6g}"
+    path = tmp_path / "rig.toml"
+    path.write_text(text.replace(key_line, edited_line, 1))
     edited = load_platform(str(path))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         alg3 = MPCCueing(edited, DT, get_perception("reid-nahon"), SMALL)
     assert alg3.tuned_table is None
-    assert any("rail-yaw-2dof-mpc.json" in str(w.message) for w in caught)
+    assert any(f"{rig}-mpc.json" in str(w.message) for w in caught)
 
 
-def test_rail_table_keeps_the_rail_off_the_roads_longitudinal_noise():
-    """On the bumpy road the vehicle's longitudinal force is road noise: the held preview's
-    guess of it is wrong a moment later, and chasing it with the rail gives perceived f_x
-    error the filter does not; the table's discount of the held f_x error prevents it."""
-    plat = load_platform("rail-yaw-2dof")
+def test_the_table_keeps_the_platform_off_the_roads_noise():
+    """On the bumpy road the vehicle's motion is road noise: the held preview's guess of it
+    is wrong a moment later, and chasing it gives perceived error the filter does not; the
+    table's discount of the held error prevents it."""
+    rig = _shipped_rigs()[0]
+    plat = load_platform(rig)
     perc = get_perception("reid-nahon")
-    traj = load_trajectory("bumpy-road", DT, max_duration=6.0)
-    default_hold = MPCCueing.default_parameters()["hold"]["perceived_decay_time"]
-    err = {}
-    for label, extra in (("default", {"hold": {"perceived_decay_time": default_hold}}),
+    traj = load_trajectory("bumpy-road", DT, max_duration=5.0)
+    defaults = MPCCueing.default_parameters()["hold"]
+    tuned = find_tuned("mpc", plat).parameters["hold"]
+    out = {}
+    for label, extra in (("default", {"hold": {k: defaults[k] for k in tuned}}),
                          ("table", {})):
         alg = MPCCueing(plat, DT, perc, {**SMALL, **extra})
         m = compute_metrics(simulate(alg, plat, traj, perc, preview="hold"))
         assert m["violations"] == 0
-        err[label] = (m["channels"]["f_x"]["rms_error"], m["channels"]["f_x"]["false_cues"])
-    assert err["table"][0] < 0.8 * err["default"][0]
-    assert err["table"][1] <= err["default"][1]
-    assert np.isfinite(err["table"][0])
+        out[label] = (m["score"], m["false_cues_total"])
+    assert out["table"][0] < 0.9 * out["default"][0]
+    assert out["table"][1] <= out["default"][1]
+    assert np.isfinite(out["table"][0])

@@ -314,7 +314,10 @@ class MPCCueing(CueingAlgorithm):
             raise ConfigError("mpc: weights.acceleration or weights.jerk must be positive "
                               "(the QP needs a positive definite input weight)")
         fc = p["false_cue"]
-        fcw = np.asarray(fc["weight"], dtype=float) if not isinstance(fc["weight"], bool) else None
+        try:
+            fcw = None if isinstance(fc["weight"], bool) else np.asarray(fc["weight"], float)
+        except (TypeError, ValueError):
+            fcw = None
         if (fcw is None or fcw.shape not in ((), (3,)) or np.any(fcw < 0)
                 or not np.all(np.isfinite(fcw))):
             raise ConfigError(f"mpc: false_cue.weight must be a non-negative number or three "
