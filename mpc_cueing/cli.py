@@ -425,11 +425,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _add_extra_commands(sub: Any) -> None:
-    """Commands defined beside the code they drive: bench, tune, export, run, replay."""
+    """Commands defined beside the code they drive: bench, tune, export, run, replay,
+    identify."""
     from . import bench, export, tuning
+    from .platforms import railyaw_identify
     from .runtime import cli as runtime_cli
 
-    for mod in (bench, tuning, export, runtime_cli):
+    for mod in (bench, tuning, export, runtime_cli, railyaw_identify):
         mod.add_cli(sub)
 
 
