@@ -36,7 +36,8 @@ from .constants import CHANNELS, POSE_NAMES
 if TYPE_CHECKING:
     from .harness import SimulationResult
 
-__all__ = ["compute_metrics", "score", "false_cue_events", "lag_and_correlation"]
+__all__ = ["compute_metrics", "score", "false_cue_events", "lag_and_correlation",
+           "paper_false_cues", "false_cue_mask"]
 
 
 def score(perceived_reference: np.ndarray, perceived_simulated: np.ndarray,
@@ -65,6 +66,41 @@ def false_cue_events(pv: np.ndarray, ps: np.ndarray, threshold: float, dt: float
     spurious = above_s & ~above_v
     n = max(1, int(round(min_event / dt)))
     return _runs(sign, n), _runs(spurious, n)
+
+
+def false_cue_mask(pv: np.ndarray, ps: np.ndarray, threshold: float) -> np.ndarray:
+    """Samples of one channel where the simulator gives a false cue in the sense of seeds/003:
+    ``|ps| > threshold`` and either the vehicle's ``|pv|`` is not above it (a cue the car does
+    not have) or the signs oppose."""
+    above_s = np.abs(ps) > threshold
+    return above_s & ((np.abs(pv) <= threshold) | (np.sign(ps) != np.sign(pv)))
+
+
+def paper_false_cues(pv: np.ndarray, ps: np.ndarray, threshold: float, dt: float,
+                     min_event: float = 0.0) -> int:
+    """False cues of one channel counted the way seeds/003 counts them, an option beside the
+    toolkit's :func:`false_cue_events`.
+
+    A false cue is one run of :func:`false_cue_mask` (sign reversals and cues the vehicle
+    does not give together: one excursion above the threshold is one cue, whichever way it
+    is false), against the *raw* perception ``threshold`` (the paper draws its thresholds,
+    e.g. 3.0 deg/s in roll, on the perceived signals as they are; the toolkit's metric scales
+    them by the model's peak gain), runs shorter than ``min_event`` s ignored (0: every run,
+    as the paper's visual count of its traces).
+
+    Parameters
+    ----------
+    pv, ps : ndarray (N,)
+        Perceived vehicle and simulator signals of one channel (SI).
+    threshold : float
+        SI (m/s^2 or rad/s).
+    dt : float
+        Sample time, s.
+    min_event : float
+        Shortest run counted, s.
+    """
+    n = max(1, int(round(min_event / dt)))
+    return _runs(false_cue_mask(np.asarray(pv), np.asarray(ps), float(threshold)), n)
 
 
 def lag_and_correlation(pv: np.ndarray, ps: np.ndarray, dt: float,

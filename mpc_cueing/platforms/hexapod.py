@@ -47,7 +47,8 @@ __all__ = ["HexapodPlatform", "LegServoActuators", "symmetric_joints", "rotation
 
 #: Leg servo of seeds/003 (PID on the 10-bit leg length; see :class:`LegServoActuators`).
 DEFAULT_SERVO: dict[str, float] = {"kp": 5.0, "ki": 0.1, "kd": 0.0, "bits": 10,
-                                   "backlash": 0.2e-3, "duty_max": 255.0, "substeps": 10}
+                                   "backlash": 0.2e-3, "duty_max": 255.0, "substeps": 10,
+                                   "motor_speed": 0.0}
 
 
 def symmetric_joints(radius: float, half_angle: float, centres: tuple[float, ...],
@@ -266,11 +267,50 @@ class HexapodPlatform(Platform):
             out.append(sign * lo)
         return out[0], out[1]
 
+    def with_saturating_legs(self, margin: float = 4.0,
+                             acceleration_margin: float = 10.0) -> HexapodPlatform:
+        """This platform with its leg speed left to the motors, as on seeds/003's rig.
+
+        On the paper's platform nothing clamps a command: the PID drives each leg's motor at
+        full speed until the error closes, so where a command asks for more than the motor's
+        speed the leg lags (its Figure 4). The copy keeps the motor speed (``max_velocity``)
+        as the ``pid`` servo's saturation (``servo.motor_speed``) and raises the safety
+        layer's leg and DOF speed bounds by ``margin`` and its acceleration bounds by
+        ``acceleration_margin``, so that the safety layer no longer shapes the command and the
+        servo's own dynamics (its proportional loop and speed saturation) are what limit the
+        legs. Run it with ``actuator="pid"`` (the other actuator models would move the legs at
+        up to the raised bounds).
+
+        Parameters
+        ----------
+        margin : float
+            Factor (> 1) on the leg and DOF speed bounds the safety layer keeps.
+        acceleration_margin : float
+            Factor (>= 1) on the leg and DOF acceleration bounds.
+        """
+        if not (margin > 1 and acceleration_margin >= 1):
+            raise PlatformError(f"with_saturating_legs: margin must be > 1 and "
+                                f"acceleration_margin >= 1, got {margin}, "
+                                f"{acceleration_margin}")
+        from dataclasses import replace
+
+        servo = dict(DEFAULT_SERVO)
+        servo.update(self.servo or {})
+        if not servo.get("motor_speed"):
+            servo["motor_speed"] = float(np.min(self.max_velocity))
+        lim = self.limits
+        relaxed = DofLimits(lim.position.copy(), lim.velocity * margin,
+                            lim.acceleration * acceleration_margin)
+        return replace(self, name=f"{self.name}-saturating", limits=relaxed,
+                       max_velocity=self.max_velocity * margin,
+                       max_acceleration=self.max_acceleration * acceleration_margin, servo=servo)
+
     # ------------------------------------------------------------------ actuator models
     def actuator_models(self) -> dict[str, str]:
         d = super().actuator_models()
         d["pid"] = ("leg servo of seeds/003: PID on the 10-bit leg length, speed-saturated "
-                    "motor, backlash (kp, ki, kd, bits, backlash, duty_max, substeps)")
+                    "motor, backlash (kp, ki, kd, bits, backlash, duty_max, substeps, "
+                    "motor_speed)")
         return d
 
     def actuator_model(self, kind: str = "ideal", **params: Any) -> ActuatorModel:
@@ -354,7 +394,10 @@ class LegServoActuators(ActuatorModel):
     * ``e`` = code error in counts; ``u = kp e + ki int(e dt) + kd de/dt`` (seeds/003:
       kp 5, ki 0.1, kd 0; we read ki as per second), clipped to ``+-duty_max`` (an 8-bit PWM
       duty on the Arduino's H-bridge, 255);
-    * the motor (nut) speed is ``u / duty_max * max_velocity`` (32 mm/s at full duty);
+    * the motor (nut) speed is ``u / duty_max * motor_speed`` (32 mm/s at full duty;
+      ``motor_speed`` 0: the legs' ``max_velocity``; see
+      :meth:`HexapodPlatform.with_saturating_legs` for a rig whose legs lag at it instead of
+      the safety layer shaping the command);
     * the leg length follows the nut through a play of width ``backlash`` (0.2 mm).
 
     The integrator is clamped so that ``ki * int(e)`` stays within ``duty_max`` (anti-windup).
@@ -367,13 +410,16 @@ class LegServoActuators(ActuatorModel):
 
     def __init__(self, platform: Platform, kp: float = 5.0, ki: float = 0.1, kd: float = 0.0,
                  bits: int = 10, backlash: float = 0.2e-3, duty_max: float = 255.0,
-                 substeps: int = 10) -> None:
+                 substeps: int = 10, motor_speed: float = 0.0) -> None:
         act = platform.actuator_limits
         if act is None:
             raise PlatformError("the pid actuator model needs a platform with actuators")
-        if min(kp, ki, kd, backlash) < 0 or duty_max <= 0 or int(substeps) < 1 or int(bits) < 1:
-            raise PlatformError("pid actuator model: gains and backlash must be >= 0, "
-                                "duty_max > 0, bits and substeps >= 1")
+        if min(kp, ki, kd, backlash, motor_speed) < 0 or duty_max <= 0 or int(substeps) < 1 \
+                or int(bits) < 1:
+            raise PlatformError("pid actuator model: gains, backlash and motor_speed must be "
+                                ">= 0, duty_max > 0, bits and substeps >= 1")
+        self.motor_speed = (np.broadcast_to(float(motor_speed), act.max_velocity.shape).copy()
+                            if motor_speed > 0 else act.max_velocity.copy())
         self.platform = platform
         self.kp, self.ki, self.kd = float(kp), float(ki), float(kd)
         self.levels = 2 ** int(bits) - 1
@@ -413,7 +459,7 @@ class LegServoActuators(ActuatorModel):
             self._prev_err = err
             u = np.clip(self.kp * err + self.ki * self._integral + self.kd * deriv,
                         -self.duty_max, self.duty_max)
-            self._nut = np.clip(self._nut + u / self.duty_max * a.max_velocity * h,
+            self._nut = np.clip(self._nut + u / self.duty_max * self.motor_speed * h,
                                 a.min_length, a.max_length)
             # play: the leg moves only when the nut pushes it past half the backlash
             self._legs = np.clip(self._legs, self._nut - half, self._nut + half)
