@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+
 import numpy as np
 
 from ..cueing.registry import make_algorithm
@@ -216,7 +217,10 @@ def claims(quick: bool = False, figures: Path | None = None) -> list[Claim]:
               f"{pf} m/s^2, 2 Hz low-pass) within the saturated stretches", ""),
         Claim("003", "nearly all of the car's own pitch and roll rates are below the thresholds "
               "(Fig. 7)", 0.95, min(below), "min", 0.0, "", f"{traj.name}: share of samples of "
-              "the car's roll and pitch rates within the raw thresholds (the smaller)", "", "",
+              "the car's roll and pitch rates within the raw thresholds (the smaller)",
+              "The stand-in car is the toolkit's road car on soft springs, whose roll rate "
+              "passes 3 deg/s at every corner entry and exit; the paper's race car on stiff "
+              "springs hardly rolls (its lap data, which would settle it, are restricted).", "",
               {"roll": below[0], "pitch": below[1]}),
     ]
     if not quick:
