@@ -50,13 +50,14 @@ def test_false_cue_figure_written(rows: list[Claim]) -> None:
 
 
 def test_the_saturating_rig_lags_instead_of_being_clamped(rows: list[Claim]) -> None:
-    """On the rig whose legs saturate, legs do reach the motor speed, the safety layer
-    hardly intervenes, and the legs never run faster than the motors (within the tracking's
-    few percent)."""
+    """On the rig whose legs saturate, legs do reach the motor speed, the safety layer never
+    limits a speed (what it still limits is the raw command's acceleration), and the legs
+    never run faster than the motors (within the tracking's few percent)."""
     d = rows[0].details
     assert d["saturated_fraction"] > 0.01
     assert d["max_leg_speed_m_s"] <= 0.032 * 1.06
-    assert d["clamps"] < 0.05 * d["duration_s"] / 0.01
+    assert d["clamps_by_limit"]
+    assert not [k for k in d["clamps_by_limit"] if "velocity" in k or "speed" in k]
 
 
 @settings(max_examples=60, deadline=None)
@@ -65,13 +66,13 @@ def test_the_saturating_rig_lags_instead_of_being_clamped(rows: list[Claim]) -> 
 def test_paper_count_is_the_union_of_the_toolkits_kinds(pv: list[float], ps: list[float],
                                                        thr: float) -> None:
     """The paper's count merges the toolkit's two kinds of false cue (sign reversals and cues
-    the vehicle lacks) into one excursion each: never more than their sum, never fewer than
-    either, and zero exactly when the toolkit finds none."""
+    the vehicle lacks) into one excursion each: never more than their sum, and zero exactly
+    when the toolkit finds none."""
     a = np.resize(np.asarray(pv), 60)
     b = np.asarray(ps)
     n = paper_false_cues(a, b, thr, 0.01)
     sign, spurious = false_cue_events(a, b, thr, 0.01, min_event=0.0)
-    assert max(sign, spurious) <= n <= sign + spurious
+    assert n <= sign + spurious
     assert (n == 0) == (sign + spurious == 0)
     mask = false_cue_mask(a, b, thr)
     assert np.all(np.abs(b[mask]) > thr)

@@ -162,8 +162,12 @@ def claims(quick: bool = False, figures: Path | None = None) -> list[Claim]:
     leg_speed = float(np.max(np.abs(np.diff(res.lengths, axis=0))) / _DT)
     setup = (f"bss-tilt-003 (printed gains, no input smoothing) on hexapod-scale with "
              f"saturating legs and the leg PID, {traj.name} ({traj.t[-1]:.0f} s)")
+    kinds: dict[str, int] = {}
+    for _, c in res.clamps:
+        kinds[f"{c.target}.{c.quantity}"] = kinds.get(f"{c.target}.{c.quantity}", 0) + 1
     common = {"lap_scale": LAP_SCALE, "duration_s": float(traj.t[-1]), "per_lap_factor": per_lap,
-              "clamps": len(res.clamps), "saturated_fraction": float(sat.mean()),
+              "clamps": len(res.clamps), "clamps_by_limit": kinds,
+              "saturated_fraction": float(sat.mean()),
               "max_leg_speed_m_s": leg_speed}
     fig = ""
     if figures is not None:
