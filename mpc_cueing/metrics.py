@@ -71,7 +71,15 @@ def false_cue_events(pv: np.ndarray, ps: np.ndarray, threshold: float, dt: float
 def false_cue_mask(pv: np.ndarray, ps: np.ndarray, threshold: float) -> np.ndarray:
     """Samples of one channel where the simulator gives a false cue in the sense of seeds/003:
     ``|ps| > threshold`` and either the vehicle's ``|pv|`` is not above it (a cue the car does
-    not have) or the signs oppose."""
+    not have) or the signs oppose.
+
+    Parameters
+    ----------
+    pv, ps : ndarray (N,)
+        Perceived vehicle and simulator signals of one channel (SI).
+    threshold : float
+        SI (m/s^2 or rad/s).
+    """
     above_s = np.abs(ps) > threshold
     return above_s & ((np.abs(pv) <= threshold) | (np.sign(ps) != np.sign(pv)))
 

@@ -62,9 +62,19 @@ _UNITS = ("kg m^2", "kg m", "kg", "kg m", "N m", "N m s/rad", "N", "N s/m")
 # ---------------------------------------------------------------------- excitation
 @dataclass(frozen=True)
 class Excitation:
-    """A joint position profile: ``t`` (N,) s; ``q`` (N, 2) rad and m (yaw, rail: the paper's
-    joint order); ``qd``, ``qdd`` its derivatives; ``phase`` (N,) str: ``steps``, ``ramps``
-    or ``chirp``."""
+    """A joint position profile (the paper's joint order: yaw, rail).
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+        s, uniform.
+    q : ndarray (N, 2)
+        rad and m.
+    qd, qdd : ndarray (N, 2)
+        Its first and second derivatives.
+    phase : ndarray (N,) of str
+        ``steps``, ``ramps`` or ``chirp``.
+    """
 
     t: np.ndarray
     q: np.ndarray
@@ -275,8 +285,21 @@ _REQUIRED = ("t", "yaw", "x")
 
 def read_log(path: str | os.PathLike[str],
              params: RailYawParameters | None = None) -> IdentificationLog:
-    """Read a log CSV (module docstring); motor torques become joint efforts with the
-    reduction ratios of ``params`` (default: the paper's)."""
+    """Read a log CSV (module docstring).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The CSV file.
+    params : RailYawParameters, optional
+        Whose reduction ratios turn motor torques into joint efforts (default: the paper's).
+
+    Raises
+    ------
+    PlatformError
+        A missing column, a cell that is not a finite number, time not increasing, too few
+        rows; the message names the file, the row and the column.
+    """
     p = Path(path)
     params = params or RailYawParameters()
     with p.open(newline="", encoding="utf-8") as fh:
@@ -317,7 +340,16 @@ def read_log(path: str | os.PathLike[str],
 
 def write_log(log: IdentificationLog, path: str | os.PathLike[str],
               params: RailYawParameters | None = None) -> None:
-    """Write ``log`` as CSV with motor torques (the efforts over the reduction ratios)."""
+    """Write ``log`` as CSV with motor torques (the efforts over the reduction ratios).
+
+    Parameters
+    ----------
+    log : IdentificationLog
+    path : str or os.PathLike
+        Written through a temporary file (nothing is left on failure).
+    params : RailYawParameters, optional
+        Reduction ratios (default: the paper's).
+    """
     from ..signals import atomic_write
 
     params = params or RailYawParameters()
@@ -348,9 +380,34 @@ def simulate_log(params: RailYawParameters, profile: Excitation, *,
     sample is held until the next. The plant (true parameters, smoothed dry friction) is
     integrated by RK4 (``substeps`` per period).
 
-    Noise (Gaussian, seeded): encoder ``encoder_noise`` = (yaw rad, rail m) standard
-    deviations; the logged effort is the applied one plus ``effort_noise`` times
-    ``max_effort`` (drive current measurement).
+    Parameters
+    ----------
+    params : RailYawParameters
+        The simulated platform's true parameters.
+    profile : Excitation
+        The reference the drive tracks.
+    nominal : RailYawParameters, optional
+        The drive's model (default: the paper's parameters).
+    max_effort : array_like (2,), optional
+        Yaw torque (N m) and rail force (N) limits.
+    bandwidth_hz : float
+        Position loop natural frequency, Hz.
+    encoder_noise : (float, float)
+        Standard deviations of the measured yaw (rad) and rail (m) positions.
+    effort_noise : float
+        Standard deviation of the logged effort, as a fraction of ``max_effort`` (the drive's
+        current measurement).
+    jitter : float
+        Relative half-width of the sample period's uniform jitter.
+    seed : int
+        Seed of the noise and jitter.
+    substeps : int
+        RK4 steps of the plant per sample period.
+
+    Returns
+    -------
+    IdentificationLog
+        With ``truth`` (the plant's state at the sample times).
     """
     rng = np.random.default_rng(seed)
     nominal = nominal or RailYawParameters()
@@ -393,8 +450,19 @@ def simulate_log(params: RailYawParameters, profile: Excitation, *,
 
 # ---------------------------------------------------------------------- identification
 def regressor(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``Y_yaw``, ``Y_rail`` (N, 8): the joint efforts are ``Y theta`` (without the dry
-    friction's sign, which the columns 4 and 6 carry as ``sign(q')``)."""
+    """The regressors of the two joints' efforts: ``effort = Y theta`` (:data:`THETA_NAMES`;
+    the dry friction enters as ``sign(q')`` in columns 4 and 6).
+
+    Parameters
+    ----------
+    q, qd, qdd : ndarray (N, 2)
+        Joint positions, speeds and accelerations (yaw rad, rail m).
+
+    Returns
+    -------
+    (ndarray (N, 8), ndarray (N, 8))
+        ``Y_yaw`` (N m per parameter unit) and ``Y_rail`` (N).
+    """
     q2 = q[:, 1]
     v1, v2 = qd[:, 0], qd[:, 1]
     a1, a2 = qdd[:, 0], qdd[:, 1]
@@ -406,7 +474,12 @@ def regressor(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> tuple[np.ndarra
 
 
 def theta_of(params: RailYawParameters) -> np.ndarray:
-    """The parameter vector :data:`THETA_NAMES` of ``params``."""
+    """The parameter vector :data:`THETA_NAMES` of a platform's parameters.
+
+    Parameters
+    ----------
+    params : RailYawParameters
+    """
     p = params
     j0 = p.m1 * p.r_g1_sq + p.inertia_zz + p.m2 * (p.x_g2 ** 2 + p.y_g2 ** 2)
     return np.array([j0, p.m2 * p.x_g2, p.m2, p.m2 * p.y_g2, p.yaw_dry_friction,
@@ -430,6 +503,8 @@ class IdentificationResult:
         effort's RMS) and ``r2`` on the samples used.
     samples : int
         Samples used (those with a defined speed sign for the joints' friction).
+    extras : dict
+        ``inertia_zz_raw`` (before clipping at 0, kg m^2) and the solver's ``cost``.
     """
 
     theta: np.ndarray
@@ -568,7 +643,13 @@ def _rms(x: np.ndarray) -> float:
 
 # ---------------------------------------------------------------------- command line
 def add_cli(sub: Any) -> None:
-    """Add the ``identify`` subcommand to the ``mpc-cueing`` subparsers."""
+    """Add the ``identify`` subcommand to the ``mpc-cueing`` subparsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        What ``ArgumentParser.add_subparsers`` returned.
+    """
     p = sub.add_parser(
         "identify", help="fit the rail-yaw platform's masses, inertia and friction to a log",
         description=("Least-squares identification of the rail-yaw dynamics (seeds/002) from "

@@ -214,8 +214,19 @@ def _over_damped() -> Claim:
 
 
 def claims(quick: bool = False, figures: Path | None = None) -> list[Claim]:
-    """The claim rows of seeds/002 (see the module docstring). ``figures`` is unused: the
-    paper's figures are of its own drives."""
+    """The claim rows of seeds/002 (see the module docstring).
+
+    Parameters
+    ----------
+    quick : bool
+        Shorter runs (tests): the short excitation, 25 s of braking, 40 s of ``city``.
+    figures : Path, optional
+        Unused: the paper's figures are of its own drives and the subjects' trajectories.
+
+    Returns
+    -------
+    list of Claim
+    """
     del figures
     return (_identification(quick) + _performance() + _cueing(quick) + [_mode2(),
                                                                          _over_damped()])

@@ -62,9 +62,14 @@ def paper_canal() -> ChannelDynamics:
 
 
 def paper_perception(reading: str = "printed") -> PerceptionModel:
-    """The paper's perception models: ``printed`` (eq. 3 as printed, :func:`paper_canal`) or
-    ``seeds`` (the ``s^2`` reading, ``telban-cardullo-simplified``); the otolith is Telban &
-    Cardullo's in both."""
+    """The paper's perception models; the otolith is Telban & Cardullo's in both.
+
+    Parameters
+    ----------
+    reading : {"printed", "seeds"}
+        ``printed``: eq. 3 as printed (:func:`paper_canal`); ``seeds``: the ``s^2`` reading
+        of ``SEEDS.md`` (``telban-cardullo-simplified``).
+    """
     if reading == "seeds":
         return get_perception("telban-cardullo-simplified")
     if reading != "printed":
@@ -75,8 +80,13 @@ def paper_perception(reading: str = "printed") -> PerceptionModel:
 
 
 def paper_lap(quick: bool = False) -> Trajectory:
-    """The stand-in lap: ``lap`` with ``f_x, f_y`` times :data:`LAP_SCALE` (the first 30 s
-    when ``quick``)."""
+    """The stand-in lap: ``lap`` with ``f_x, f_y`` times :data:`LAP_SCALE`.
+
+    Parameters
+    ----------
+    quick : bool
+        Only the first 30 s.
+    """
     from ..vehicle.scenarios import make_scenario
 
     traj = make_scenario("lap", _DT)
@@ -115,7 +125,19 @@ def _saturation(platform: HexapodPlatform, res: SimulationResult) -> np.ndarray:
 
 
 def claims(quick: bool = False, figures: Path | None = None) -> list[Claim]:
-    """The claim rows of seeds/003 (see the module docstring for the setup)."""
+    """The claim rows of seeds/003 (see the module docstring for the setup).
+
+    Parameters
+    ----------
+    quick : bool
+        The first 30 s of the lap (tests); the counts are scaled to a full lap.
+    figures : Path, optional
+        Folder for ``paper003_false_cues.png`` (the perceived false-cue traces, its Fig. 11).
+
+    Returns
+    -------
+    list of Claim
+    """
     from scipy.ndimage import binary_dilation, label
     from scipy.signal import butter, filtfilt
 
