@@ -142,7 +142,7 @@ def claims(quick: bool = False, figures: Path | None = None) -> list[Claim]:
     from scipy.signal import butter, filtfilt
 
     traj = paper_lap(quick)
-    per_lap = _LAP_S / float(traj.t[-1] - traj.t[0] + _DT)
+    per_lap = _LAP_S / float(traj.t[-1] - traj.t[0] + _DT) if quick else 1.0
     rig = load_platform("hexapod-scale").with_saturating_legs()
     assert isinstance(rig, HexapodPlatform) and rig.servo is not None
     res = _run(rig, traj)
