@@ -425,12 +425,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _add_extra_commands(sub: Any) -> None:
-    """Commands defined beside the code they drive: bench, tune, export, run, replay, papers."""
+    """Commands defined beside the code they drive: bench, tune, export, run, replay, papers,
+    identify."""
     from . import bench, export, tuning
+    from .platforms import railyaw_identify
     from .reproduce import cli as reproduce_cli
     from .runtime import cli as runtime_cli
 
-    for mod in (bench, tuning, export, runtime_cli, reproduce_cli):
+    for mod in (bench, tuning, export, runtime_cli, reproduce_cli, railyaw_identify):
         mod.add_cli(sub)
 
 

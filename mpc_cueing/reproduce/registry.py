@@ -20,6 +20,8 @@ __all__ = ["PAPERS", "paper_numbers", "load_paper", "claims_of", "parse_papers"]
 PAPERS: dict[str, str] = {
     "000": "mpc_cueing.reproduce.paper000",
     "001": "mpc_cueing.reproduce.paper001",
+    "002": "mpc_cueing.reproduce.paper002",
+    "003": "mpc_cueing.reproduce.paper003",
 }
 
 ClaimsFunction = Callable[..., list[Claim]]
