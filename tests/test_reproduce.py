@@ -21,7 +21,16 @@ def _known(c: Claim) -> bool:
     return any(c.paper == p and c.claim.startswith(prefix) for p, prefix in KNOWN_DIFFERENCES)
 
 
-@pytest.mark.parametrize("paper", sorted(PAPERS))
+#: papers whose claims are checked, with their own known differences and more, in their own
+#: test module (tests/test_paper002.py, tests/test_paper003.py): not run twice
+OWN_TESTS = {"002", "003"}
+
+
+def test_every_registered_paper_is_checked() -> None:
+    assert OWN_TESTS <= set(PAPERS)
+
+
+@pytest.mark.parametrize("paper", sorted(set(PAPERS) - OWN_TESTS))
 def test_claims_hold_or_say_why(paper: str, tmp_path) -> None:
     rows = claims_of(paper, quick=True, figures=tmp_path)
     assert rows, f"paper {paper} returned no claims"
