@@ -19,4 +19,8 @@ OPTIONAL_COLUMNS: dict[str, tuple[str, ...]] = {
     "v_x": ("v_x",),
     "beta": ("beta",),
     "road": ("road_fl", "road_fr", "road_rl", "road_rr"),
+    "steer": ("steer",),
+    "throttle": ("throttle",),
+    "brake": ("brake",),
+    "lap_distance": ("lap_distance",),
 }
