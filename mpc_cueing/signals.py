@@ -69,7 +69,8 @@ class Sample:
         Angular velocity, body frame, rad/s.
     extras : dict
         Optional columns present in the trajectory (``attitude`` (3,), ``heave``, ``v_x``,
-        ``beta``, ``road`` (4,)), in SI.
+        ``beta``, ``road`` (4,), the driver's inputs ``steer``, ``throttle``, ``brake`` and
+        ``lap_distance``), in SI.
     """
 
     k: int
@@ -117,6 +118,15 @@ class Trajectory:
         Body side-slip angle, rad.
     road : array_like, shape (N, 4), optional
         Road height under the wheels fl, fr, rl, rr, m.
+    steer : array_like, shape (N,), optional
+        Road-wheel angle (the front wheels' steering angle, not the steering wheel's), rad,
+        positive to the left.
+    throttle, brake : array_like, shape (N,), optional
+        Driver's pedals, 0 (released) .. 1 (fully pressed); ``throttle`` commands the drive
+        force as a fraction of the most the powertrain gives at the current speed, ``brake``
+        the brake force as a fraction of the largest.
+    lap_distance : array_like, shape (N,), optional
+        Distance along the current lap of a circuit, m, restarting from 0 at every lap.
     name : str
         A label (scenario or file name) carried into results.
     allow_large : bool
@@ -136,6 +146,10 @@ class Trajectory:
     v_x: np.ndarray | None = None
     beta: np.ndarray | None = None
     road: np.ndarray | None = None
+    steer: np.ndarray | None = None
+    throttle: np.ndarray | None = None
+    brake: np.ndarray | None = None
+    lap_distance: np.ndarray | None = None
     name: str = ""
     allow_large: bool = False
 
@@ -156,7 +170,8 @@ class Trajectory:
         if n < 2:
             raise TrajectoryError(f"{where}: needs at least 2 samples, got {n}")
         shapes = {"f": (n, 3), "omega": (n, 3), "attitude": (n, 3), "heave": (n,),
-                  "v_x": (n,), "beta": (n,), "road": (n, 4)}
+                  "v_x": (n,), "beta": (n,), "road": (n, 4), "steer": (n,), "throttle": (n,),
+                  "brake": (n,), "lap_distance": (n,)}
         for key, shape in shapes.items():
             a = getattr(self, key)
             if a is None:
@@ -171,6 +186,16 @@ class Trajectory:
                     f"{where}: {key} has a non-finite value at sample {int(idx[0])} "
                     f"(t = {t[int(idx[0])] if np.isfinite(t[int(idx[0])]) else 'nan'}): "
                     "expected finite numbers")
+        for key in ("throttle", "brake"):
+            a = getattr(self, key)
+            if a is not None and (np.any(a < 0.0) or np.any(a > 1.0)):
+                i = int(np.argmax((a < 0.0) | (a > 1.0)))
+                raise TrajectoryError(f"{where}: {key} is {float(a[i])!r} at sample {i}: "
+                                      "expected a pedal position from 0 to 1")
+        if self.lap_distance is not None and np.any(self.lap_distance < 0.0):
+            i = int(np.argmax(self.lap_distance < 0.0))
+            raise TrajectoryError(f"{where}: lap_distance is {float(self.lap_distance[i])!r} m "
+                                  f"at sample {i}: expected a distance >= 0")
         dt = np.diff(t)
         if np.any(dt <= 0):
             i = int(np.argmax(dt <= 0))
@@ -436,12 +461,52 @@ class Trajectory:
         if "yaw" in names:
             j = names.index("yaw")
             values[:, j] = np.unwrap(values[:, j])
+        laps = _unwrap_laps(names, values)
         t_new, v_new, _ = resample_log(self.t, values, dt, antialias=antialias, collapse_holds=0)
         if "yaw" in names:
             j = names.index("yaw")
             v_new[:, j] = np.angle(np.exp(1j * v_new[:, j]))
+        _rewrap_laps(names, v_new, laps)
         return _from_table(dict(zip(["t"] + names, [t_new] + list(v_new.T), strict=True)),
                            name=self.name, allow_large=self.allow_large)
+
+
+def _unwrap_laps(names: list[str], values: np.ndarray) -> np.ndarray | None:
+    """Make a ``lap_distance`` column (in ``values``, in place) cumulative before resampling:
+    interpolating across the drop at a lap's start would invent a lap running backwards.
+    Returns the cumulative distances at which laps started (to wrap back), or None."""
+    if "lap_distance" not in names:
+        return None
+    j = names.index("lap_distance")
+    d = values[:, j].copy()
+    drops = np.flatnonzero(np.diff(d) < 0) + 1
+    offset = np.zeros_like(d)
+    starts = [0.0]
+    for i in drops:
+        # the step across the line is taken as long as the one before it
+        step = d[i - 1] - d[i - 2] if i >= 2 else 0.0
+        offset[i:] += d[i - 1] + max(step, 0.0) - d[i]
+        starts.append(float(offset[i]))
+    values[:, j] = d + offset
+    return np.asarray(starts)
+
+
+def _rewrap_laps(names: list[str], values: np.ndarray, starts: np.ndarray | None) -> None:
+    """Undo :func:`_unwrap_laps` on resampled ``values`` (in place), and keep the pedals in
+    0..1 where the anti-alias filter overshot a step."""
+    for key in ("throttle", "brake"):
+        if key in names:
+            j = names.index(key)
+            np.clip(values[:, j], 0.0, 1.0, out=values[:, j])
+    if starts is None:
+        return
+    j = names.index("lap_distance")
+    c = values[:, j]
+    # the lap a sample is on: the last start at or before it (a lap start is kept whole)
+    base = np.zeros_like(c)
+    for s0 in starts[1:]:
+        base[c >= s0 - 1e-9] = s0
+    values[:, j] = np.maximum(c - base, 0.0)
 
 
 def _from_table(table: Mapping[str, np.ndarray], *, name: str, allow_large: bool) -> Trajectory:
@@ -794,7 +859,7 @@ class ColumnMap:
             return G if self.force_unit == "g" else 1.0
         if ours.startswith("omega_"):
             return DEG_TO_RAD if self.rate_unit == "deg/s" else 1.0
-        if ours in ("roll", "pitch", "yaw", "beta"):
+        if ours in ("roll", "pitch", "yaw", "beta", "steer"):
             return DEG_TO_RAD if self.angle_unit == "deg" else 1.0
         if ours == "v_x":
             return self.speed_scale
@@ -1029,6 +1094,7 @@ def load_telemetry(path: str | os.PathLike[str], mapping: ColumnMap | None = Non
     else:
         if "yaw" in names:
             values[:, names.index("yaw")] = np.unwrap(values[:, names.index("yaw")])
+        laps = _unwrap_laps(names, values)
         try:
             t_new, v_new, rep = resample_log(t, values, dt, antialias=antialias, max_gap=None)
         except TrajectoryError as exc:
@@ -1036,6 +1102,7 @@ def load_telemetry(path: str | os.PathLike[str], mapping: ColumnMap | None = Non
         if "yaw" in names:
             j = names.index("yaw")
             v_new[:, j] = np.angle(np.exp(1j * v_new[:, j]))
+        _rewrap_laps(names, v_new, laps)
         t_new = t_new - t_new[0]
         if rep.duplicate_times:
             warnings.append(f"{rep.duplicate_times} row(s) repeat the previous row's timestamp: "

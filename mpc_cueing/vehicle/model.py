@@ -89,6 +89,10 @@ class VehicleRun:
         Horizontal CG acceleration in the yaw frame, m/s^2.
     steer : ndarray, shape (N,)
         Road-wheel angle, rad.
+    throttle, brake : ndarray, shape (N,)
+        The driver's pedals, 0..1: the drive force commanded as a fraction of the most the
+        powertrain gives at the current speed, the brake force as a fraction of the largest
+        (the trajectory's ``throttle`` and ``brake`` columns).
     distance : ndarray, shape (N,)
         Distance travelled by the CG, m.
     path_s, lateral_error : ndarray, shape (N,)
@@ -118,6 +122,8 @@ class VehicleRun:
     a_y: np.ndarray
     steer: np.ndarray
     distance: np.ndarray
+    throttle: np.ndarray
+    brake: np.ndarray
     path_s: np.ndarray
     lateral_error: np.ndarray
     wheel_load: np.ndarray
@@ -251,6 +257,7 @@ def simulate_vehicle(path: Path, plan: SpeedPlan, duration: float, *,
                      params: VehicleParams = MID_SIZE_CAR, dt: float = 0.01,
                      road: RoadProfile | None = None,
                      steering: Callable[[float], float] | None = None,
+                     pedals: Callable[[float], tuple[float, float]] | None = None,
                      steering_gains: SteeringGains | None = None,
                      speed_gains: SpeedGains | None = None, name: str = "") -> VehicleRun:
     """Drive the car along ``path`` following ``plan`` and return the motion.
@@ -272,6 +279,9 @@ def simulate_vehicle(path: Path, plan: SpeedPlan, duration: float, *,
         Road heights along the distance travelled; default a flat road.
     steering : callable, optional
         Open-loop road-wheel angle command ``delta(t)`` (rad) instead of the path follower.
+    pedals : callable, optional
+        Open-loop pedals ``(throttle, brake)(t)`` (each 0..1) instead of the speed controller
+        (``plan`` then gives only the initial speed).
     steering_gains, speed_gains : optional
         Driver gains (defaults of :class:`SteeringGains`, :class:`SpeedGains`).
     name : str
@@ -374,7 +384,7 @@ def simulate_vehicle(path: Path, plan: SpeedPlan, duration: float, *,
                                sg.min_speed)
     kv, ks = vg.k_v, vg.k_s
 
-    rec = np.empty((n_out, 16))
+    rec = np.empty((n_out, 18))
     n_steps = (n_out - 1) * k_sub
     e_y = 0.0
     fz_fl = fz_fr = 0.5 * fzf0
@@ -439,6 +449,9 @@ def simulate_vehicle(path: Path, plan: SpeedPlan, duration: float, *,
         if v_ref <= 0.0 and vx < 0.5:
             f_cmd = min(f_cmd, -0.1 * m * G)  # hold the brake at a stop
         f_max = min(f_drive, p_drive / (vx if vx > 1.0 else 1.0))
+        if pedals is not None:
+            thr, brk = pedals(t)
+            f_cmd = min(max(thr, 0.0), 1.0) * f_max - min(max(brk, 0.0), 1.0) * f_brake
         f_cmd = min(max(f_cmd, -f_brake), f_max)
         # -------------------------------------------------- driver: steering
         if steering is not None:
@@ -491,7 +504,9 @@ def simulate_vehicle(path: Path, plan: SpeedPlan, duration: float, *,
             rec[k] = (t, X, Y, psi, vx, vy, r, dl, s_odo,
                       s_p if steering is None else math.nan,
                       e_y if steering is None else math.nan,
-                      fz_fl, fz_fr, fz_rl, fz_rr, ftx)
+                      fz_fl, fz_fr, fz_rl, fz_rr, ftx,
+                      f_cmd / f_max if f_cmd > 0.0 else 0.0,
+                      -f_cmd / f_brake if f_cmd < 0.0 else 0.0)
             if step == n_steps:
                 break
         # -------------------------------------------------- Heun step
@@ -546,6 +561,7 @@ def simulate_vehicle(path: Path, plan: SpeedPlan, duration: float, *,
                                                                   range(1, 11))
     loads = rec[:, 11:15].copy()
     ftx_a = rec[:, 15].copy()
+    thr_a, brk_a = rec[:, 16].copy(), rec[:, 17].copy()
     dvx = np.gradient(vx_a, dt)
     dvy = np.gradient(vy_a, dt)
     dr = np.gradient(r_a, dt)
@@ -566,9 +582,15 @@ def simulate_vehicle(path: Path, plan: SpeedPlan, duration: float, *,
     beta = np.arctan2(vy_a, np.maximum(vx_a, 1e-9))
     beta[vx_a <= 0.0] = 0.0
     yaw_wrapped = np.angle(np.exp(1j * psi_a))
+    lap_distance = None
+    if path.closed and steering is None:
+        # the centre line's arc length from the start line, lap by lap
+        lap_distance = np.mod(np.maximum(s_pa, 0.0), path.length)
     traj = Trajectory(t_arr, f, omega, attitude=np.column_stack([q[:, 1], q[:, 2], yaw_wrapped]),
-                      heave=q[:, 0], v_x=vx_a, beta=beta, road=road_w, name=name)
+                      heave=q[:, 0], v_x=vx_a, beta=beta, road=road_w, steer=dl_a.copy(),
+                      throttle=thr_a, brake=brk_a, lap_distance=lap_distance, name=name)
     return VehicleRun(trajectory=traj, t=t_arr, x=X_a, y=Y_a, yaw=psi_a, v_x=vx_a, v_y=vy_a,
-                      yaw_rate=r_a, a_x=a_x, a_y=a_y, steer=dl_a, distance=dist, path_s=s_pa,
+                      yaw_rate=r_a, a_x=a_x, a_y=a_y, steer=dl_a, distance=dist,
+                      throttle=thr_a, brake=brk_a, path_s=s_pa,
                       lateral_error=ey_a, wheel_load=loads, tyre_force_x=ftx_a, heave=q[:, 0],
                       roll=q[:, 1], pitch=q[:, 2], road=road_w, params=p, path=path)
