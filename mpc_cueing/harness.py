@@ -34,14 +34,23 @@ from .perception.base import REST, IdentityPerception, PerceptionModel
 from .platforms.base import Clamp, Platform, PlatformState, Violation
 from .signals import Trajectory, TrajectoryError, atomic_write
 
-__all__ = ["PREVIEW_MODES", "make_preview", "simulate", "SimulationResult"]
+__all__ = ["PREVIEW_MODES", "REALTIME_MODES", "make_preview", "default_preview", "Previewer",
+           "simulate", "SimulationResult"]
 
 #: How the future reference is predicted for algorithms that use a preview.
 #: ``oracle``: the true future (offline design; an upper bound for real-time modes), and the
 #: vehicle at rest past the trajectory's end;
 #: ``hold``: the current sample held (a simulator without prediction);
-#: ``decay``: the current deviation from rest decaying exponentially to rest.
-PREVIEW_MODES = ("oracle", "hold", "decay")
+#: ``decay``: the current deviation from rest decaying exponentially to rest;
+#: ``vehicle``: the vehicle model run forward from the car's state with the driver's inputs
+#: held (:class:`~mpc_cueing.prediction.vehicle.VehiclePredictor`; needs the driver-input
+#: columns, else ``hold`` with a warning);
+#: ``lap``: the laps driven before, by distance along the lap
+#: (:class:`~mpc_cueing.prediction.lap.LapMemory`; needs ``lap_distance``, else as
+#: ``vehicle``), the vehicle model (or ``hold``) until a lap has been driven.
+PREVIEW_MODES = ("oracle", "hold", "decay", "vehicle", "lap")
+#: The modes that use only what a simulator knows at run time.
+REALTIME_MODES = ("hold", "decay", "vehicle", "lap")
 
 
 def make_preview(reference: np.ndarray, k: int, n: int, mode: str, dt: float,
@@ -84,7 +93,88 @@ def make_preview(reference: np.ndarray, k: int, n: int, mode: str, dt: float,
     if mode == "decay":
         w = np.exp(-np.arange(n) * dt / decay_time)[:, None]
         return REST + w * (cur - REST)
+    if mode in ("vehicle", "lap"):
+        raise ConfigError(f"preview mode {mode!r} predicts from the samples so far: use a "
+                          "Previewer, not make_preview")
     raise ConfigError(f"unknown preview mode {mode!r}; expected one of {', '.join(PREVIEW_MODES)}")
+
+
+def default_preview(trajectory: Trajectory) -> str:
+    """The best real-time preview mode ``trajectory`` allows: ``lap`` on a circuit (a
+    ``lap_distance`` column), ``vehicle`` with the driver-input columns, else ``hold``."""
+    from .prediction.vehicle import has_driver_inputs
+
+    if trajectory.lap_distance is not None:
+        return "lap"
+    if has_driver_inputs(trajectory):
+        return "vehicle"
+    return "hold"
+
+
+class Previewer:
+    """Fills the preview window of every step of one run, causally for the real-time modes.
+
+    Parameters
+    ----------
+    mode : str
+        One of :data:`PREVIEW_MODES`.
+    trajectory : Trajectory
+        The run's input (``oracle`` reads its future; the others only the current sample).
+    n : int
+        Rows of a window.
+    decay_time : float
+        Time constant of ``decay``, s.
+
+    Attributes
+    ----------
+    effective : str
+        The mode the windows come from: ``mode``, or ``hold`` when the trajectory lacks the
+        columns ``vehicle`` needs (a ``UserWarning`` says so, once).
+    """
+
+    def __init__(self, mode: str, trajectory: Trajectory, n: int,
+                 decay_time: float = 1.0) -> None:
+        import warnings
+
+        from .prediction.vehicle import DRIVER_COLUMNS, VehiclePredictor, has_driver_inputs
+
+        if mode not in PREVIEW_MODES:
+            raise ConfigError(f"unknown preview mode {mode!r}; expected one of "
+                              f"{', '.join(PREVIEW_MODES)}")
+        self.mode, self.n, self.decay_time = mode, int(n), float(decay_time)
+        self.ref = trajectory.reference
+        self.dt = trajectory.dt
+        self.effective = mode
+        self._predict = None
+        self.predictor: Any = None
+        if mode in ("vehicle", "lap") and n:
+            vehicle = None
+            if has_driver_inputs(trajectory):
+                vehicle = VehiclePredictor(self.dt, self.n)
+            elif mode == "vehicle" or trajectory.lap_distance is None:
+                lacking = [c for c in DRIVER_COLUMNS if getattr(trajectory, c, None) is None]
+                warnings.warn(f"preview {mode!r}: {trajectory.name or 'the input'!r} has no "
+                              f"{', '.join(lacking)} column(s): the current sample is held "
+                              "(preview 'hold') instead", UserWarning, stacklevel=3)
+            if mode == "lap" and trajectory.lap_distance is not None:
+                from .prediction.lap import LapMemory
+
+                self.predictor = LapMemory(self.dt, self.n, fallback=(
+                    vehicle.predict if vehicle is not None else None))
+                self.effective = "lap"
+            elif vehicle is not None:
+                self.predictor = vehicle
+                self.effective = "vehicle"
+            else:
+                self.effective = "hold"
+            if self.predictor is not None:
+                self._predict = self.predictor.predict
+
+    def window(self, k: int, sample: Any) -> np.ndarray:
+        """Preview rows ``k .. k + n - 1`` at step ``k`` (``sample``: the step's sample)."""
+        if self._predict is not None:
+            return self._predict(sample)
+        return make_preview(self.ref, k, self.n, self.effective, self.dt, self.decay_time)
 
 
 @dataclass
@@ -214,8 +304,10 @@ def simulate(algorithm: CueingAlgorithm, platform: Platform, trajectory: Traject
         Uniformly sampled vehicle motion at the head (resample it first if needed).
     perception : PerceptionModel, optional
         Applied to vehicle and simulator alike; default: the algorithm's model, else identity.
-    preview : {"oracle", "hold", "decay"}
-        How the algorithm's preview window is filled (see :func:`make_preview`).
+    preview : str
+        How the algorithm's preview window is filled: one of :data:`PREVIEW_MODES` (see
+        :func:`make_preview` and :class:`Previewer`), or ``"auto"``: the best real-time mode
+        the trajectory allows (:func:`default_preview`).
     actuator : str
         The platform's actuator model (``ideal``, or one the platform offers).
     progress : bool, optional
@@ -232,9 +324,11 @@ def simulate(algorithm: CueingAlgorithm, platform: Platform, trajectory: Traject
     -------
     SimulationResult
     """
+    if preview == "auto":
+        preview = default_preview(trajectory)
     if preview not in PREVIEW_MODES:
         raise ConfigError(f"unknown preview mode {preview!r}; expected one of "
-                          f"{', '.join(PREVIEW_MODES)}")
+                          f"{', '.join(PREVIEW_MODES)} or auto")
     dt = trajectory.dt
     if abs(dt - algorithm.dt) > 1e-9 * dt:
         raise ConfigError(f"algorithm {algorithm.name!r} was built for dt = {algorithm.dt} s but "
@@ -261,6 +355,7 @@ def simulate(algorithm: CueingAlgorithm, platform: Platform, trajectory: Traject
     lengths = np.zeros((n, state.lengths.shape[0]))
     solve_ms = np.zeros(n)
     clamps: list[tuple[int, Clamp]] = []
+    previewer = Previewer(preview, trajectory, n_prev, decay_time) if n_prev else None
     wall0 = time.perf_counter()
     algorithm.reset(trajectory.sample(0), state)
     bar = _progress(n, f"{algorithm.name} on {trajectory.name or 'input'}", progress)
@@ -274,7 +369,7 @@ def simulate(algorithm: CueingAlgorithm, platform: Platform, trajectory: Traject
     try:
         for k in range(n):
             sample = trajectory.sample(k)
-            window = make_preview(ref, k, n_prev, preview, dt, decay_time) if n_prev else None
+            window = previewer.window(k, sample) if previewer is not None else None
             t0 = time.perf_counter()
             cmd = algorithm.step(sample, window, state)
             solve_ms[k] = (time.perf_counter() - t0) * 1e3
