@@ -310,6 +310,10 @@ def _print_scenarios() -> None:
 
     for n, spec in SCENARIOS.items():
         print(f"  {n:22s} {spec.duration:6.1f} s  {spec.description}")
+    from . import vehicle
+
+    for n, spec in getattr(vehicle, "EXTRA_SCENARIOS", {}).items():
+        print(f"  {n:22s} {spec.duration:6.1f} s  {spec.description}")
 
 
 def cmd_scenarios(args: argparse.Namespace) -> int:
@@ -390,8 +394,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--config", metavar="FILE.toml", help="algorithm parameters (TOML or export)")
     s.add_argument("--allow-other-platform", action="store_true",
                    help="accept a --config tuned for another platform")
-    s.add_argument("--preview", choices=["oracle", "hold", "decay"], default="hold",
-                   help="how the future reference is predicted (default hold: real time)")
+    s.add_argument("--preview", choices=["auto", "oracle", "hold", "decay", "vehicle", "lap"],
+                   default="auto",
+                   help="how the future reference is predicted (default auto: the best real-time "
+                        "mode the input allows: lap on a circuit (a lap_distance column), "
+                        "vehicle with the driver-input columns steer, throttle, brake, v_x, "
+                        "beta, else hold; oracle: the true future, not real time)")
     s.add_argument("--solver", choices=["daqp", "osqp", "piqp"], default=None,
                    help="the MPC's QP backend (default: the configuration's, daqp)")
     s.add_argument("--perception", default="reid-nahon", help="perception model")

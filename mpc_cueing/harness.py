@@ -124,6 +124,12 @@ class Previewer:
         Rows of a window.
     decay_time : float
         Time constant of ``decay``, s.
+    trust_time : float, optional
+        s: a model's prediction (``vehicle``) is trusted near and fades into the blend guess
+        of the MPC's held previews (the low-passed reference held, the rest decaying, with
+        the MPC's default ``hold`` times) as ``exp(-t / trust_time)`` over the horizon: the
+        model knows the car's response to what the driver does now, not what the driver
+        does next. Default :data:`VEHICLE_TRUST_TIME`; 0 or None: the model alone.
 
     Attributes
     ----------
@@ -133,7 +139,7 @@ class Previewer:
     """
 
     def __init__(self, mode: str, trajectory: Trajectory, n: int,
-                 decay_time: float = 1.0) -> None:
+                 decay_time: float = 1.0, trust_time: float | None = None) -> None:
         import warnings
 
         from .prediction.vehicle import DRIVER_COLUMNS, VehiclePredictor, has_driver_inputs
@@ -169,12 +175,36 @@ class Previewer:
                 self.effective = "hold"
             if self.predictor is not None:
                 self._predict = self.predictor.predict
+        tt = VEHICLE_TRUST_TIME if trust_time is None else float(trust_time)
+        self._trust = None
+        if self.effective in ("vehicle", "lap") and tt > 0 and self.n:
+            from .cueing.mpc import MPCCueing
+
+            hd = MPCCueing.default_parameters()["hold"]
+            t = self.dt * np.arange(self.n)[:, None]
+            self._trust = np.exp(-t / tt)
+            self._lp_gain = 1.0 - np.exp(-self.dt / np.asarray(hd["lowpass_time"], float))
+            self._decay = np.exp(-t / np.asarray(hd["decay_time"], float)[None, :])
+            self._lp: np.ndarray | None = None
 
     def window(self, k: int, sample: Any) -> np.ndarray:
         """Preview rows ``k .. k + n - 1`` at step ``k`` (``sample``: the step's sample)."""
         if self._predict is not None:
-            return self._predict(sample)
+            rows = self._predict(sample)
+            if self._trust is None:
+                return rows
+            dev = sample.reference - REST
+            self._lp = dev.copy() if self._lp is None else self._lp + self._lp_gain * (
+                dev - self._lp)
+            guess = REST + self._lp[None, :] + self._decay * (dev - self._lp)[None, :]
+            if getattr(self.predictor, "from_memory", False):
+                return rows
+            return guess + self._trust * (rows - guess)
         return make_preview(self.ref, k, self.n, self.effective, self.dt, self.decay_time)
+
+
+#: Default ``trust_time`` of :class:`Previewer`, s.
+VEHICLE_TRUST_TIME = 0.5
 
 
 @dataclass

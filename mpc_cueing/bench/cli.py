@@ -95,7 +95,8 @@ def add_cli(sub: Any) -> None:
     p.add_argument("--max-gap", type=float, default=1.0, metavar="S",
                    help="longest gap in --input bridged by interpolation, s (default 1)")
     p.add_argument("--preview", action="append", metavar="MODE[,MODE]",
-                   help="preview modes for algorithms that use one: oracle, hold, decay "
+                   help="preview modes for algorithms that use one: oracle, hold, decay, "
+                        "vehicle, lap "
                         "(repeatable; default: quick hold,oracle; full hold,decay,oracle)")
     p.add_argument("--perception", default="reid-nahon", help="perception model "
                    "(default reid-nahon)")

@@ -76,6 +76,8 @@ class LapMemory:
         self._mem: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.laps = 0
         self.memory_steps = 0
+        #: whether the last prediction came from a recorded lap (else from the fallback)
+        self.from_memory = False
 
     def _distance(self, sample: Sample) -> float:
         e = sample.extras
@@ -92,13 +94,15 @@ class LapMemory:
         """The predicted reference rows ``k .. k + n - 1``, shape (n, 6), row 0 the sample."""
         s = self._distance(sample)
         ref = sample.reference
-        if self._last_s is not None and s < self._last_s - 1e-9:
+        # a new lap: the distance falls by more than half (not the jitter of a log)
+        if self._last_s is not None and s < 0.5 * self._last_s:
             self._close_lap()
         self._last_s = s
         v = float(sample.extras.get("v_x", math.nan))
         self._s.append(s)
         self._v.append(v)
         self._rows.append(ref.copy())
+        self.from_memory = self._mem is not None
         if self._mem is None:
             if self.fallback is not None:
                 return self.fallback(sample)

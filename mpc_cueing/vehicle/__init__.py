@@ -42,6 +42,7 @@ from .road import (
     roughness,
 )
 from .scenarios import (
+    EXTRA_SCENARIOS,
     SCENARIOS,
     TEST_SIGNAL_HELP,
     TEST_SIGNAL_KINDS,
@@ -58,7 +59,8 @@ from .scenarios import (
 from .vertical import RideModel
 
 __all__ = [
-    "SCENARIOS", "ScenarioSpec", "scenario_names", "make_scenario", "run_scenario",
+    "SCENARIOS", "EXTRA_SCENARIOS", "ScenarioSpec", "scenario_names", "make_scenario",
+    "run_scenario",
     "test_signal", "test_signal_names", "parse_test_signal", "TEST_SIGNAL_KINDS",
     "TEST_SIGNAL_HELP", "city_route", "lap_circuit",
     "VehicleParams", "TyreParams", "MID_SIZE_CAR",

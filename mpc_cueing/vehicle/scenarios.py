@@ -21,6 +21,16 @@ lap         74 s     one flying lap of a 1.75 km closed circuit at up to 0.75 g 
 bumpy-road  30 s     straight class C road at 20 m/s
 =========== ======== ==================================================================
 
+Further scenarios (:data:`EXTRA_SCENARIOS`, made by :func:`make_scenario` and written by
+``mpc-cueing scenario`` like the others, but not in :data:`SCENARIOS`, whose seven the
+committed benchmarks are computed on):
+
+=========== ======== ==================================================================
+laps        220 s    three laps of the ``lap`` circuit, each driven a little differently
+                     (planned lateral limit 0.75, 0.70 and 0.78 g, top speed 60, 56 and
+                     62 m/s), on the same class A road every lap: the test of a lap memory
+=========== ======== ==================================================================
+
 Test signals, one channel at a time on top of the vehicle at rest (``f = (0, 0, g)``,
 ``omega = 0``), are made by :func:`test_signal` and named
 ``KIND:CHANNEL[:P1[:P2[:P3]]]`` (any parameter may also be given as ``key=value``):
@@ -67,11 +77,11 @@ from .path import (
     path_from_segments,
     slalom_path,
 )
-from .road import generate_road
+from .road import RoadProfile, generate_road
 
 __all__ = ["ScenarioSpec", "SCENARIOS", "TEST_SIGNAL_KINDS", "scenario_names", "city_route",
            "lap_circuit", "test_signal_names", "make_scenario", "run_scenario", "test_signal",
-           "parse_test_signal", "TEST_SIGNAL_HELP"]
+           "parse_test_signal", "TEST_SIGNAL_HELP", "EXTRA_SCENARIOS", "LAPS_VARIATION"]
 
 KMH = 1.0 / 3.6
 
@@ -248,6 +258,37 @@ def _lap(spec: ScenarioSpec, dt: float, params: VehicleParams) -> VehicleRun:
     return _drive(spec, dt, params, path, plan)
 
 
+#: The ``laps`` scenario's driver, lap by lap: planned lateral limit (in units of the rear
+#: tyres' friction times g) and top speed (m/s).
+LAPS_VARIATION: tuple[tuple[float, float], ...] = ((0.75, 60.0), (0.70, 56.0), (0.78, 62.0))
+
+
+def _laps(spec: ScenarioSpec, dt: float, params: VehicleParams) -> VehicleRun:
+    path = lap_circuit()
+    mu_g = params.tyre_rear.mu0 * G
+    speeds = []
+    for a_lat, v_max in LAPS_VARIATION:
+        lap = plan_speed(path.kappa, path.ds, v_max=v_max, a_lat=a_lat * mu_g,
+                         a_acc=power_limited_acceleration(params, 4.0), a_dec=0.7 * mu_g,
+                         closed=True, combined=True, smooth=0.5)
+        speeds.append(lap.v[:-1])
+    v = np.concatenate(speeds + [speeds[-1][:1]])
+    # the joins between laps of different plans: smoothed over 1 s
+    plan = SpeedPlan.from_speed(v, lap.dt, smooth=1.0)
+    # the same road every lap: one lap's roughness, repeated along the distance driven
+    one = generate_road(path.length + 1.0, spec.road_class, spec.seed, start=0.0)
+    m = int(round(path.length / one.ds))
+    reps = len(LAPS_VARIATION) + 2
+    start = -params.l_r - 10.0
+    k0 = int(math.floor(start / one.ds))
+    idx = np.mod(np.arange(k0, k0 + reps * m), m)
+    road = RoadProfile(s0=k0 * one.ds, ds=one.ds, left=one.left[idx], right=one.right[idx],
+                       gq=one.gq)
+    duration = round((v.shape[0] - 1) * lap.dt - 1.0, 2)
+    return simulate_vehicle(path, plan, duration, params=params, dt=dt, road=road,
+                            name=spec.name)
+
+
 def _bumpy(spec: ScenarioSpec, dt: float, params: VehicleParams) -> VehicleRun:
     path = path_from_segments([Straight(700.0)])
     return _drive(spec, dt, params, path, SpeedPlan.constant(20.0, spec.duration))
@@ -272,6 +313,13 @@ _SPECS = [
 
 #: The scenarios by name, in presentation order (read-only).
 SCENARIOS: Mapping[str, ScenarioSpec] = MappingProxyType({s.name: s for s in _SPECS})
+
+#: Scenarios outside the benchmarks' set (module docstring); the duration is approximate
+#: (the laps' plans decide it).
+EXTRA_SCENARIOS: Mapping[str, ScenarioSpec] = MappingProxyType({s.name: s for s in [
+    ScenarioSpec("laps", "three laps of the lap circuit, driven a little differently each "
+                 "lap, on the same class A road every lap (tests a lap memory)", 220.0, 1007,
+                 "A", _laps)]})
 
 
 # ---------------------------------------------------------------------- test signals
@@ -468,16 +516,16 @@ def run_scenario(name: str, dt: float = 0.01,
     ValueError
         For an unknown name (listing the valid ones).
     """
-    spec = SCENARIOS.get(name)
+    spec = SCENARIOS.get(name) or EXTRA_SCENARIOS.get(name)
     if spec is None:
         raise ValueError(f"unknown scenario {name!r}; valid scenarios: "
-                         f"{', '.join(SCENARIOS)}")
+                         f"{', '.join([*SCENARIOS, *EXTRA_SCENARIOS])}")
     return spec.run(dt, params)
 
 
 @functools.lru_cache(maxsize=32)
 def _cached_scenario(name: str, dt: float) -> Trajectory:
-    return SCENARIOS[name].trajectory(dt)
+    return (SCENARIOS.get(name) or EXTRA_SCENARIOS[name]).trajectory(dt)
 
 
 def make_scenario(name: str, dt: float = 0.01) -> Trajectory:
@@ -506,12 +554,13 @@ def make_scenario(name: str, dt: float = 0.01) -> Trajectory:
     """
     if not (isinstance(dt, (int, float)) and dt > 0 and math.isfinite(dt)):
         raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
-    if name in SCENARIOS:
+    if name in SCENARIOS or name in EXTRA_SCENARIOS:
         return _cached_scenario(name, float(dt))
     if ":" in name:
         kw = parse_test_signal(name)
         return test_signal(dt=dt, name=name, **kw)  # type: ignore[arg-type]
-    raise ValueError(f"unknown scenario {name!r}; valid scenarios: {', '.join(SCENARIOS)}; "
+    raise ValueError(f"unknown scenario {name!r}; valid scenarios: "
+                     f"{', '.join([*SCENARIOS, *EXTRA_SCENARIOS])}; "
                      f"or a {TEST_SIGNAL_HELP}")
 
 
