@@ -188,7 +188,15 @@ class Previewer:
             self._lp: np.ndarray | None = None
 
     def window(self, k: int, sample: Any) -> np.ndarray:
-        """Preview rows ``k .. k + n - 1`` at step ``k`` (``sample``: the step's sample)."""
+        """Preview rows ``k .. k + n - 1`` at step ``k``, shape (n, 6).
+
+        Parameters
+        ----------
+        k : int
+            The step (calls come in order, one per step: the real-time modes keep state).
+        sample : Sample
+            The step's sample (what the real-time modes predict from).
+        """
         if self._predict is not None:
             rows = self._predict(sample)
             if self._trust is None:

@@ -173,7 +173,10 @@ def test_every_scenario_is_a_valid_plausible_trajectory(runs, name):
     assert isinstance(traj, Trajectory) and traj.name == name
     assert traj.is_uniform() and traj.dt == pytest.approx(0.01)
     assert traj.duration == pytest.approx(spec.duration)
-    assert set(traj.optional()) == {"attitude", "heave", "v_x", "beta", "road"}
+    expected = {"attitude", "heave", "v_x", "beta", "road", "steer", "throttle", "brake"}
+    if name == "lap":  # a circuit: the distance along the lap too
+        expected.add("lap_distance")
+    assert set(traj.optional()) == expected
     f, w = traj.f, traj.omega
     assert np.max(np.abs(f[:, :2])) < 12.0          # a car: well below 1.3 g horizontally
     assert 5.0 < f[:, 2].min() and f[:, 2].max() < 15.0

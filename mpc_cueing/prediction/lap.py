@@ -91,7 +91,13 @@ class LapMemory:
         return self._odo % self.lap_length
 
     def predict(self, sample: Sample) -> np.ndarray:
-        """The predicted reference rows ``k .. k + n - 1``, shape (n, 6), row 0 the sample."""
+        """The predicted reference rows ``k .. k + n - 1``, shape (n, 6), row 0 the sample.
+
+        Parameters
+        ----------
+        sample : Sample
+            The current sample, with ``lap_distance`` (or ``v_x``, given ``lap_length``).
+        """
         s = self._distance(sample)
         ref = sample.reference
         # a new lap: the distance falls by more than half (not the jitter of a log)

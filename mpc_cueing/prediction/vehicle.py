@@ -53,7 +53,12 @@ _NOUT = 11
 
 
 def has_driver_inputs(trajectory: Trajectory) -> bool:
-    """Whether ``trajectory`` has every column of :data:`DRIVER_COLUMNS`."""
+    """Whether ``trajectory`` has every column of :data:`DRIVER_COLUMNS`.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+    """
     return all(getattr(trajectory, c, None) is not None for c in DRIVER_COLUMNS)
 
 
@@ -82,8 +87,19 @@ class DriverModel:
                                  f"got {v!r}")
 
     def extend(self, now: float, rate: float, t: np.ndarray, time: float) -> np.ndarray:
-        """An input's values at the horizon times ``t`` (s from now) from its value ``now``
-        and rate ``rate`` (per s)."""
+        """An input's values over the horizon.
+
+        Parameters
+        ----------
+        now : float
+            Its current value.
+        rate : float
+            Its current rate, per s.
+        t : ndarray
+            Horizon times, s from now.
+        time : float
+            The rate's decay time, s (0: the value is held).
+        """
         if time <= 0.0 or rate == 0.0:
             return np.full(t.shape, now)
         return now + rate * time * (1.0 - np.exp(-t / time))
