@@ -26,7 +26,9 @@ def _truth(n: int = 301, dt: float = 0.01) -> dict[str, np.ndarray]:
             "f_z": G + 0.2 * np.sin(3 * t), "omega_x": 0.05 * np.sin(t),
             "omega_y": 0.02 * np.cos(t), "omega_z": 0.1 * np.sin(0.5 * t),
             "roll": 0.05 * np.sin(t), "pitch": 0.03 * np.cos(t), "yaw": 0.2 * t,
-            "heave": 0.01 * np.sin(2 * t), "v_x": 10 + t, "beta": 0.01 * np.sin(t)}
+            "heave": 0.01 * np.sin(2 * t), "v_x": 10 + t, "beta": 0.01 * np.sin(t),
+            "steer": 0.02 * np.sin(t), "throttle": 0.5 + 0.3 * np.sin(t),
+            "brake": 0.2 + 0.1 * np.cos(t), "lap_distance": 5.0 + t}
     for j, nm in enumerate(("road_fl", "road_fr", "road_rl", "road_rr")):
         cols[nm] = 0.002 * (j + 1) * np.sin(4 * t)
     return cols
@@ -70,7 +72,7 @@ def test_every_flag_keeps_and_converts_the_optional_columns(tmp_path, flag):
         cols.update({c: np.rad2deg(truth[c]) for c in ("omega_x", "omega_y", "omega_z")})
         flags = ["--rate-unit", "deg/s"]
     elif flag == "angle-unit":
-        cols.update({c: np.rad2deg(truth[c]) for c in ("roll", "pitch", "yaw", "beta")})
+        cols.update({c: np.rad2deg(truth[c]) for c in ("roll", "pitch", "yaw", "beta", "steer")})
         flags = ["--angle-unit", "deg"]
     elif flag == "time-scale":
         cols["t"] = truth["t"] * 1000.0
@@ -314,7 +316,7 @@ def test_any_flags_give_the_si_file_back(force_g, rate_deg, angle_deg, time_ms, 
     if rate_deg:
         cols.update({c: np.rad2deg(cols[c]) for c in ("omega_x", "omega_y", "omega_z")})
     if angle_deg:
-        cols.update({c: np.rad2deg(cols[c]) for c in ("roll", "pitch", "yaw", "beta")})
+        cols.update({c: np.rad2deg(cols[c]) for c in ("roll", "pitch", "yaw", "beta", "steer")})
     if time_ms:
         cols["t"] = cols["t"] * 1000.0
     mapping = {c: c for c in ("t", "f_x", "f_y", "f_z", "omega_x", "omega_y", "omega_z")}
