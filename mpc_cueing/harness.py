@@ -213,6 +213,8 @@ class Previewer:
 
 #: Default ``trust_time`` of :class:`Previewer`, s.
 VEHICLE_TRUST_TIME = 0.5
+#: Whether the MPC solves run-time predictions with its hold weights.
+GUESS_WEIGHTS = True
 
 
 @dataclass
@@ -394,6 +396,11 @@ def simulate(algorithm: CueingAlgorithm, platform: Platform, trajectory: Traject
     solve_ms = np.zeros(n)
     clamps: list[tuple[int, Clamp]] = []
     previewer = Previewer(preview, trajectory, n_prev, decay_time) if n_prev else None
+    if hasattr(algorithm, "preview_is_guess"):
+        # the MPC weighs a run-time prediction as the guess it is (its hold weights)
+        algorithm.preview_is_guess = (previewer is not None
+                                      and previewer.effective in ("vehicle", "lap")
+                                      and GUESS_WEIGHTS)
     wall0 = time.perf_counter()
     algorithm.reset(trajectory.sample(0), state)
     bar = _progress(n, f"{algorithm.name} on {trajectory.name or 'input'}", progress)

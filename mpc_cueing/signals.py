@@ -483,9 +483,10 @@ def _unwrap_laps(names: list[str], values: np.ndarray) -> np.ndarray | None:
     drops = np.flatnonzero(d[1:] < 0.5 * d[:-1]) + 1
     # a value between the lap's end and the next start (an interpolating logger): the lap's
     # end held there
-    for i in drops[np.append(np.diff(drops) == 1, False)]:
-        d[i] = d[i - 1]
-    drops = np.flatnonzero(d[1:] < 0.5 * d[:-1]) + 1
+    if drops.size > 1:
+        for i in drops[np.append(np.diff(drops) == 1, False)]:
+            d[i] = d[i - 1]
+        drops = np.flatnonzero(d[1:] < 0.5 * d[:-1]) + 1
     offset = np.zeros_like(d)
     starts = [0.0]
     for i in drops:
