@@ -107,7 +107,9 @@ class DriverModel:
 
 #: CasADi's just-in-time compilation of the model step (the C compiler of the machine); the
 #: virtual machine runs the step several times slower.
-_JIT = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"], "verbose": False}}
+_JIT: dict[str, Any] = {"jit": True, "compiler": "shell", "jit_name": "mpc_cueing_vehicle",
+                        "jit_temp_suffix": True, "jit_cleanup": False,
+                        "jit_options": {"flags": ["-O2"], "verbose": False, "cleanup": False}}
 
 
 def _build_horizon(params: VehicleParams, h: float, n: int, jit: bool = True) -> Any:
@@ -235,10 +237,18 @@ def _build_horizon(params: VehicleParams, h: float, n: int, jit: bool = True) ->
     xzn = ca.vertcat(vxn, vyn, rn, Fn, axn, ayn, zn)
     step = ca.Function("step", [xz, u, road], [xzn, out])
     if jit:
+        import shutil
+        import tempfile
+
+        # the generated C file and the library in a folder of their own, removed once loaded
+        folder = tempfile.mkdtemp(prefix="mpc_cueing_jit_")
+        opts = dict(_JIT, jit_options=dict(_JIT["jit_options"], directory=folder))
         try:
-            step = ca.Function("step_jit", step.sx_in(), step.call(step.sx_in()), _JIT)
+            step = ca.Function("step_jit", step.sx_in(), step.call(step.sx_in()), opts)
         except Exception:  # noqa: BLE001 - no working C compiler: the virtual machine runs it
             pass
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
     return step.mapaccum("horizon", n)
 
 
