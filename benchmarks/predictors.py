@@ -144,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
             lines.append(f"| {sc} | " + " | ".join(
                 f"{res[m]:.3f}" if m in res else "-" for m in args.modes.split(","))
                 + f" | {_gap(res, 'vehicle')} | {_gap(res, 'lap')} | {ratio} |")
-            if not args.no_figures and sc != "laps":
+            if not args.no_figures:
                 figure(tr, alg.preview_samples, sc, out / f"predictors_{sc}.png")
         lines.append("")
     n = make_algorithm("mpc", load_platform("hexapod"), 0.01, perc).preview_samples

@@ -211,10 +211,10 @@ class Previewer:
         return make_preview(self.ref, k, self.n, self.effective, self.dt, self.decay_time)
 
 
-#: Default ``trust_time`` of :class:`Previewer`, s.
-VEHICLE_TRUST_TIME = 0.5
-#: Whether the MPC solves run-time predictions with its hold weights.
-GUESS_WEIGHTS = True
+#: Default ``trust_time`` of :class:`Previewer`, s (chosen on the hexapod's lane change,
+#: slalom and step steer with the driver model's default, against 0.5 s, 1.5 s, 2 s and
+#: none; ``benchmarks/predictors.py``).
+VEHICLE_TRUST_TIME = 1.0
 
 
 @dataclass
@@ -396,11 +396,6 @@ def simulate(algorithm: CueingAlgorithm, platform: Platform, trajectory: Traject
     solve_ms = np.zeros(n)
     clamps: list[tuple[int, Clamp]] = []
     previewer = Previewer(preview, trajectory, n_prev, decay_time) if n_prev else None
-    if hasattr(algorithm, "preview_is_guess"):
-        # the MPC weighs a run-time prediction as the guess it is (its hold weights)
-        algorithm.preview_is_guess = (previewer is not None
-                                      and previewer.effective in ("vehicle", "lap")
-                                      and GUESS_WEIGHTS)
     wall0 = time.perf_counter()
     algorithm.reset(trajectory.sample(0), state)
     bar = _progress(n, f"{algorithm.name} on {trajectory.name or 'input'}", progress)

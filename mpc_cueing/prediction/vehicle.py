@@ -69,14 +69,16 @@ class DriverModel:
     Attributes
     ----------
     steer_rate_time : float
-        s; 0 (default): the road-wheel angle is held. Positive: the angle goes on at its
+        s (default 0.6); 0: the road-wheel angle is held. Positive: the angle goes on at its
         current rate (the difference of the last two samples), the rate decaying as
-        ``exp(-t / T)``: a steering movement that has begun is completed, not reversed.
+        ``exp(-t / T)``: a steering movement that has begun is completed, not reversed
+        (on the hexapod's lane change and step steer 0.6 s did better than 0.3 s and than
+        the angle held).
     pedal_rate_time : float
         s; the same for the pedals (0: held).
     """
 
-    steer_rate_time: float = 0.0
+    steer_rate_time: float = 0.6
     pedal_rate_time: float = 0.0
 
     def __post_init__(self) -> None:

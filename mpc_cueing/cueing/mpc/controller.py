@@ -196,11 +196,6 @@ class MPCCueing(CueingAlgorithm):
     qp : CondensedQP
     fail_next : int
         Test hook: the next ``fail_next`` solves are reported as failed (the fallback path).
-    preview_is_guess : bool
-        Set by the harness for a run whose previews are predictions made at run time (its
-        ``vehicle`` and ``lap`` modes): they are used as they are, and solved with the
-        ``hold`` table's weights (the far horizon of a guess counts less), as a held preview
-        is. Default false: a preview that is not held is the true future.
     last_result : QPResult or None
         The last solve's outcome.
     """
@@ -433,7 +428,6 @@ class MPCCueing(CueingAlgorithm):
         # the generic kinematics: the model's compiled CasADi expression of the same
         self._generic_head = type(self.platform).head_motion is Platform.head_motion
         self.fail_next = 0  # test hook: the next ``fail_next`` solves are reported failed
-        self.preview_is_guess = False
         self._reset_internal(None, self.platform.neutral_state())
 
     # ------------------------------------------------------------------ state
@@ -512,9 +506,9 @@ class MPCCueing(CueingAlgorithm):
                 self._stats["hold_predictions"] += 1
             else:
                 r = (preview - REST).ravel()
-            # a preview that is the current sample held (no prediction) or a run-time guess is
-            # solved with the hold weights; the true future with the base ones
-            hold = (held or self.preview_is_guess) and self.qp_hold is not None
+            # a preview that is the current sample held (no prediction) is solved with the
+            # hold weights; any other with the base ones
+            hold = held and self.qp_hold is not None
         active = "hold" if hold else "preview"
         solver = self._solver_hold if hold else self._solver
         qc = self.qp_hold if hold else qp
