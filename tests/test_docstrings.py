@@ -41,7 +41,6 @@ PENDING = {
     "mpc_cueing.bench.fidelity",
     "mpc_cueing.bench.report",
     "mpc_cueing.export.mpc_codegen",
-    "mpc_cueing.export.polish_c",
 }
 
 
