@@ -671,6 +671,40 @@ clean:
 """
 
 
+def generate_functions(out: Path, funcs: list[Any]) -> dict[str, int]:
+    """Write ``mc_mpc_functions.c/.h`` (CasADi's code generator) of ``funcs`` into ``out``.
+
+    Parameters
+    ----------
+    out : Path
+        The export directory.
+    funcs : list of casadi.Function
+        The functions to generate (:func:`mpc_functions`, :func:`actuator_functions`).
+
+    Returns
+    -------
+    dict
+        The largest work-array sizes over them (``ARG``, ``RES``, ``IW``, ``W``), for the
+        step's ``MC_MPC_SZ_*`` defines.
+    """
+    import casadi as ca
+
+    cwd = os.getcwd()
+    try:
+        os.chdir(out)
+        gen = ca.CodeGenerator("mc_mpc_functions.c", {"with_header": True,
+                                                      "casadi_real": "double",
+                                                      "casadi_int": "long long int"})
+        for f in funcs:
+            gen.add(f)
+        gen.generate()
+    finally:
+        os.chdir(cwd)
+    return {"ARG": max(f.sz_arg() for f in funcs), "RES": max(f.sz_res() for f in funcs),
+            "IW": max(1, max(f.sz_iw() for f in funcs)),
+            "W": max(1, max(f.sz_w() for f in funcs))}
+
+
 def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | None = None,
                  scenarios: list[str] | None = None, mode: str | None = None) -> Path:
     """Write the generated C of a freshly built MPC controller into ``outdir``.
@@ -706,8 +740,6 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
     OSQP's tight tolerance (see the module docstring), whatever the controller's backend.
     """
     import warnings
-
-    import casadi as ca
 
     if alg.qp is None:
         raise ValueError("the MPC C export needs a configured MPC controller")
@@ -752,20 +784,7 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
     act = actuator_functions(alg, mode)
     if act is not None:
         funcs = funcs + act[0]
-    cwd = os.getcwd()
-    try:
-        os.chdir(out)
-        gen = ca.CodeGenerator("mc_mpc_functions.c", {"with_header": True,
-                                                      "casadi_real": "double",
-                                                      "casadi_int": "long long int"})
-        for f in funcs:
-            gen.add(f)
-        gen.generate()
-    finally:
-        os.chdir(cwd)
-    sizes = {"ARG": max(f.sz_arg() for f in funcs), "RES": max(f.sz_res() for f in funcs),
-             "IW": max(1, max(f.sz_iw() for f in funcs)),
-             "W": max(1, max(f.sz_w() for f in funcs))}
+    sizes = generate_functions(out, funcs)
     info = act[1] if act is not None else None
     h = _h_text(alg, score, list(scenarios or []), info)
     h = h.replace("#define MC_MPC_DT", f"#define MC_MPC_MODE \"{mode}\"\n#define MC_MPC_DT")

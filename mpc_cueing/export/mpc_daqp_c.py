@@ -341,8 +341,6 @@ def export_mpc_daqp_c(alg: Any, outdir: str | os.PathLike[str], *,
     """
     import warnings
 
-    import casadi as ca
-
     if getattr(alg, "qp", None) is None:
         raise ValueError("the MPC C export needs a configured MPC controller")
     if alg.backend != "daqp":
@@ -375,20 +373,7 @@ def export_mpc_daqp_c(alg: Any, outdir: str | os.PathLike[str], *,
     act = cg.actuator_functions(alg, mode, pattern=(rows, cols))
     if act is not None:
         funcs = funcs + act[0]
-    cwd = os.getcwd()
-    try:
-        os.chdir(out)
-        gen = ca.CodeGenerator("mc_mpc_functions.c", {"with_header": True,
-                                                      "casadi_real": "double",
-                                                      "casadi_int": "long long int"})
-        for f in funcs:
-            gen.add(f)
-        gen.generate()
-    finally:
-        os.chdir(cwd)
-    sizes = {"ARG": max(f.sz_arg() for f in funcs), "RES": max(f.sz_res() for f in funcs),
-             "IW": max(1, max(f.sz_iw() for f in funcs)),
-             "W": max(1, max(f.sz_w() for f in funcs))}
+    sizes = cg.generate_functions(out, funcs)
     info = act[1] if act is not None else None
     h = cg._h_text(alg, score, list(scenarios or []), info)
     h = _replace_all(h, _HEADER_REPLACEMENTS, "header")
