@@ -74,6 +74,9 @@ class Session:
         self.rt.request("stop")
         self.thread.join(timeout=60)
         assert not self.thread.is_alive(), "the runtime did not stop"
+        # every set-point the runtime sent and no one read yet (loopback has delivered them
+        # all once the runtime has stopped)
+        self.drained = self.sink.read_all(limit=1_000_000)
         for s in (self.rx, self.sink, self.control):
             if s is not None:
                 s.close()
@@ -335,8 +338,9 @@ def test_udp_set_points_in_binary_match_the_record(tmp_path, lane_change):
         replay(lane_change.slice(0, 80), "127.0.0.1", s.port, "csv")
         s.rt.request("park")
         _wait_for(lambda: s.rt.state_name == PARKED)
-        time.sleep(0.05)
-        packets = s.sink.read_all(limit=100000)
+    # read once the runtime has stopped: it goes on sending while parked, and the record has
+    # a row for each of those set-points too
+    packets = s.drained
     rec = s.record()
     assert len(packets) == rec["seq"].size  # loopback drops nothing at this rate
     decoded = [decode_setpoint("pose-binary", p) for p in packets]
