@@ -125,6 +125,9 @@ def run(scenarios: list[str], solvers: list[str], cflags: str) -> list[dict]:
                                        "yaw_step": 0.0}}
                 if solver == "osqp":  # the generated OSQP solves in one stage, to eps
                     p["solver"]["osqp"] = {**p["solver"].get("osqp", {}), "finish": "none"}
+                    # and has no time budget (OSQP's embedded code keeps no clock): a Python
+                    # solve cut by the budget would reset its solver where the C one goes on
+                    p["solver"]["max_time_ms"] = 0.0
                 alg = make_algorithm("mpc", plat, DT, per, p)
                 export = export_mpc_daqp_c if solver == "daqp" else export_mpc_c
                 out = export(alg, Path(tmp) / f"{solver}-{scen}", mode="hold")
