@@ -705,6 +705,49 @@ def generate_functions(out: Path, funcs: list[Any]) -> dict[str, int]:
             "W": max(1, max(f.sz_w() for f in funcs))}
 
 
+def exported_controller(alg: Any, backend: str, mode: str | None) -> tuple[Any, str]:
+    """The controller a C export generates, and its mode: ``alg`` itself, or rebuilt with the
+    same parameters on ``backend`` when it runs another.
+
+    Parameters
+    ----------
+    alg : MPCCueing
+        The controller to export.
+    backend : {"daqp", "osqp"}
+        The QP solver of the generated C.
+    mode : {"hold", "preview"} or None
+        The QP to generate; None: ``hold`` when the controller has a hold QP, else ``preview``.
+
+    Returns
+    -------
+    (MPCCueing, str)
+
+    Raises
+    ------
+    ValueError
+        For a predictor other than ``preview`` or a mode other than ``hold``/``preview``.
+    """
+    import warnings
+
+    if alg.backend != backend:
+        params = alg.parameters
+        params["solver"]["backend"] = backend
+        alg = type(alg)(alg.platform, alg.dt, alg.perception, params)
+    if alg.predictor_kind != "preview":
+        raise ValueError(f"the MPC C export covers the 'preview' predictor (the caller passes "
+                         f"the preview, or NULL to hold the sample); got "
+                         f"{alg.predictor_kind!r}")
+    if mode is None:
+        mode = "hold" if getattr(alg, "qp_hold", None) is not None else "preview"
+    if mode not in ("hold", "preview"):
+        raise ValueError(f"mode must be 'hold' or 'preview', got {mode!r}")
+    if alg.yaw_step:
+        warnings.warn("the generated MPC is linearised about neutral yaw; it reproduces the "
+                      "controller with linearisation.yaw_step = 0, not this one's "
+                      f"{alg.yaw_step} rad relinearisation", UserWarning, stacklevel=3)
+    return alg, mode
+
+
 def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | None = None,
                  scenarios: list[str] | None = None, mode: str | None = None) -> Path:
     """Write the generated C of a freshly built MPC controller into ``outdir``.
@@ -739,28 +782,12 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
     the caller's own policy decides, as with any other status. It solves in one stage at
     OSQP's tight tolerance (see the module docstring), whatever the controller's backend.
     """
-    import warnings
 
     if alg.qp is None:
         raise ValueError("the MPC C export needs a configured MPC controller")
     _refuse_false_cue(alg)
-    if alg.backend != "osqp":
-        # the generated solver is OSQP's: the same controller on the OSQP backend
-        params = alg.parameters
-        params["solver"]["backend"] = "osqp"
-        alg = type(alg)(alg.platform, alg.dt, alg.perception, params)
-    if alg.predictor_kind != "preview":
-        raise ValueError(f"the MPC C export covers the 'preview' predictor (the caller passes "
-                         f"the preview, or NULL to hold the sample); got "
-                         f"{alg.predictor_kind!r}")
-    if mode is None:
-        mode = "hold" if getattr(alg, "qp_hold", None) is not None else "preview"
-    if mode not in ("hold", "preview"):
-        raise ValueError(f"mode must be 'hold' or 'preview', got {mode!r}")
-    if alg.yaw_step:
-        warnings.warn("the generated MPC is linearised about neutral yaw; it reproduces the "
-                      "controller with linearisation.yaw_step = 0, not this one's "
-                      f"{alg.yaw_step} rad relinearisation", UserWarning, stacklevel=2)
+    # the generated solver is OSQP's: the same controller on the OSQP backend
+    alg, mode = exported_controller(alg, "osqp", mode)
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     osqp_dir = out / "osqp"

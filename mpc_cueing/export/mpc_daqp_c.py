@@ -339,25 +339,10 @@ def export_mpc_daqp_c(alg: Any, outdir: str | os.PathLike[str], *,
         For a controller that is not an MPC, a predictor other than ``preview``, or a mode
         other than ``hold``/``preview``.
     """
-    import warnings
 
     if getattr(alg, "qp", None) is None:
         raise ValueError("the MPC C export needs a configured MPC controller")
-    if alg.backend != "daqp":
-        params = alg.parameters
-        params["solver"]["backend"] = "daqp"
-        alg = type(alg)(alg.platform, alg.dt, alg.perception, params)
-    if alg.predictor_kind != "preview":
-        raise ValueError(f"the MPC C export covers the 'preview' predictor (the caller passes "
-                         f"the preview, or NULL to hold the sample); got {alg.predictor_kind!r}")
-    if mode is None:
-        mode = "hold" if getattr(alg, "qp_hold", None) is not None else "preview"
-    if mode not in ("hold", "preview"):
-        raise ValueError(f"mode must be 'hold' or 'preview', got {mode!r}")
-    if alg.yaw_step:
-        warnings.warn("the generated MPC is linearised about neutral yaw; it reproduces the "
-                      "controller with linearisation.yaw_step = 0, not this one's "
-                      f"{alg.yaw_step} rad relinearisation", UserWarning, stacklevel=2)
+    alg, mode = cg.exported_controller(alg, "daqp", mode)
     outer, inner = _daqp_solver(alg, mode)
     rows, cols = _pattern(inner, outer)
     out = Path(outdir)
