@@ -184,6 +184,21 @@ class CueingAlgorithm(ABC):
         """Counters for the metrics (fallbacks, iterations...); empty by default."""
         return {}
 
+    def remaining_plan(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The rest of the plan made by the last :meth:`step`, for a runtime to follow blind
+        when a later step overruns its budget; None (the default) for an algorithm that keeps
+        no plan.
+
+        Returns
+        -------
+        (accelerations, dofs) or None
+            ``accelerations`` (N, m): a copy of the DOF accelerations still planned on the
+            control grid, the next step's first (m/s^2 for translations, rad/s^2 for
+            rotations); N is 0 once the plan is used up. ``dofs`` (m,): the pose indices
+            (0..5: x, y, z, roll, pitch, yaw) of its columns.
+        """
+        return None
+
     def to_dict(self) -> dict[str, Any]:
         """``{"algorithm": name, "parameters": {...}}``."""
         return {"algorithm": self.name, "parameters": self.parameters}
