@@ -636,6 +636,21 @@ class MPCCueing(CueingAlgorithm):
             return None
         return np.array(self._lp_gain, dtype=float), np.array(self._decay, dtype=float)
 
+    def remaining_plan(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The fine-grid DOF accelerations of the last plan still ahead, and their DOFs (see
+        :meth:`CueingAlgorithm.remaining_plan`); None once a fallback has dropped the plan.
+
+        Returns
+        -------
+        (accelerations, dofs) or None
+            ``accelerations`` (N, nd), the next step's first, N is 0 once used up; ``dofs``
+            (nd,).
+        """
+        if self._plan is None:
+            return None
+        return (np.array(self._plan[self._plan_pos:], dtype=float),
+                np.array(self.model.dofs))
+
 
 # ---------------------------------------------------------------------- helpers
 def _osqp_of(solver: Any) -> OSQPSolver | None:
