@@ -235,16 +235,13 @@ def fallback_command(platform: Platform, plan: Plan | None, state: PlatformState
 
 
 def _plan_of(algorithm: CueingAlgorithm) -> Plan | None:
-    """The algorithm's remaining plan, if it keeps one (the MPC's ``_plan``: its fine-grid
-    DOF accelerations, next one at ``_plan_pos``; read only, after a step, in the thread that
-    ran it)."""
-    plan = getattr(algorithm, "_plan", None)
-    model = getattr(algorithm, "model", None)
-    dofs = getattr(model, "dofs", None)
-    if plan is None or dofs is None:
+    """The algorithm's remaining plan (:meth:`~mpc_cueing.cueing.base.CueingAlgorithm.
+    remaining_plan`), if it keeps one; read after a step, in the thread that ran it."""
+    remaining = algorithm.remaining_plan()
+    if remaining is None:
         return None
-    return Plan(np.array(plan, dtype=float), np.asarray(dofs), int(getattr(algorithm,
-                                                                            "_plan_pos", 0)))
+    accelerations, dofs = remaining
+    return Plan(np.asarray(accelerations, dtype=float), np.asarray(dofs), 0)
 
 
 class StepWorker:
