@@ -276,7 +276,7 @@ def test_overrun_fallback_is_the_mpc_plans_next_move():
     assert plan is not None
     expected = alg._command(state, alg._plan[alg._plan_pos])
     got, kind, plan2 = fallback_command(plat, plan, state, dt)
-    assert kind == "plan" and plan2 is plan and plan.position == alg._plan_pos + 1
+    assert kind == "plan" and plan2 is plan and plan.position == 1
     np.testing.assert_allclose(got.pose, expected.pose, atol=1e-12)
     np.testing.assert_allclose(got.velocity, expected.velocity, atol=1e-12)
     # at the edge of the workspace and moving out, the plan's move is refused: a brake
