@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import re
+import types
 
 import numpy as np
 import pytest
@@ -256,11 +257,19 @@ def test_yardsticks_replay_the_recorded_qps(monkeypatch):
     plat = IdealPlatform()
     per = get_perception("reid-nahon")
     alg = MPCCueing(plat, DT, per, speed.horizon_parameters(0.4))
-    # under a held preview the controller may use a second solver with its own weights
-    attr, qp = (("_solver_hold", alg.qp_hold) if getattr(alg, "_solver_hold", None) is not None
-                else ("_solver", alg.qp))
-    rec = speed.QPRecorder(getattr(alg, attr), qp.P, alg.constraint_matrix, start=10, count=12)
-    setattr(alg, attr, rec)
+    # under a held preview the controller may use a second solver with its own weights;
+    # ``solver("hold")`` is the one the step calls then (the base one when there is none)
+    solver = alg.solver("hold")
+    qp = alg.qp if solver is alg.solver("preview") else alg.qp_hold
+    # the recorder passes each call on to the solver's own methods, and the step's calls of
+    # those methods are routed to the recorder
+    own = types.SimpleNamespace(name=getattr(solver, "name", ""),
+                                settings=getattr(solver, "settings", {}), setup=solver.setup,
+                                update=solver.update,
+                                warm_start=solver.warm_start, solve=solver.solve)
+    rec = speed.QPRecorder(own, qp.P, alg.constraint_matrix, start=10, count=12)
+    for method in ("update", "warm_start", "solve"):
+        monkeypatch.setattr(solver, method, getattr(rec, method))
     t = np.arange(0, 0.5, DT)
     f = np.column_stack([np.sin(3 * t), 0 * t, G + 0 * t])
     res = simulate(alg, plat, Trajectory(t, f, np.zeros((t.size, 3))), per, preview="hold")
