@@ -296,7 +296,22 @@ def faded_sample(k: int, t: float, reference: np.ndarray, extras: dict[str, Any]
                  alpha: float) -> Sample:
     """The sample the algorithm is fed: ``REST + alpha (reference - REST)`` and the extras
     scaled by ``alpha`` (their rest is zero), so that engaging is a smooth start from rest;
-    but ``lap_distance``, where the car is on the lap (not a motion), as it is."""
+    but ``lap_distance``, where the car is on the lap (not a motion), as it is.
+
+    Parameters
+    ----------
+    k : int
+        The step's index.
+    t : float
+        Its time, s.
+    reference : ndarray, shape (6,)
+        The telemetry's specific force (m/s^2, with gravity) and angular velocity (rad/s),
+        body frame at the head.
+    extras : dict
+        Its optional columns by key (:data:`~mpc_cueing.constants.OPTIONAL_COLUMNS`).
+    alpha : float
+        The fade-in weight, 0 (rest) to 1 (the telemetry as it is).
+    """
     ref = REST + alpha * (np.asarray(reference, float) - REST)
     ex: dict[str, Any] = {}
     for key, v in extras.items():
