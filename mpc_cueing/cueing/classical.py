@@ -53,7 +53,9 @@ damping peak used below).
 from __future__ import annotations
 
 import copy
+import json
 import math
+import warnings
 from collections.abc import Mapping
 from typing import Any
 
@@ -62,13 +64,13 @@ import numpy as np
 from ..constants import G
 from ..platforms.base import Platform, PlatformCommand, PlatformState
 from ..signals import Sample
+from ..tuned import find_tuned
 from .base import CueingAlgorithm, merge_parameters
+from .classical_design import _DERIVED, DESIGN_ENVELOPE, GENERIC_PARAMETERS, _derive, check_number
 from .classical_design import CORNER_ORDER as CORNER_ORDER
-from .classical_design import DESIGN_ENVELOPE, GENERIC_PARAMETERS, check_number, classical_defaults
 from .classical_design import OMEGA_RANGE as OMEGA_RANGE
 from .classical_design import SHARES as SHARES
 from .classical_design import TILT_RATE_THRESHOLD as TILT_RATE_THRESHOLD
-from .classical_design import _tuned_table as _tuned_table
 from .filters import (
     FilterBank,
     rotational_washout,
@@ -81,6 +83,77 @@ from .tilt import TiltLimiter, tilt_acceleration_limit, tilt_target
 
 __all__ = ["ClassicalWashout", "classical_defaults", "GENERIC_PARAMETERS", "DESIGN_ENVELOPE",
            "check_number", "TiltLimiter"]
+
+
+def _tuned_table(platform: Platform) -> dict[str, Any] | None:
+    """The shipped tuned parameters whose platform matches ``platform``'s geometry and limits
+    (:func:`mpc_cueing.tuned.find_tuned`); a platform named like a preset but edited gets
+    none, with a warning saying so."""
+    found = find_tuned("classical", platform)
+    if found.reason:
+        warnings.warn(found.reason, UserWarning, stacklevel=3)
+    return found.parameters
+
+
+def classical_defaults(platform: Platform, *, tuned: bool = True) -> dict[str, Any]:
+    """The default classical parameters for ``platform``, derived from its limits.
+
+    Derivation (all in SI, documented so the tuner can start from it):
+
+    1. Each DOF's half-range ``W`` (the smaller of ``|min|`` and ``max``) is shared:
+       translation gets ``SHARES['translation'] = 0.5 W``; roll and pitch give 0.6 W to tilt
+       coordination and 0.25 W to the rotational channel; yaw 0.8 W. Half of each DOF's
+       velocity limit is the channel's velocity budget.
+    2. Actuators: every pair of DOFs at their allotted extremes together, with every sign
+       (corners, :data:`CORNER_ORDER` = 2: a longitudinal and a lateral cue at once, or a
+       translation with its tilt), is passed through the platform's inverse kinematics; the
+       allotments shrink by a common factor until every leg stays inside its stroke, and the
+       velocity budgets until every leg stays below its speed limit there
+       (:func:`_actuator_derating`). The per-channel bounds below are worst cases, so the
+       rarer triple extremes are left to the safety layer (none occurs in the shipped
+       scenarios).
+    3. Translation: a critically damped 2nd-order washout (``hp_zeta = 1``,
+       ``hp_omega_b = 0``; Capustiac et al. eq. 3, its damping peak eq. 5 at ``zeta = 1``) at
+       ``hp_omega = 2.5`` rad/s, with the largest scale (up to 0.6) that keeps a sustained
+       step of the :data:`DESIGN_ENVELOPE` inside the allotments (|x| = k a / w^2,
+       |v| <= k a / (e w), |a| <= k a); see :func:`_design_translation`.
+    4. Rotation: ``k / (s + w)`` with ``|angle| <= k r / w`` and rate ``<= 2 k r`` inside the
+       allotments for the design rates.
+    5. Tilt: angle limit 0.6 W (the smaller of roll and pitch), rate limit at the perception
+       threshold of Capustiac et al. Table 2 (3 deg/s, the smaller of roll and pitch) or the
+       velocity budget if smaller; low-pass 5 rad/s, ``zeta = 1`` (the rate limiter does the
+       smoothing; a slower low-pass only adds lag), scale 0.6.
+    6. A channel whose DOF the platform lacks gets ``scale = 0`` (tilt too, without roll and
+       pitch). A DOF without finite limits keeps :data:`GENERIC_PARAMETERS`.
+
+    Parameters
+    ----------
+    platform : Platform
+        The platform whose DOF and actuator limits the design is derived from.
+    tuned : bool
+        Merge the tuned table of package data ``mpc_cueing/tuned/<name>-classical.json`` over
+        the derived one when it exists.
+
+    Returns
+    -------
+    dict
+        A fresh nested parameter table.
+    """
+    try:
+        key = platform.kind + json.dumps(platform.to_dict(), sort_keys=True, default=str)
+    except (TypeError, ValueError):
+        key = ""
+    if key and key in _DERIVED:
+        params = json.loads(_DERIVED[key])
+    else:
+        params = _derive(platform)
+        if key:
+            _DERIVED[key] = json.dumps(params)
+    if tuned:
+        table = _tuned_table(platform)
+        if table is not None:
+            params = merge_parameters(params, table)
+    return params
 
 
 class ClassicalWashout(CueingAlgorithm):
