@@ -64,6 +64,7 @@ from typing import Any
 
 import numpy as np
 
+from .casadi_view import CasadiModel
 from .organs import (
     canal_reid_nahon,
     canal_telban_cardullo,
@@ -72,7 +73,7 @@ from .organs import (
     otolith_reid_nahon,
     otolith_telban_cardullo,
 )
-from .vestibular_model import DEFAULT_HOLD, CasadiModel, VestibularModel
+from .vestibular_model import DEFAULT_HOLD, VestibularModel
 
 __all__ = ["VestibularModel", "CasadiModel", "DEFAULT_HOLD", "deadzone", "otolith_reid_nahon",
            "canal_reid_nahon", "TABLE_II_000", "otolith_telban_cardullo", "canal_telban_cardullo",

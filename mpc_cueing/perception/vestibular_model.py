@@ -1,17 +1,13 @@
 """The six-channel linear vestibular model (:class:`VestibularModel`: otoliths on ``f_x, f_y,
 f_z``, canals on ``omega_x, omega_y, omega_z``), continuous and discrete, and its CasADi form
-(:class:`CasadiModel`). The published models built on it are in
-:mod:`mpc_cueing.perception.vestibular`.
-
-One file over 500 lines for one class: the model's construction, discretisation, simulation,
-frequency response and CasADi form all work on its one state-space realisation.
+(:class:`~mpc_cueing.perception.casadi_view.CasadiModel`). The published models built on it
+are in :mod:`mpc_cueing.perception.vestibular`.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -22,6 +18,7 @@ from ..constants import CHANNELS
 from ..signals import Trajectory
 from .base import REST, PerceptionModel, default_thresholds
 from .blocks import ChannelDynamics
+from .casadi_view import CasadiModel
 from .organs import _deadzone
 from .statespace import (
     StateSpaceModel,
@@ -36,56 +33,6 @@ from .statespace import (
 #: input, the lowest order that keeps every model close to its transfer function at the OMCT
 #: frequencies at 50 Hz as well as at 100 Hz (the tolerance ``tests/test_perception.py`` checks).
 DEFAULT_HOLD = 3
-
-
-# ---------------------------------------------------------------------- CasADi view
-@dataclass(frozen=True, eq=False)
-class CasadiModel:
-    """The vestibular model as CasADi expressions.
-
-    Attributes
-    ----------
-    x : casadi.SX, shape (n, 1)
-        State symbol (names in ``state_names``).
-    u : casadi.SX, shape (m, 1)
-        Input symbol: deviation from rest of the channels ``input_names`` (SI).
-    rhs : casadi.SX
-        ``A x + B u``: ``xdot`` (continuous) or ``x_next`` (discrete).
-    y : casadi.SX
-        ``C x + D u``, perceived deviation (SI).
-    function : casadi.Function
-        ``function(x, u) -> (xdot, y)`` (continuous) or ``(x_next, y)`` (discrete), named
-        ``"vestibular"``, with input names ``x, u``; callable on SX, MX or DM.
-    state_space : StateSpaceModel
-        The numpy matrices the expressions were built from.
-    """
-
-    x: Any
-    u: Any
-    rhs: Any
-    y: Any
-    function: Any
-    state_space: StateSpaceModel
-
-    @property
-    def kind(self) -> str:
-        """``"continuous"`` or ``"discrete"``."""
-        return self.state_space.kind
-
-    @property
-    def state_names(self) -> tuple[str, ...]:
-        """Names of the entries of ``x``."""
-        return self.state_space.state_names
-
-    @property
-    def input_names(self) -> tuple[str, ...]:
-        """Channel names of the entries of ``u``."""
-        return self.state_space.input_names
-
-    @property
-    def output_names(self) -> tuple[str, ...]:
-        """Names of the entries of ``y`` (``perc_<channel>``)."""
-        return self.state_space.output_names
 
 
 # ---------------------------------------------------------------------- the model
