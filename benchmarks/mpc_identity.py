@@ -39,7 +39,7 @@ BACKENDS = {"daqp": {}, "osqp": {"solver": {"backend": "osqp"}}}
 MODES = ("oracle", "hold")
 #: counters of ``diagnostics()`` that must match too
 COUNTERS = ("solves", "hold_solves", "hold_predictions", "fallback_shifted_plan",
-            "fallback_washout", "rejected_by_check", "yaw_relinearisations", "certified",
+            "fallback_washout", "projected_moves", "yaw_relinearisations", "certified",
             "second_stages", "solver_failures", "solver_exceptions", "rejected_answers",
             "time_limit_hits")
 

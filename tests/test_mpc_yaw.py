@@ -14,6 +14,7 @@ from mpc_cueing.cueing.mpc.qp import CondensedQP, OSQPSolver, PIQPSolver
 from mpc_cueing.harness import simulate
 from mpc_cueing.perception import get_perception
 from mpc_cueing.platforms import IdealPlatform, load_platform
+from mpc_cueing.platforms.safety import braking_limits
 from mpc_cueing.signals import Trajectory
 
 DT = 0.01
@@ -201,10 +202,12 @@ def test_the_shifted_plan_stops_while_the_washout_can_still_brake():
     far = PlatformCommand(np.array([0.3, 0, 0, 0, 0, 0]), v, np.zeros(6))
     assert alg.safety.stoppable(far)
     assert not alg.safety.stoppable(near)
-    # the washout brakes first, at the acceleration limit
+    # the washout brakes first, at the safety layer's braking limit (below the DOF's
+    # acceleration limit where the actuators' acceleration limits are the tighter)
     state = dataclasses.replace(plat.neutral_state(), pose=far.pose, velocity=v)
     a = alg.safety.washout_acceleration(state)
-    assert a[0] == pytest.approx(-plat.limits.acceleration[0])
+    assert a[0] == pytest.approx(-braking_limits(plat)[0])
+    assert braking_limits(plat)[0] <= plat.limits.acceleration[0]
 
 
 def test_the_washout_brakes_along_the_path():

@@ -469,8 +469,10 @@ def platform_tables(platform: str, plat: dict[str, Any]) -> str:
                 body.append([label, "—", "—", "—", "—", "—", "—", "—", "—", why[:90]])
                 continue
             diag = d.get("diagnostics") or {}
-            note = (f"{diag['fallbacks']} fallbacks of {diag.get('steps', '?')} steps"
-                    if isinstance(diag.get("fallbacks"), int) and diag["fallbacks"] else "")
+            note = "; ".join(f"{diag[k]} {what} of {diag.get('steps', '?')} steps"
+                             for k, what in (("fallbacks", "fallbacks"),
+                                             ("projected_moves", "moves made safe"))
+                             if isinstance(diag.get(k), int) and diag[k])
             body.append([label, fmt(d["score"]), fmt_ratio(d["ratio"]), fmt_ratio(d["f_ratio"]),
                          fmt_ratio(d["omega_ratio"]), _roll_pitch_rms_cell(d.get("channels")),
                          _false_cue_cell(d.get("channels")),

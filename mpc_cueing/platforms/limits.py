@@ -156,7 +156,9 @@ class SafetyLayer:
             lengths = self.inverse_kinematics(p)
         out = np.einsum("kij,kj->ki", jac, a)
         speed = np.max(np.abs(v), axis=1)
-        moving = speed > 0
+        # the curvature term is quadratic in the speed: below 1e-9 it is under 1e-17 of the
+        # Jacobian's, and the difference step 1e-4 / speed would overflow
+        moving = speed > 1e-9
         if np.any(moving):
             h = np.where(moving, 1e-4 / np.where(moving, speed, 1.0), 0.0)[:, None]
             pm, vm, hm = p[moving], v[moving], h[moving]

@@ -226,7 +226,7 @@ class MPCCueing(CueingAlgorithm):
         self._stats: dict[str, Any] = {"steps": 0, "solves": 0, "hold_solves": 0,
                                        "hold_predictions": 0, "status": {},
                                        "fallback_shifted_plan": 0, "fallback_washout": 0,
-                                       "rejected_by_check": 0, "yaw_relinearisations": 0,
+                                       "projected_moves": 0, "yaw_relinearisations": 0,
                                        "certified": 0, "second_stages": 0,
                                        "solver_failures": 0, "solver_exceptions": 0,
                                        "rejected_answers": 0, "time_limit_hits": 0}
@@ -387,16 +387,16 @@ class MPCCueing(CueingAlgorithm):
             # the input box is hard: clip the solver's tolerance-sized excursions beyond it
             acc = np.clip(qp.accelerations(res.x), -self._amax, self._amax)
             cmd = self._command(state, acc[0])
-            # the plan is only followed where the washout could still stop the platform: an
-            # inaccurate solve near the strokes may lead where braking the DOFs cannot save
-            # the legs, and the safety layer would then stop them beyond the limits
-            if self.safety.admissible(cmd, state):
-                self._x = res.x
-                self._plan = acc[self.lifted.block_of_sample]
-                self._plan_pos = 1
-            else:
-                self._stats["rejected_by_check"] += 1
-                cmd = None
+            # near the strokes the first move may ask more than the safety layer allows (the
+            # QP holds the strokes through a linearisation and does not model the braking
+            # that must stay possible): the move applied is the layer's, the plan is kept
+            safe = self.safety.made_safe(cmd, state)
+            if safe is not cmd:
+                self._stats["projected_moves"] += 1
+            cmd = safe
+            self._x = res.x
+            self._plan = acc[self.lifted.block_of_sample]
+            self._plan_pos = 1
         if not usable:
             # whatever the solver holds (an iterate, a working set) must not seed the next
             self._stats["solver_failures"] += 1

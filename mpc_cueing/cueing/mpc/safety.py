@@ -1,13 +1,18 @@
-"""The MPC's safety checks and fallbacks: whether a move may be applied, and what is applied
-when no solution may.
+"""The MPC's safety checks and fallbacks: whether a move may be applied as it is, what is
+applied instead, and what when no solution may be.
 
-A solution's first move (and, after a failed solve, the previous plan's next move) is applied
-only when the platform's safety projection would leave it essentially unchanged
-(:meth:`MotionSafety.check`) and the safe washout could still stop the platform from where it
-leads (:meth:`MotionSafety.stoppable`). When neither a solution nor the shifted plan passes,
-the safe washout (:meth:`MotionSafety.washout_acceleration`): every DOF decelerates in
-proportion to its velocity, the slowest at its limit, so the path does not bend; then a
-critically damped return to neutral.
+A solution's first move is applied as it is when the platform's safety projection would leave
+it essentially unchanged (:meth:`MotionSafety.check`) and the safety layer's own braking could
+still stop the platform from where it leads (:meth:`MotionSafety.stoppable`); otherwise the move
+the layer makes of it (:meth:`MotionSafety.made_safe`), so that the controller does not leave
+its corrections to the platform. After a failed solve the previous plan's next move is applied
+while it is admissible, else the safe washout (:meth:`MotionSafety.washout_acceleration`): every
+DOF decelerates in proportion to its velocity, at the layer's braking limits, so the path does
+not bend; then a critically damped return to neutral.
+
+The braking these checks assume is the layer's (:func:`~mpc_cueing.platforms.safety.braking_limits`,
+:func:`~mpc_cueing.platforms.safety.braking_samples`): a faster braking than the layer's lets
+moves through that the layer then has to change.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ...platforms.base import Platform, PlatformCommand, PlatformState
+from ...platforms.safety import braking_limits, braking_samples
 
 __all__ = ["MotionSafety"]
 
@@ -46,13 +52,17 @@ class MotionSafety:
         lim = platform.limits
         #: acceleration limits of the MPC's DOFs (m/s^2, rad/s^2)
         self.amax = lim.acceleration[dofs]
+        #: the safety layer's braking limits, per pose DOF and of the MPC's DOFs (m/s^2,
+        #: rad/s^2): the braking every check assumes and the washout applies
+        self._layer_brake = braking_limits(platform)
+        self.brake_max = self._layer_brake[dofs]
         self._pos_lo = lim.position[dofs, 0]
         self._pos_hi = lim.position[dofs, 1]
         self._vmax = lim.velocity[dofs]
         with np.errstate(divide="ignore"):
-            # the braking distance v^2 / (2 a_max); none without an acceleration limit
-            self._half_inv_amax = np.where(np.isfinite(self.amax) & (self.amax > 0),
-                                           0.5 / self.amax, 0.0)
+            # the braking distance v^2 / (2 a_brake); none without a braking limit
+            self._half_inv_bmax = np.where(np.isfinite(self.brake_max) & (self.brake_max > 0),
+                                           0.5 / self.brake_max, 0.0)
         self._omega_w = 2 * math.pi * float(washout_frequency)
 
     def admissible(self, cmd: PlatformCommand, state: PlatformState) -> bool:
@@ -80,6 +90,35 @@ class MotionSafety:
         return (self.check(cmd, state, None if lengths is None else lengths[:2])
                 and self.stoppable(cmd, brake, None if lengths is None else lengths[2:]))
 
+    def made_safe(self, cmd: PlatformCommand, state: PlatformState) -> PlatformCommand:
+        """``cmd`` itself when it is admissible (:meth:`admissible`), else the move the
+        platform's safety layer makes of it (:meth:`~mpc_cueing.platforms.base.Platform.project`:
+        the acceleration nearest to the command's from which the layer can still brake to a stop
+        within every limit).
+
+        The QP holds the strokes through a linearisation and does not model the braking that
+        must stay possible after the move, so near the strokes a first move can ask a little more
+        than the layer allows. Applying the layer's move here keeps the plan the QP solved for
+        (the next solve starts from where the move led) instead of dropping it for the washout,
+        and keeps the controller's output within the limits it knows; the controller counts these
+        moves (``projected_moves`` in its diagnostics).
+
+        Parameters
+        ----------
+        cmd : PlatformCommand
+            The move (consistent, as :meth:`~.controller.MPCCueing._command` makes them).
+        state : PlatformState
+            The achieved state it starts from.
+
+        Returns
+        -------
+        PlatformCommand
+            ``cmd``, or the layer's move (pose, velocity and acceleration consistent).
+        """
+        if self.admissible(cmd, state):
+            return cmd
+        return self.platform.project(cmd, state, self.dt)[0]
+
     def check(self, cmd: PlatformCommand, state: PlatformState,
               lengths: np.ndarray | None = None) -> bool:
         """Whether the platform's safety projection would leave ``cmd`` essentially unchanged.
@@ -106,7 +145,7 @@ class MotionSafety:
         p, v = cmd.pose[dofs], cmd.velocity[dofs] if cmd.velocity is not None else None
         ok = bool(np.all((p >= lo) & (p <= hi)))
         if ok and v is not None:
-            brake = np.abs(v) * self.dt + v * v * self._half_inv_amax
+            brake = np.abs(v) * self.dt + v * v * self._half_inv_bmax
             p0 = state.pose[dofs]
             room = np.where(v > 0, hi - p0, p0 - lo)
             ok = bool(np.all((np.abs(v) <= self._vmax) & (brake <= room + 1e-12)))
@@ -123,10 +162,8 @@ class MotionSafety:
         return bool(np.all(np.abs(safe.pose - cmd.pose) <= 0.02 * step + 1e-6))
 
     def braking_poses(self, cmd: PlatformCommand) -> np.ndarray:
-        """The poses of the safe washout's first phase from the state ``cmd`` reaches.
-
-        Braking along the path (:meth:`braking`) is a constant deceleration ``v0 / T``, so its
-        steps lie on the segment from ``p0`` to ``p0 + v0 T / 2``.
+        """The poses of the safety layer's braking from the state ``cmd`` reaches
+        (:func:`~mpc_cueing.platforms.safety.braking_samples` at the layer's braking limits).
 
         Parameters
         ----------
@@ -144,15 +181,13 @@ class MotionSafety:
             v0[dofs] = cmd.velocity[dofs]
         if not np.any(v0):
             return np.zeros((0, 6))
-        T = self.stop_time(v0[dofs], self.amax)
-        s_k = np.minimum(np.arange(1, int(np.ceil(T / self.dt - 1e-9)) + 1) * self.dt, T)
         full = np.zeros(6)
         full[dofs] = cmd.pose[dofs]
-        return full[None, :] + (s_k - 0.5 * s_k ** 2 / T)[:, None] * v0[None, :]
+        return braking_samples(full[None], v0[None], self._layer_brake, self.dt)[0][0]
 
     def stoppable(self, cmd: PlatformCommand, poses: np.ndarray | None = None,
                   lengths: np.ndarray | None = None) -> bool:
-        """Whether the safe washout's first phase (braking along the path, :meth:`braking`)
+        """Whether the safety layer's braking (along the path, :meth:`braking_poses`)
         stops the platform from the state ``cmd`` reaches without leaving the DOF position
         limits or the actuator strokes. A solution's first move and the shifted plan are only
         applied while this holds, so the washout can always take over from where they lead.
@@ -210,7 +245,7 @@ class MotionSafety:
             cmd = command(state, plan[plan_pos])
             if self.admissible(cmd, state):
                 return cmd, True
-        return command(state, self.washout_acceleration(state)), False
+        return self.made_safe(command(state, self.washout_acceleration(state)), state), False
 
     def braking(self, v: np.ndarray, amax: np.ndarray) -> np.ndarray:
         """Braking along the current direction of motion: every DOF decelerates in proportion
@@ -279,7 +314,7 @@ class MotionSafety:
         vmax = self.platform.limits.velocity[dofs]
         vscale = np.where(np.isfinite(vmax) & (vmax > 0), vmax, 1.0)
         if np.any(np.abs(v) > 0.02 * vscale):
-            return self.braking(v, amax)
+            return self.braking(v, self.brake_max)
         w = self._omega_w
         a = -w * w * state.pose[dofs] - 2 * w * v
         return np.clip(a, -amax, amax)
