@@ -274,11 +274,14 @@ def test_overrun_fallback_is_the_mpc_plans_next_move():
         _, _, state = platform_step(plat, model, cmd, state, dt)
     plan = _plan_of(alg)
     assert plan is not None
-    expected = alg._command(state, alg._plan[alg._plan_pos])
+    ahead, dofs = alg.remaining_plan()
+    a = np.zeros(6)
+    a[dofs] = ahead[0]  # one step of the planned acceleration, integrated exactly
     got, kind, plan2 = fallback_command(plat, plan, state, dt)
     assert kind == "plan" and plan2 is plan and plan.position == 1
-    np.testing.assert_allclose(got.pose, expected.pose, atol=1e-12)
-    np.testing.assert_allclose(got.velocity, expected.velocity, atol=1e-12)
+    np.testing.assert_allclose(got.pose, state.pose + state.velocity * dt + 0.5 * a * dt * dt,
+                               atol=1e-12)
+    np.testing.assert_allclose(got.velocity, state.velocity + a * dt, atol=1e-12)
     # at the edge of the workspace and moving out, the plan's move is refused: a brake
     from mpc_cueing.platforms.base import PlatformState
 
