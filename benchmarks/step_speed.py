@@ -1,10 +1,11 @@
 """CPU time of the MPC's step in one plain run, for comparing two versions of the code.
 
 Runs the default ``mpc`` (hexapod, Reid & Nahon, 100 Hz, preview ``hold``) in the harness on
-the first ``--steps`` samples of a scenario and prints one JSON line: the median and p99 of
-each step's CPU time (``time.thread_time_ns`` around ``MPCCueing.step``: less disturbed by
-other processes than wall time), the harness's wall time of the step, the QP's (update, solve
-and answer check) wall time and the run's score. Compare two trees by alternating runs::
+the first ``--steps`` samples of a scenario and prints one JSON line: the median, p99,
+p99.9, max and count over 5 ms of each step's CPU time (``time.thread_time_ns`` around
+``MPCCueing.step``: less disturbed by other processes than wall time), the harness's wall
+time of the step, the QP's (update, solve and answer check) wall time and the run's score.
+Compare two trees by alternating runs::
 
     for i in 1 2 3; do
         PYTHONPATH=/path/to/before python benchmarks/step_speed.py
@@ -50,8 +51,11 @@ def main(argv: list[str] | None = None) -> int:
     alg.step = timed  # type: ignore[method-assign]
     r = simulate(alg, platform, traj, perception, preview="hold")
     ms = np.array(cpu) / 1e6
-    print(json.dumps({"cpu_ms_median": float(np.median(ms)),
+    print(json.dumps({"steps": int(ms.size), "cpu_ms_median": float(np.median(ms)),
                       "cpu_ms_p99": float(np.percentile(ms, 99)),
+                      "cpu_ms_p999": float(np.percentile(ms, 99.9)),
+                      "cpu_ms_max": float(ms.max()),
+                      "cpu_steps_over_5ms": int((ms > 5.0).sum()),
                       "wall_ms_median": float(np.median(r.solve_ms)),
                       "qp_ms_median": float(np.median(alg._solve_ms)),
                       "score": r.score}))

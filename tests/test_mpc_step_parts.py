@@ -65,3 +65,28 @@ def test_reference_sums_are_the_full_product(hexapod_qp, c, lp, yaw):
     blend = (lp[None, :] + decay * (c - lp)[None, :]).ravel()
     np.testing.assert_allclose(S @ lp + D @ (c - lp), qp.Q_r @ blend,
                                atol=1e-12 * scale.max())
+
+
+@settings(max_examples=8, deadline=None)
+@given(yaw=st.floats(-3.2, 3.2, allow_nan=False))
+def test_set_yaw_is_the_cost_of_the_lifted_model_at_that_yaw(hexapod_qp, yaw):
+    # the relinearisation combines precomputed parts; the reference is the perceived-error
+    # algebra on the lifted outputs at that yaw, formed whole
+    _, qp = hexapod_qp
+    parts = qp.lifted.yaw_parts
+    c, s = np.cos(yaw), np.sin(yaw)
+    Phi_e = parts[0] + c * parts[2] + s * parts[4]
+    Gam_e = parts[1] + c * parts[3] + s * parts[5]
+    H, nu = qp.H, qp.nu
+    Ge = Gam_e.reshape(H * 6, nu) * qp.sa
+    Ge_w = (Ge * qp._Wev[:, None]).T
+    P_e = Ge_w @ Ge
+    qp.set_yaw(yaw)
+    P_want = 2.0 * (qp._P_rest + 0.5 * (P_e + P_e.T))
+    np.testing.assert_allclose(qp.P[:nu, :nu], P_want, rtol=0, atol=1e-12 * np.abs(P_want).max())
+    Qs_want = 2.0 * (qp._Qs_rest + Ge_w @ Phi_e.reshape(H * 6, qp.ns))
+    np.testing.assert_allclose(qp.Q_s, Qs_want, rtol=0, atol=1e-12 * np.abs(Qs_want).max())
+    Qz_want = 2.0 * Ge_w @ qp._Psi
+    np.testing.assert_allclose(qp.Q_z, Qz_want, rtol=0, atol=1e-12 * np.abs(Qz_want).max())
+    Qr_want = -2.0 * Ge_w @ qp._Xi
+    np.testing.assert_allclose(qp.Q_r, Qr_want, rtol=0, atol=1e-12 * np.abs(Qr_want).max())

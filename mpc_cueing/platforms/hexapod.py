@@ -137,6 +137,7 @@ class HexapodPlatform(Platform):
         self._plat = self.platform_joints
         self._platT = np.ascontiguousarray(self.platform_joints.T)
         self._offset = self.neutral_position[None, :] - self._base
+        self._plat_radius = np.sqrt((self._plat * self._plat).sum(axis=1))
         jac = self.jacobian(np.zeros(6))
         sv = np.linalg.svd(jac, compute_uv=False)
         cond = sv[0] / sv[-1] if sv[-1] > 0 else math.inf
@@ -187,6 +188,25 @@ class HexapodPlatform(Platform):
         """
         d = self.leg_vectors(pose)
         return np.sqrt(np.einsum("...i,...i->...", d, d))
+
+    def length_change_bound(self, step: np.ndarray) -> np.ndarray:
+        """An upper bound (6,) of how far each leg's length can move between a pose ``p`` and
+        any pose ``p + s step``, ``0 <= s <= 1`` (m), whatever ``p``: ``|step_xyz| + |p_i|
+        (|step_roll| + |step_pitch| + |step_yaw|)``. The leg vector moves by the translation
+        and by ``(R(e') - R(e)) p_i``, and each elementary rotation moves a point by at most
+        its angle times its distance from the axis, so ``|R(e') - R(e)| <= sum |e'_k - e_k|``.
+
+        A cheap test that a straight pose segment stays inside the strokes without the
+        kinematics of its points (:class:`~mpc_cueing.cueing.mpc.safety.MotionSafety`).
+
+        Parameters
+        ----------
+        step : ndarray, shape (6,)
+            The pose change along the segment, m and rad.
+        """
+        t = step[:3]
+        ang = abs(step[3]) + abs(step[4]) + abs(step[5])
+        return math.sqrt(float(t @ t)) + self._plat_radius * ang
 
     def lengths_and_jacobian(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Leg lengths (6,) and the analytic Jacobian (6, 6) at one pose.
@@ -246,6 +266,33 @@ class HexapodPlatform(Platform):
         jac[..., :3] = u
         jac[..., 3:] = cross @ axes
         return jac
+
+    def lengths_and_jacobians(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Leg lengths (N, 6) and the analytic Jacobians (N, 6, 6) at (N, 6) poses in one
+        pass (the formula of :meth:`jacobian`; the lengths are its leg norms): a controller
+        step that needs both at a handful of poses pays the rotations once.
+
+        Parameters
+        ----------
+        poses : ndarray, shape (N, 6)
+            Poses relative to neutral, m and rad.
+        """
+        p = np.asarray(poses, dtype=float)
+        r = _rotations(p[:, 3:])
+        ct, cy, sy, st = np.cos(p[:, 4]), np.cos(p[:, 5]), np.sin(p[:, 5]), np.sin(p[:, 4])
+        rp = self._plat @ r.transpose(0, 2, 1)  # (N, 6, 3): R p_i
+        d = rp + (self._offset[None] + p[:, None, :3])
+        ln = np.sqrt((d * d).sum(axis=-1))
+        u = d / ln[..., None]
+        cross = rp[..., _I1] * u[..., _I2] - rp[..., _I2] * u[..., _I1]
+        axes = np.zeros((p.shape[0], 3, 3))
+        axes[:, 0, 0], axes[:, 0, 1] = cy * ct, -sy
+        axes[:, 1, 0], axes[:, 1, 1] = sy * ct, cy
+        axes[:, 2, 0], axes[:, 2, 2] = -st, 1.0
+        jac = np.empty(p.shape[:1] + (6, 6))
+        jac[..., :3] = u
+        jac[..., 3:] = cross @ axes
+        return ln, jac
 
     def forward_kinematics(self, lengths: np.ndarray, guess: np.ndarray | None = None,
                            tol: float = 1e-13, max_iter: int = 50) -> np.ndarray:

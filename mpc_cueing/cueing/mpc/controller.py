@@ -194,6 +194,8 @@ class MPCCueing(CueingAlgorithm):
         self._lp_gain = pb.lp_gain
         self._hold_detect = bool(st.hold.detect)
         self._vector_jac = True
+        self._all_dofs = bool(np.array_equal(self.model.dofs, np.arange(6)))
+        self._lengths_and_jacobians = getattr(self.platform, "lengths_and_jacobians", None)
         self._relin_every = int(st.constraints.relinearise_every)
         self._yaw_step = pb.yaw_step
         # the generic kinematics: the model's compiled CasADi expression of the same
@@ -294,8 +296,12 @@ class MPCCueing(CueingAlgorithm):
         solver = self._solver_hold if hold else self._solver
         qc = self.qp_hold if hold else qp
         assert solver is not None and qc is not None
-        s0 = np.concatenate([state.pose[dofs], state.velocity[dofs]])
-        a_prev = state.acceleration[dofs]
+        if self._all_dofs:
+            s0 = np.concatenate([state.pose, state.velocity])
+            a_prev = state.acceleration
+        else:
+            s0 = np.concatenate([state.pose[dofs], state.velocity[dofs]])
+            a_prev = state.acceleration[dofs]
         self._since_yaw += 1
         if (self._yaw_step and abs(state.pose[5] - self._yaw_lin) >= self._yaw_step
                 and self._since_yaw >= self._relin_every):
@@ -319,7 +325,8 @@ class MPCCueing(CueingAlgorithm):
         else:  # blend: the low-passed deviation held, the rest decaying
             S, D = qc.reference_sums(self._decay)
             qr = S @ self._lp + D @ (ref_dev - self._lp)
-        if r is None:  # (cheap next to its product; the false-cue rows read it)
+        if r is None and (qp.fc is not None or self._state_lin is not None):
+            # (only the false-cue rows and the state linearisation read r whole)
             r = (self._blend(ref_dev) if kind == "blend" else
                  (self._decay * ref_dev[None, :]).ravel() if kind == "decay" else
                  np.tile(preview[0] - REST, self.H))
@@ -331,7 +338,9 @@ class MPCCueing(CueingAlgorithm):
             qr = None
         q = qc.linear_cost(s0, self._z_sim - self._z_veh, r, a_prev, qr=qr)
         l, u = qp.bounds(s0)
-        qp.false_cue_bounds(s0, self._z_sim, self._z_veh, r, l, u)
+        if qp.fc is not None:
+            assert r is not None
+            qp.false_cue_bounds(s0, self._z_sim, self._z_veh, r, l, u)
         if qp.na and self._actuator_linearisation(s0, l, u):
             self._A_version += 1
         A = None
@@ -453,16 +462,24 @@ class MPCCueing(CueingAlgorithm):
         else:
             pd = px = np.repeat(s0[None, :nd], qp.points.size, axis=0)
             vd = np.repeat(s0[None, nd:], qp.points.size, axis=0)
-        full = np.zeros((pd.shape[0], 6))
-        full[:, dofs] = pd
-        lengths = np.atleast_2d(self.platform.inverse_kinematics(full))
         relin = self._since_relin >= self._relin_every or self._since_relin < 0
         # the speed rows' Jacobians at the predicted poses every step (cheap, for the bounds);
         # the rows' slopes only every relinearise_every steps (a new A is a refactorisation)
-        full_x = np.zeros((px.shape[0], 6))
-        full_x[:, dofs] = px
-        jac_v = self._jacobians(full_x)
-        jac = self._jacobians(full) if relin else None
+        if self._all_dofs and self._lengths_and_jacobians is not None:
+            # one pass over both sets of poses: the lengths at the look-ahead ones, the
+            # Jacobians at both (those at the look-ahead poses serve a relinearisation)
+            npt = pd.shape[0]
+            ln, jj = self._lengths_and_jacobians(np.concatenate([pd, px]))
+            lengths, jac_v = ln[:npt], jj[npt:]
+            jac = jj[:npt] if relin else None
+        else:
+            full = np.zeros((pd.shape[0], 6))
+            full[:, dofs] = pd
+            lengths = np.atleast_2d(self.platform.inverse_kinematics(full))
+            full_x = np.zeros((px.shape[0], 6))
+            full_x[:, dofs] = px
+            jac_v = self._jacobians(full_x)
+            jac = self._jacobians(full) if relin else None
         if relin:
             self._since_relin = 0
         self._since_relin += 1
@@ -492,6 +509,9 @@ class MPCCueing(CueingAlgorithm):
         """The command one step of DOF acceleration ``a`` reaches from ``state``."""
         m = self.model
         dofs = m.dofs
+        if self._all_dofs:
+            s1 = m.As @ np.concatenate([state.pose, state.velocity]) + m.Bs @ a
+            return PlatformCommand(s1[:6], s1[6:], np.array(a, dtype=float))
         s0 = np.concatenate([state.pose[dofs], state.velocity[dofs]])
         s1 = m.As @ s0 + m.Bs @ a
         pose, vel, acc = np.zeros(6), np.zeros(6), np.zeros(6)

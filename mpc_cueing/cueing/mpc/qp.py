@@ -1,8 +1,10 @@
 """The MPC's condensed quadratic program (:class:`CondensedQP`) and the solver the controller
 builds for it (:func:`make_solver`).
 
-The file is over 500 lines because :class:`CondensedQP` is one assembly, the cost and every
-row group built from the same lifted matrices; split, each part would need them all.
+Here is the assembly of :class:`CondensedQP` (the cost and every row group, built from the
+same lifted matrices); what it does per control step is its base
+:class:`~mpc_cueing.cueing.mpc.qp_step.CondensedStep`, its yaw linearisation
+:class:`~mpc_cueing.cueing.mpc.yaw_cost.YawCost`.
 
 The backends themselves (DAQP, OSQP, PIQP) live in :mod:`mpc_cueing.qp`, one module each;
 here they are composed for the cueing problem: in whitened inputs
@@ -12,7 +14,6 @@ of the solves OSQP stops short on (:class:`~mpc_cueing.cueing.mpc.rescue.Rescued
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,9 +33,10 @@ from ...qp import (
     make_backend,
 )
 from .false_cue import FalseCueRows
-from .model import at_yaw
+from .qp_step import CondensedStep
 from .rescue import RESCUE_DEFAULTS, RescuedSolver
 from .whiten import WhitenedSolver
+from .yaw_cost import YawCost
 
 __all__ = ["QPResult", "QPSolver", "OSQPSolver", "PIQPSolver", "DAQPSolver", "make_solver",
            "SparsePattern", "OSQP_DEFAULTS", "PIQP_DEFAULTS", "DAQP_DEFAULTS", "CondensedQP",
@@ -90,7 +92,7 @@ class _RowGroup:
     soft: bool
 
 
-class CondensedQP:
+class CondensedQP(YawCost, CondensedStep):
     """The cueing QP, condensed in the move-blocked accelerations, assembled once.
 
     Decision variables ``x = (U~, delta)``: the block accelerations scaled by each DOF's
@@ -177,6 +179,12 @@ class CondensedQP:
             GWs = [(g * self._Wev[:, None]).T for g in Ges]
             self._P_e_parts = [[gw @ g for g in Ges] for gw in GWs]
             self._Qs_e_parts = [[gw @ ph for ph in Phis] for gw in GWs]
+            self._P_buf, self._P_tmp = np.empty((nu, nu)), np.empty((nu, nu))
+            # Q_r's horizon sums per yaw part (reference_sums): linear in Q_r, so a
+            # relinearisation combines three (nu, 6) sums instead of summing (nu, 6 H)
+            self._Qr_parts = [2.0 * self._Q_zr_parts[k][1] for k in range(3)]
+            self._Qr_part_sums = [q.reshape(nu, H, 6).sum(axis=1) for q in self._Qr_parts]
+            self._Qr_part_decays: dict[int, tuple[Any, list[np.ndarray]]] = {}
         P_e, Qs_e, Q_z, Q_r = self._perception_terms(lifted.Phi_e, lifted.Gam_e)
         P = np.zeros((nu, nu))
         self.Q_s = np.zeros((nu, ns))
@@ -361,6 +369,8 @@ class CondensedQP:
             [2.0 * soft_w, self.fc.p_diag if self.fc is not None else []]))
         self.Q_s, self.Q_z, self.Q_r, self.Q_a = (2.0 * self.Q_s, 2.0 * self.Q_z,
                                                   2.0 * self.Q_r, 2.0 * self.Q_a)
+        #: whether Q_r is the yaw linearisation's (its sums then come from the parts')
+        self._Qr_yaw = self.lifted.yaw_parts is not None
         # upper triangle of the input block and the slack diagonal: the structure P keeps when
         # the yaw linearisation moves (OSQP's Px updates need a fixed pattern)
         self.P_mask = np.zeros((n, n), dtype=bool)
@@ -387,309 +397,6 @@ class CondensedQP:
                                       ).reshape(-1, nu)
         self._Phi_pred = np.concatenate([self._Phi_p_pts, self._Phi_x_pts, self._Phi_v_pts]
                                         ).reshape(-1, 2 * nd)
-
-    # ------------------------------------------------------------------ yaw linearisation
-    def _linear_terms(self, Ge_raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``Q_z``, ``Q_r`` (before the factor 2) of a lifted ``Gam_e``: linear in it."""
-        Ge_w = (Ge_raw.reshape(self.H * 6, self.nu) * self.sa * self._Wev[:, None]).T
-        return Ge_w @ self._Psi, -(Ge_w @ self._Xi)
-
-    def _perception_terms(self, Phi_e: np.ndarray, Gam_e: np.ndarray
-                          ) -> tuple[np.ndarray, ...]:
-        """``P_e, Q_s_e, Q_z, Q_r`` (before the factor 2) of the perceived-error cost for the
-        lifted outputs ``Phi_e``, ``Gam_e``; ``Q_z``, ``Q_r`` from the precomputed yaw parts
-        when there are some (a product with the (6H, 6H) ``Xi`` is too slow for a step)."""
-        H, nu = self.H, self.nu
-        Ge = Gam_e.reshape(H * 6, nu) * self.sa
-        Ge_w = (Ge * self._Wev[:, None]).T  # (nu, 6H)
-        P_e = Ge_w @ Ge
-        Qs_e = Ge_w @ Phi_e.reshape(H * 6, self.ns)
-        if self.lifted.yaw_parts is None:
-            Q_z, Q_r = Ge_w @ self._Psi, -(Ge_w @ self._Xi)
-        else:
-            Q_z, Q_r = at_yaw(tuple(self._Q_zr_parts), self.yaw)
-        return P_e, Qs_e, Q_z, Q_r
-
-    @property
-    def yaw_dependent(self) -> bool:
-        """Whether :meth:`set_yaw` can change the problem."""
-        return self.lifted.yaw_parts is not None
-
-    def set_yaw(self, yaw: float) -> None:
-        """Relinearise the perceived-error cost about a platform yaw.
-
-        ``P`` (on :attr:`P_mask`), ``Q_s``, ``Q_z`` and ``Q_r`` change, the constraints do not
-        (they are on the DOF coordinates). A no-op on a model without yaw dependence.
-
-        Parameters
-        ----------
-        yaw : float
-            The platform's yaw, rad.
-        """
-        if not self.yaw_dependent:
-            return
-        self.yaw = float(yaw)
-        w = (1.0, math.cos(self.yaw), math.sin(self.yaw))
-        P_e = sum(w[i] * w[j] * self._P_e_parts[i][j] for i in range(3) for j in range(3))
-        Qs_e = sum(w[i] * w[j] * self._Qs_e_parts[i][j] for i in range(3) for j in range(3))
-        Q_z, Q_r = at_yaw(tuple(self._Q_zr_parts), self.yaw)
-        nu = self.nu
-        P = self._P_rest + 0.5 * (P_e + P_e.T)
-        self.P[:nu, :nu] = 2.0 * P
-        self.Q_s = 2.0 * (self._Qs_rest + Qs_e)
-        self.Q_z, self.Q_r = 2.0 * Q_z, 2.0 * Q_r
-        self._ref_sums = {}
-
-    def reference_sums(self, decay: np.ndarray | None = None
-                       ) -> tuple[np.ndarray, np.ndarray | None]:
-        """``Q_r`` summed over the horizon, and weighted by ``decay`` and summed.
-
-        ``Q_r r`` of a reference that is one deviation held (``r_i = c``) is ``S c``, of a
-        decaying one (``r_i = decay_i * c``) ``D c``: a step then costs a (nu, 6) product
-        instead of the (nu, 6 H) one. Kept until :meth:`set_yaw` changes ``Q_r``.
-
-        Parameters
-        ----------
-        decay : ndarray, shape (H, 6), optional
-            Per-sample weights of a decaying reference.
-
-        Returns
-        -------
-        S : ndarray, shape (nu, 6)
-            ``Q_r`` summed over the horizon.
-        D : ndarray, shape (nu, 6) or None
-            ``Q_r`` weighted by ``decay`` and summed; None without ``decay``.
-        """
-        cache = self._ref_sums
-        key = None if decay is None else id(decay)
-        hit = cache.get(key)
-        if hit is None or hit[0] is not decay:
-            Qr3 = self.Q_r.reshape(self.nu, self.H, 6)
-            S = Qr3.sum(axis=1)
-            D = None if decay is None else np.einsum("nhc,hc->nc", Qr3, decay)
-            hit = cache[key] = (decay, S, D)
-        return hit[1], hit[2]
-
-    # ------------------------------------------------------------------ per step
-    def linear_cost(self, s0: np.ndarray, dz: np.ndarray, r: np.ndarray | None,
-                    a_prev: np.ndarray, qr: np.ndarray | None = None) -> np.ndarray:
-        """The linear cost ``q`` of a step.
-
-        Parameters
-        ----------
-        s0 : ndarray, shape (2 nd,)
-            The initial platform state: DOF positions (m, rad), then velocities.
-        dz : ndarray, shape (nz,)
-            The perception-state difference, simulator minus vehicle.
-        r : ndarray, shape (H * 6,) or None
-            The predicted reference deviation from rest over the horizon, row by row; not
-            read when ``qr`` is given.
-        a_prev : ndarray, shape (nd,)
-            The achieved DOF acceleration (m/s^2, rad/s^2), for the jerk term.
-        qr : ndarray, shape (nu,), optional
-            ``Q_r r`` when the caller has it already (:meth:`reference_sums`).
-
-        Returns
-        -------
-        ndarray, shape (n,)
-        """
-        q = np.zeros(self.n)
-        if qr is None:
-            qr = self.Q_r @ r
-        q[:self.nu] = self.Q_s @ s0 + self.Q_z @ dz + qr + self.Q_a @ a_prev
-        if self.fc is not None:
-            q[self.nu + self.n_soft:] = self.fc.q
-        return q
-
-    def false_cue_bounds(self, s0: np.ndarray, z_sim: np.ndarray, z_veh: np.ndarray,
-                         r: np.ndarray, l: np.ndarray, u: np.ndarray) -> None:
-        """Set the false-cue hinge rows of ``l``, ``u`` in place (a no-op without the hinge).
-
-        Parameters
-        ----------
-        s0 : ndarray, shape (2 nd,)
-            The initial platform state (DOF positions, then velocities).
-        z_sim, z_veh : ndarray, shape (nz,)
-            The simulator's and the vehicle's perception states.
-        r : ndarray, shape (H * 6,)
-            The predicted reference deviation from rest over the horizon.
-        l, u : ndarray, shape (m,)
-            The rows' bounds, changed in place.
-        """
-        if self.fc is None:
-            return
-        hi, lo = self.fc.bounds(s0, z_sim, z_veh, r)
-        u[self.groups["false_cue_hi"].start:self.groups["false_cue_hi"].stop] = hi
-        l[self.groups["false_cue_lo"].start:self.groups["false_cue_lo"].stop] = lo
-
-    def bounds(self, s0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The bounds of the fixed rows (the actuator rows are set by :meth:`actuator_rows`).
-
-        Parameters
-        ----------
-        s0 : ndarray, shape (2 nd,)
-            The initial platform state (DOF positions, then velocities).
-
-        Returns
-        -------
-        (ndarray, ndarray)
-            ``l, u``, shape (m,), in row units (the rows are scaled to their limits).
-        """
-        off = self.F @ s0
-        return self.L0 - off, self.U0 - off
-
-    def actuator_rows(self, s0: np.ndarray, p_bar: np.ndarray, lengths: np.ndarray,
-                      jac: np.ndarray | None, A: np.ndarray | None, l: np.ndarray,
-                      u: np.ndarray, jac_speed: np.ndarray | None = None,
-                      v_bar: np.ndarray | None = None) -> None:
-        """Fill the actuator rows of ``l``, ``u`` (and of ``A`` when ``jac`` is given) in place.
-
-        Lengths: the leg lengths at the braking look-ahead poses of the constraint points are
-        linearised about the predicted look-ahead poses ``p_bar`` (npt, nd): ``l(p) = lengths
-        + J (p - p_bar)`` with the exact ``lengths`` (npt, na) there and the Jacobians ``J``
-        (npt, na, nd). A new ``jac`` rewrites the rows of ``A`` (a refactorisation in OSQP);
-        with ``jac=None`` the last Jacobians are kept and only the bounds move (the exact
-        lengths at the new prediction with the previous slope).
-
-        Speeds: ``J_v v`` at the points, with ``J_v`` the Jacobians at the predicted poses
-        themselves (not the look-ahead ones: the safety layer checks the speed where the legs
-        are). ``jac_speed`` (npt, na, nd) is given every step, with the predicted DOF
-        velocities ``v_bar`` (npt, nd): when ``jac`` is given too it becomes the rows' slope;
-        otherwise the kept slope ``J_v`` is corrected to be exact at the prediction, ``J_v v +
-        (jac_speed - J_v) v_bar``, so a stale slope errs only by ``(jac_speed - J_v)(v -
-        v_bar)``. Without ``jac_speed`` the length Jacobians serve for the speeds too.
-
-        Parameters
-        ----------
-        s0 : ndarray, shape (2 nd,)
-            The initial platform state (DOF positions, then velocities).
-        p_bar : ndarray, shape (npt, nd)
-            The predicted look-ahead poses the lengths are linearised about.
-        lengths : ndarray, shape (npt, na)
-            The exact leg lengths there, m.
-        jac : ndarray, shape (npt, na, nd), or None
-            The leg Jacobians there (None: keep the last slopes).
-        A : ndarray, shape (m, n), or None
-            The constraint matrix whose actuator rows are rewritten when ``jac`` is given.
-        l, u : ndarray, shape (m,)
-            The rows' bounds, changed in place.
-        jac_speed : ndarray, shape (npt, na, nd), optional
-            The leg Jacobians at the predicted poses, for the speed rows.
-        v_bar : ndarray, shape (npt, nd), optional
-            The predicted DOF velocities, with ``jac_speed``.
-        """
-        if not self.na:
-            return
-        gl, gv = self.groups["actuator_length"], self.groups["actuator_speed"]
-        if jac is not None:
-            self._jac = jac.copy()
-            self._jac_v = (jac if jac_speed is None else jac_speed).copy()
-            assert A is not None
-            Jl = jac / self.len_half[None, :, None]
-            A[gl.start:gl.stop, :self.nu] = np.einsum("kad,kdn->kan", Jl,
-                                                      self._Gp_pts).reshape(-1, self.nu)
-            Jv = self._jac_v / self.spd[None, :, None]
-            A[gv.start:gv.stop, :self.nu] = np.einsum("kad,kdn->kan", Jv,
-                                                      self._Gv_pts).reshape(-1, self.nu)
-        J = self._jac
-        pp = self._Phi_p_pts @ s0
-        base = lengths + np.einsum("kad,kd->ka", J, pp - p_bar)
-        l[gl.start:gl.stop] = ((self.len_lo - base) / self.len_half).ravel()
-        u[gl.start:gl.stop] = ((self.len_hi - base) / self.len_half).ravel()
-        Jv = self._jac_v
-        vv = self._Phi_v_pts @ s0
-        speed = np.einsum("kad,kd->ka", Jv, vv)
-        if jac_speed is not None and v_bar is not None:  # (a zero correction on a new slope)
-            speed = speed + np.einsum("kad,kd->ka", jac_speed - Jv, v_bar)
-        sv = (speed / self.spd).ravel()
-        l[gv.start:gv.stop] = -1.0 - sv
-        u[gv.start:gv.stop] = 1.0 - sv
-
-    def predicted(self, s0: np.ndarray, x: np.ndarray
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`predicted_poses`, :meth:`predicted_positions` and
-        :meth:`predicted_velocities` of a solution, in one product.
-
-        Parameters
-        ----------
-        s0 : ndarray, shape (2 nd,)
-            The initial platform state (DOF positions, then velocities).
-        x : ndarray, shape (n,)
-            A solution of the QP.
-
-        Returns
-        -------
-        (ndarray, ndarray, ndarray)
-            Each (npt, nd), SI.
-        """
-        y = self._Phi_pred @ s0 + self._G_pred @ x[:self.nu]
-        pd, px, vd = y.reshape(3, self.points.size, self.nd)
-        return pd, px, vd
-
-    def predicted_positions(self, s0: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """DOF poses at the constraint points (without the braking look-ahead of
-        :meth:`predicted_poses`).
-
-        Parameters
-        ----------
-        s0 : ndarray, shape (2 nd,)
-            The initial platform state.
-        x : ndarray, shape (n,)
-            A solution of the QP.
-
-        Returns
-        -------
-        ndarray, shape (npt, nd)
-        """
-        return self.predicted(s0, x)[1]
-
-    def predicted_velocities(self, s0: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """DOF velocities at the constraint points.
-
-        Parameters
-        ----------
-        s0 : ndarray, shape (2 nd,)
-            The initial platform state.
-        x : ndarray, shape (n,)
-            A solution of the QP.
-
-        Returns
-        -------
-        ndarray, shape (npt, nd)
-        """
-        return self.predicted(s0, x)[2]
-
-    def predicted_poses(self, s0: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """DOF poses at the constraint points at the braking look-ahead (the leg-length rows'
-        poses).
-
-        Parameters
-        ----------
-        s0 : ndarray, shape (2 nd,)
-            The initial platform state.
-        x : ndarray, shape (n,)
-            A solution of the QP.
-
-        Returns
-        -------
-        ndarray, shape (npt, nd)
-        """
-        return self.predicted(s0, x)[0]
-
-    def accelerations(self, x: np.ndarray) -> np.ndarray:
-        """The block accelerations of a solution.
-
-        Parameters
-        ----------
-        x : ndarray, shape (n,)
-            A solution of the QP.
-
-        Returns
-        -------
-        ndarray, shape (nb, nd)
-            m/s^2, rad/s^2.
-        """
-        return (x[:self.nu] * self.sa).reshape(self.nb, self.nd)
 
 
 def perceived_discount(decay_time: Any, H: int, dt: float) -> np.ndarray:

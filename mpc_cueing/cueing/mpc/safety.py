@@ -54,6 +54,65 @@ class MotionSafety:
             self._half_inv_amax = np.where(np.isfinite(self.amax) & (self.amax > 0),
                                            0.5 / self.amax, 0.0)
         self._omega_w = 2 * math.pi * float(washout_frequency)
+        # the fast path of admissible: all six DOFs (the command's pose is the braking
+        # start) and a platform that bounds its legs' motion along a segment
+        self._bound = (getattr(platform, "length_change_bound", None)
+                       if np.array_equal(dofs, np.arange(6)) else None)
+        self._act = act = platform.actuator_limits
+        self._own_actuators_ok = type(platform).actuators_ok is Platform.actuators_ok
+        if act is not None:
+            tol = 1e-12  # (Platform.actuators_ok's default)
+            self._len_lo, self._len_hi = act.min_length, act.max_length
+            self._len_lo_tol, self._len_hi_tol = act.min_length - tol, act.max_length + tol
+            self._chord_max = act.max_velocity * dt + tol
+            self._act_braking = bool(np.any(np.isfinite(act.max_acceleration)))
+            self._tol_dt = tol / dt
+        self._lim_lo = lim.position[:, 0]
+        self._lim_hi = lim.position[:, 1]
+
+    def _actuators_ok(self, lengths: np.ndarray, previous: np.ndarray) -> bool:
+        """:meth:`Platform.actuators_ok` with ``braking=True`` and its default tolerance,
+        with the bounds formed once and both braking directions in one pass."""
+        ok = bool((lengths >= self._len_lo_tol).all() and (lengths <= self._len_hi_tol).all()
+                  and (np.abs(lengths - previous) <= self._chord_max).all())
+        if ok and self._act_braking:
+            speed = (lengths - previous) / self.dt
+            dist = np.stack([self._len_hi - previous, previous - self._len_lo])
+            np.maximum(dist, 0.0, out=dist)
+            dt = self.dt
+            v = 2.0 * dist / (dt + np.sqrt(dt * dt + 2.0 * dist / self._act.max_acceleration))
+            if not np.isfinite(v).all():
+                v = np.where(np.isinf(dist), np.inf, v)
+            v *= 1.0 - 1e-12
+            ok = bool((speed <= v[0] + self._tol_dt).all()
+                      and (-speed <= v[1] + self._tol_dt).all())
+        return ok
+
+    #: Allowance (m) on the leg lengths of the fast stopping test for the rounding of the
+    #: kinematics: far above it, far below any stroke.
+    FAST_MARGIN = 1e-9
+
+    def _surely_stoppable(self, cmd: PlatformCommand, length: np.ndarray) -> bool:
+        """A conservative :meth:`stoppable` without the braking poses' kinematics: True only
+        when the exact test passes too. The braking poses lie on the segment from the
+        command's pose ``p`` to ``p + v T / 2`` (:meth:`braking_poses`), so the DOF limits hold
+        at all of them when they hold at both ends, and every leg stays within the platform's
+        bound of its length change along the segment of its length ``length`` at ``p``."""
+        if self._bound is None or cmd.velocity is None:
+            return False
+        v = cmd.velocity
+        p = cmd.pose
+        T = self.stop_time(v, self.amax)
+        step = v * (0.5 * T * (1.0 + 1e-12))
+        end = p + step
+        lo, hi = self._lim_lo, self._lim_hi
+        if not (bool((p >= lo).all()) and bool((p <= hi).all())
+                and bool((end >= lo).all()) and bool((end <= hi).all())):
+            return False
+        if self._act is None:
+            return True
+        d = self._bound(step) + self.FAST_MARGIN
+        return bool((length - d >= self._len_lo).all() and (length + d <= self._len_hi).all())
 
     def admissible(self, cmd: PlatformCommand, state: PlatformState) -> bool:
         """Whether ``cmd`` may be applied from ``state``: the safety projection leaves it
@@ -72,13 +131,20 @@ class MotionSafety:
         -------
         bool
         """
-        brake = self.braking_poses(cmd)
-        lengths = None
-        if self.platform.actuator_limits is not None:
+        if self._act is None:
+            return self.check(cmd, state) and self.stoppable(cmd)
+        if self._bound is None:
+            brake = self.braking_poses(cmd)
             lengths = np.atleast_2d(self.platform.inverse_kinematics(
                 np.vstack([state.pose, cmd.pose, brake])))
-        return (self.check(cmd, state, None if lengths is None else lengths[:2])
-                and self.stoppable(cmd, brake, None if lengths is None else lengths[2:]))
+            return self.check(cmd, state, lengths[:2]) and self.stoppable(cmd, brake,
+                                                                           lengths[2:])
+        # the start and the command first; the braking poses' kinematics only when the
+        # conservative test of their segment cannot decide (near a stroke end)
+        lengths = self.platform.inverse_kinematics(np.stack([state.pose, cmd.pose]))
+        if not self.check(cmd, state, lengths):
+            return False
+        return self._surely_stoppable(cmd, lengths[1]) or self.stoppable(cmd)
 
     def check(self, cmd: PlatformCommand, state: PlatformState,
               lengths: np.ndarray | None = None) -> bool:
@@ -110,10 +176,11 @@ class MotionSafety:
             p0 = state.pose[dofs]
             room = np.where(v > 0, hi - p0, p0 - lo)
             ok = bool(np.all((np.abs(v) <= self._vmax) & (brake <= room + 1e-12)))
-        if ok and self.platform.actuator_limits is not None:
+        if ok and self._act is not None:
             if lengths is None:
                 lengths = self.platform.inverse_kinematics(np.vstack([state.pose, cmd.pose]))
-            ok = self.platform.actuators_ok(lengths[1], lengths[0], self.dt, braking=True)
+            ok = (self._actuators_ok(lengths[1], lengths[0]) if self._own_actuators_ok else
+                  self.platform.actuators_ok(lengths[1], lengths[0], self.dt, braking=True))
         if ok:
             return True
         safe, clamps = self.platform.project(cmd, state, self.dt)

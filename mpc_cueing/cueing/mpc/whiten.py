@@ -68,6 +68,13 @@ def _causal_mask(A_mask: np.ndarray, n_u: int) -> np.ndarray:
     return mask
 
 
+def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
+    """``idx`` (ascending) as a slice when it is a contiguous range, else as it is."""
+    if idx[-1] - idx[0] + 1 == idx.size:
+        return slice(int(idx[0]), int(idx[-1]) + 1)
+    return idx
+
+
 class WhitenedSolver(QPSolver):
     """A :class:`~mpc_cueing.cueing.mpc.qp.QPSolver` that solves the problem in whitened
     inputs ``v`` (``x[:n_u] = T v``) with another solver, and speaks the original variables
@@ -95,11 +102,14 @@ class WhitenedSolver(QPSolver):
             raise ValueError("whitening: P couples the whitened inputs to the other variables")
         self.T = lower_whitening(P[:n_u, :n_u])
         self._Tt = np.ascontiguousarray(self.T.T)
+        old = getattr(self, "_Pw", None)
+        if old is not None and np.array_equal(old[n_u:], P[n_u:]):
+            return  # (the whitened P is the same: only the input block moved)
         Pw = P.copy()
         Pw[:n_u, :n_u] = np.eye(n_u)
         self._Pw = Pw
 
-    def _A_white(self, A: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+    def _A_white(self, A: np.ndarray, rows: np.ndarray | slice | None = None) -> np.ndarray:
         """``A`` with its input columns times ``T`` (all rows, or only ``rows`` refreshed)."""
         n_u = self.n_u
         if rows is None:
@@ -190,15 +200,16 @@ class WhitenedSolver(QPSolver):
         elif A is not None:
             A = np.asarray(A, dtype=float)
             changed = np.flatnonzero(np.any(A != self._A, axis=1))
-            self._A[changed] = A[changed]
             if changed.size:
-                Aw = self._Aw = self._A_white(self._A, changed)
+                rows = _as_slice(changed)  # (the actuator rows: a range, so views)
+                self._A[rows] = A[rows]
+                Aw = self._Aw = self._A_white(self._A, rows)
         if q is not None:
             if q is not self._q:
                 np.copyto(self._q, q)
             self._q_white(self._q)
         P_inner = None
-        if P is not None and not np.array_equal(self._Pw_sent, self._Pw):
+        if P is not None and self._Pw_sent is not self._Pw:
             P_inner = self._Pw_sent = self._Pw  # (the slack block changed)
         self.inner.update(q=None if q is None else self._qw, l=l, u=u, A=Aw, P=P_inner)
         if (P is not None and self._last_v is not None

@@ -1,0 +1,92 @@
+"""The MPC's fast admissibility test against the exact one it short-cuts: the conservative
+test of the braking segment (:meth:`MotionSafety._surely_stoppable`) never passes a move the
+exact test (the braking poses' leg kinematics, :meth:`MotionSafety.stoppable`) rejects, and
+:meth:`MotionSafety.admissible` decides as ``check and stoppable`` do."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mpc_cueing.cueing.mpc.safety import MotionSafety
+from mpc_cueing.platforms import load_platform
+from mpc_cueing.platforms.base import PlatformCommand, PlatformState
+
+
+@pytest.fixture(scope="module")
+def hexapod_safety():
+    platform = load_platform("hexapod")
+    return platform, MotionSafety(platform, 0.01, np.arange(6), 0.2)
+
+
+unit = st.floats(-1.0, 1.0, allow_nan=False)
+vec6 = st.lists(unit, min_size=6, max_size=6).map(np.array)
+
+
+def _move(platform, pose_frac, vel_frac, acc_frac, dt=0.01):
+    lim = platform.limits
+    # poses up to the DOF limits (single-DOF extremes are far outside the strokes together),
+    # velocities up to twice their limit: many moves near and beyond a stroke end
+    pose = pose_frac * lim.position[:, 1]
+    vel = 2.0 * vel_frac * lim.velocity
+    acc = acc_frac * lim.acceleration
+    state = PlatformState(pose, vel, np.zeros(6), platform.inverse_kinematics(pose))
+    p1 = pose + vel * dt + 0.5 * dt * dt * acc
+    return state, PlatformCommand(p1, vel + acc * dt, acc)
+
+
+@settings(max_examples=300, deadline=None)
+@given(pose=vec6, vel=vec6, acc=vec6, scale=st.sampled_from([0.05, 0.3, 0.6, 1.0]))
+def test_fast_stopping_test_is_conservative(hexapod_safety, pose, vel, acc, scale):
+    platform, safety = hexapod_safety
+    state, cmd = _move(platform, scale * pose, scale * vel, acc)
+    length = platform.inverse_kinematics(cmd.pose)
+    if safety._surely_stoppable(cmd, length):
+        assert safety.stoppable(cmd)
+
+
+@settings(max_examples=300, deadline=None)
+@given(pose=vec6, vel=vec6, acc=vec6, scale=st.sampled_from([0.05, 0.3, 0.6, 1.0]))
+def test_admissible_is_check_and_stoppable(hexapod_safety, pose, vel, acc, scale):
+    platform, safety = hexapod_safety
+    state, cmd = _move(platform, scale * pose, scale * vel, acc)
+    assert safety.admissible(cmd, state) == (safety.check(cmd, state)
+                                             and safety.stoppable(cmd))
+
+
+def test_fast_test_decides_most_moves_inside_the_workspace(hexapod_safety):
+    # the point of the fast test: a move well inside the strokes needs no braking kinematics
+    platform, safety = hexapod_safety
+    rng = np.random.default_rng(0)
+    passed = 0
+    for _ in range(200):
+        state, cmd = _move(platform, 0.2 * rng.uniform(-1, 1, 6), 0.2 * rng.uniform(-1, 1, 6),
+                           rng.uniform(-1, 1, 6))
+        passed += safety._surely_stoppable(cmd, platform.inverse_kinematics(cmd.pose))
+    assert passed >= 150
+
+
+def test_leg_bound_holds_along_segments():
+    # the bound against the kinematics at many points of random segments
+    platform = load_platform("hexapod")
+    rng = np.random.default_rng(1)
+    lim = platform.limits.position
+    for _ in range(200):
+        p = rng.uniform(0.5 * lim[:, 0], 0.5 * lim[:, 1])
+        step = rng.normal(0.0, 0.1, 6)
+        s = np.linspace(0.0, 1.0, 21)
+        lengths = platform.inverse_kinematics(p[None, :] + s[:, None] * step[None, :])
+        moved = np.abs(lengths - lengths[0]).max(axis=0)
+        assert np.all(moved <= platform.length_change_bound(step) + 1e-12)
+
+
+@settings(max_examples=300, deadline=None)
+@given(prev=st.lists(st.floats(1.1, 1.85), min_size=6, max_size=6).map(np.array),
+       move=st.lists(st.floats(-0.01, 0.01), min_size=6, max_size=6).map(np.array))
+def test_actuator_check_is_the_platforms(hexapod_safety, prev, move):
+    platform, safety = hexapod_safety
+    lengths = prev + move
+    assert safety._actuators_ok(lengths, prev) == platform.actuators_ok(lengths, prev, 0.01,
+                                                                        braking=True)
