@@ -34,16 +34,25 @@ The braking acceleration is a function of the velocity alone, so the braking fro
 leads to is the rest of the braking from the current state: a viable state always has a viable
 successor (the braking step), and from a viable start (neutral at rest) every limit holds at
 every sample whatever the commands. A state that is not viable (one given from outside) brakes.
+
+The tracking is :mod:`~mpc_cueing.platforms.tracking`, the braking
+:mod:`~mpc_cueing.platforms.braking`; their names are re-exported here.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
+from .braking import braking_acceleration, braking_limits, braking_samples
+from .tracking import (
+    TRACKING_BANDWIDTH,
+    approach_acceleration,
+    integrate,
+    tracking_acceleration,
+    tracking_gains,
+)
 from .types import PlatformInterface
 
 __all__ = ["TRACKING_BANDWIDTH", "tracking_gains", "tracking_acceleration", "random_steps",
@@ -51,225 +60,12 @@ __all__ = ["TRACKING_BANDWIDTH", "tracking_gains", "tracking_acceleration", "ran
            "braking_samples", "safe_acceleration", "integrate",
            "SafetyResult"]
 
-#: Natural frequency (rad/s) of the tracking error's critically damped double pole: stiff
-#: enough that a consistent command's small rounding errors and an inconsistent one's velocity
-#: steps are absorbed within a few control steps, soft enough that a velocity step does not
-#: become a spike of acceleration (an acceleration the head feels).
-TRACKING_BANDWIDTH = 30.0
-
 #: Relative slack of the speed and acceleration comparisons: braking at a limit is at the
 #: limit to rounding (``Platform.check`` allows more).
 _REL = 1e-9
 
 #: Bisection steps of the search toward braking (a relative 2^-9 of the segment).
 _BISECTIONS = 9
-
-
-@lru_cache(maxsize=64)
-def tracking_gains(dt: float, omega: float = TRACKING_BANDWIDTH) -> tuple[float, float]:
-    """Gains ``(k_p, k_v)`` (1/s^2, 1/s) of the tracking correction
-    ``delta_a = k_p e_p + k_v e_v`` on the end-of-step errors ``(e_p, e_v)`` left by the
-    feed-forward, placing both poles of the error dynamics ``e+ = (A - B K A) e`` of the exact
-    double integrator at ``exp(-omega dt)`` (Ackermann's formula)."""
-    a = np.array([[1.0, dt], [0.0, 1.0]])
-    b = np.array([0.5 * dt * dt, dt])
-    r = math.exp(-omega * dt)
-    phi = a @ a - 2.0 * r * a + r * r * np.eye(2)
-    ctrb = np.column_stack([b, a @ b])
-    k_state = np.linalg.solve(ctrb.T, np.array([0.0, 1.0])) @ phi  # K' = [0 1] C^-1 phi(A)
-    k = k_state @ np.linalg.inv(a)
-    return float(k[0]), float(k[1])
-
-
-def approach_acceleration(p0: np.ndarray, v0: np.ndarray, pose: np.ndarray,
-                          amax: np.ndarray, dt: float,
-                          omega: float = TRACKING_BANDWIDTH) -> np.ndarray:
-    """The acceleration (6,) of a pose-only command, read as "go there and stop": per DOF,
-    the velocity toward the pose is the smaller of ``omega |e| / 2`` (a first-order approach
-    near it) and ``sqrt(1.6 amax |e|)`` (braking at 80 % of the acceleration limit far from
-    it), reached within a step as far as the acceleration limit allows. A far target is then
-    approached at the speed the limits allow and reached without overshoot.
-
-    Parameters
-    ----------
-    p0, v0 : ndarray, shape (6,) or (B, 6)
-        Pose and velocity now, m and rad and their rates.
-    pose : ndarray, shape (6,) or (B, 6)
-        The commanded pose.
-    amax : ndarray, shape (6,)
-        Acceleration limits, m/s^2 or rad/s^2.
-    dt : float
-        Step, s.
-    omega : float
-        Bandwidth of the approach near the pose, rad/s.
-    """
-    e = pose - p0
-    dist = np.abs(e)
-    with np.errstate(invalid="ignore"):
-        v_brake = np.where(np.isfinite(amax), np.sqrt(1.6 * amax * dist), np.inf)
-    v_des = np.sign(e) * np.minimum(0.5 * omega * dist, v_brake)
-    return np.clip((v_des - v0) / dt, -amax, amax)
-
-
-def tracking_acceleration(p0: np.ndarray, v0: np.ndarray, pose: np.ndarray,
-                          velocity: np.ndarray | None, acceleration: np.ndarray | None,
-                          dt: float, amax: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
-    """The acceleration (6,) that tracks a command from the state ``(p0, v0)``.
-
-    Parameters
-    ----------
-    p0, v0 : ndarray (6,)
-        The state at the start of the step (pose relative to neutral and its rate).
-    pose, velocity, acceleration : ndarray (6,)
-        The command: pose and velocity at the end of the step, acceleration over it. Without
-        a velocity the pose is approached and held (:func:`approach_acceleration`); a missing
-        acceleration is the change of velocity ``(velocity - v0) / dt``.
-    dt : float
-        Step, s.
-    amax : ndarray (6,), optional
-        Acceleration limits for the approach of a pose-only command (default: none).
-
-    Returns
-    -------
-    ndarray (6,)
-        Feed-forward plus the critically damped correction (:func:`tracking_gains`).
-    bool
-        Whether the command was consistent: its acceleration integrated from the state reaches
-        its pose and velocity (to rounding), so that it passes unchanged.
-    """
-    if velocity is None:
-        lim = np.full(6, np.inf) if amax is None else amax
-        return approach_acceleration(p0, v0, pose, lim, dt), False
-    vel = velocity
-    acc = (vel - v0) / dt if acceleration is None else acceleration
-    e_p = pose - (p0 + v0 * dt + 0.5 * dt * dt * acc)
-    e_v = vel - (v0 + dt * acc)
-    scale_p = 1e-10 * (1.0 + np.abs(pose))
-    scale_v = 1e-10 * (1.0 + np.abs(vel)) + 1e-12 / dt
-    if np.all(np.abs(e_p) <= scale_p) and np.all(np.abs(e_v) <= scale_v):
-        return np.array(acc, dtype=float), True
-    kp, kv = tracking_gains(float(dt))
-    return acc + kp * e_p + kv * e_v, False
-
-
-def integrate(p0: np.ndarray, v0: np.ndarray, a: np.ndarray,
-              dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Pose and velocity after one step of constant acceleration ``a`` (exact).
-
-    Parameters
-    ----------
-    p0, v0 : ndarray, shape (..., 6)
-        Pose and velocity at the start, m and rad and their rates.
-    a : ndarray, shape (..., 6)
-        Acceleration over the step, m/s^2 and rad/s^2.
-    dt : float
-        Step, s.
-    """
-    return p0 + v0 * dt + (0.5 * dt * dt) * a, v0 + a * dt
-
-
-def _stop_time(v: np.ndarray, amax: np.ndarray) -> float:
-    """Time (s) the slowest DOF needs to stop at its acceleration limit from ``v``."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(np.isfinite(amax) & (amax > 0), np.abs(v) / amax, 0.0)
-    return float(t.max(initial=0.0))
-
-
-def braking_limits(platform: PlatformInterface) -> np.ndarray:
-    """Per-DOF deceleration limits (6,) of the braking along the path: the acceleration
-    limits, scaled down where the actuators' acceleration limits are smaller than what the
-    DOFs at their limits ask of them (at neutral): for each actuator ``i``,
-    ``s_i = min(1, amax_act_i / sum_j |J_ij| amax_j)``, and DOF ``j`` brakes at
-    ``amax_j min_i s_i`` over the actuators it moves. Braking within these keeps every
-    actuator's ``J a`` term within its limit at neutral (the viability check verifies the
-    rest).
-
-    Parameters
-    ----------
-    platform : Platform
-        Its DOF and actuator acceleration limits and its Jacobian at neutral.
-    """
-    cached = getattr(platform, "_braking_limits", None)
-    if cached is not None:
-        return cached
-    amax = np.array(platform.limits.acceleration, dtype=float)
-    act = platform.actuator_limits
-    out = amax.copy()
-    if act is not None and np.any(np.isfinite(act.max_acceleration)):
-        jac = np.abs(np.asarray(platform.jacobian(np.zeros(6)), dtype=float))
-        fin = np.where(np.isfinite(amax), amax, 0.0)
-        need = jac @ fin
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = np.where(need > 0, np.minimum(1.0, act.max_acceleration / need), 1.0)
-        for j in range(6):
-            touch = jac[:, j] > 1e-12
-            if touch.any() and np.isfinite(amax[j]):
-                out[j] = amax[j] * float(s[touch].min())
-    out.setflags(write=False)
-    try:
-        object.__setattr__(platform, "_braking_limits", out)
-    except AttributeError:
-        pass
-    return out
-
-
-def braking_acceleration(v: np.ndarray, amax: np.ndarray, dt: float) -> np.ndarray:
-    """Braking along the path: ``-v / max(T, dt)`` with ``T`` the slowest DOF's stopping
-    time. Every DOF's deceleration is within its limit, the path is a straight line in pose
-    space, and the braking from the state it leads to continues it.
-
-    Parameters
-    ----------
-    v : ndarray, shape (..., 6)
-        Velocity now, m/s and rad/s.
-    amax : ndarray, shape (6,)
-        Deceleration limits (:func:`braking_limits`).
-    dt : float
-        Step, s.
-    """
-    return -v / max(_stop_time(v, amax), dt)
-
-
-def braking_samples(p: np.ndarray, v: np.ndarray, amax: np.ndarray,
-                    dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The samples of braking along the path (:func:`braking_acceleration` applied step after
-    step) from states ``(p, v)`` (each (B, 6)) to the stop, excluding the start: poses,
-    velocities and accelerations, each (B, M, 6), padded at rest at the stop.
-
-    While the stopping time ``T`` is at least a step the deceleration is the constant
-    ``v / T`` (``T`` shrinks by ``dt`` a step), so the samples are closed-form points of one
-    parabola; the remainder shorter than a step is one step of ``-v_m / dt``.
-
-    Parameters
-    ----------
-    p, v : ndarray, shape (B, 6)
-        The states braking starts from, m and rad and their rates.
-    amax : ndarray, shape (6,)
-        Deceleration limits (:func:`braking_limits`).
-    dt : float
-        Step, s.
-    """
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(np.isfinite(amax) & (amax > 0), np.abs(v) / amax, 0.0)
-    T = ratio.max(axis=1)
-    m = np.floor(T / dt).astype(int)
-    M = int(m.max(initial=0)) + 1
-    safe_T = np.where(T > 0, T, 1.0)[:, None]
-    ab = np.where(T[:, None] > 0, -v / safe_T, 0.0)
-    i = np.arange(1, M + 1)[None, :]
-    t = (np.minimum(i, m[:, None]) * dt)[:, :, None]  # (B, M, 1)
-    on = (i <= m[:, None])[:, :, None]
-    par_p = p[:, None, :] + t * v[:, None, :] + 0.5 * t * t * ab[:, None, :]
-    par_v = v[:, None, :] + t * ab[:, None, :]
-    tm = (m * dt)[:, None]
-    vm = v + tm * ab
-    pm = p + tm * v + 0.5 * tm * tm * ab
-    p_stop = pm + 0.5 * dt * vm
-    final = (i == m[:, None] + 1)[:, :, None]
-    poses = np.where(on, par_p, p_stop[:, None, :])
-    vels = np.where(on, par_v, 0.0)
-    accs = np.where(on, ab[:, None, :], np.where(final, (-vm / dt)[:, None, :], 0.0))
-    return poses, vels, accs
 
 
 @dataclass

@@ -1,0 +1,117 @@
+"""Braking along the path, the safety layer's way to a stop (:mod:`mpc_cueing.platforms.safety`):
+every DOF decelerates in proportion to its velocity so that all stop together, as fast as the
+slowest DOF's braking limit allows (:func:`braking_limits`, :func:`braking_acceleration`), and
+the closed-form samples of that braking to the stop (:func:`braking_samples`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .types import PlatformInterface
+
+__all__ = ["braking_limits", "braking_acceleration", "braking_samples"]
+
+
+def _stop_time(v: np.ndarray, amax: np.ndarray) -> float:
+    """Time (s) the slowest DOF needs to stop at its acceleration limit from ``v``."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(np.isfinite(amax) & (amax > 0), np.abs(v) / amax, 0.0)
+    return float(t.max(initial=0.0))
+
+
+def braking_limits(platform: PlatformInterface) -> np.ndarray:
+    """Per-DOF deceleration limits (6,) of the braking along the path: the acceleration
+    limits, scaled down where the actuators' acceleration limits are smaller than what the
+    DOFs at their limits ask of them (at neutral): for each actuator ``i``,
+    ``s_i = min(1, amax_act_i / sum_j |J_ij| amax_j)``, and DOF ``j`` brakes at
+    ``amax_j min_i s_i`` over the actuators it moves. Braking within these keeps every
+    actuator's ``J a`` term within its limit at neutral (the viability check verifies the
+    rest).
+
+    Parameters
+    ----------
+    platform : Platform
+        Its DOF and actuator acceleration limits and its Jacobian at neutral.
+    """
+    cached = getattr(platform, "_braking_limits", None)
+    if cached is not None:
+        return cached
+    amax = np.array(platform.limits.acceleration, dtype=float)
+    act = platform.actuator_limits
+    out = amax.copy()
+    if act is not None and np.any(np.isfinite(act.max_acceleration)):
+        jac = np.abs(np.asarray(platform.jacobian(np.zeros(6)), dtype=float))
+        fin = np.where(np.isfinite(amax), amax, 0.0)
+        need = jac @ fin
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.where(need > 0, np.minimum(1.0, act.max_acceleration / need), 1.0)
+        for j in range(6):
+            touch = jac[:, j] > 1e-12
+            if touch.any() and np.isfinite(amax[j]):
+                out[j] = amax[j] * float(s[touch].min())
+    out.setflags(write=False)
+    try:
+        object.__setattr__(platform, "_braking_limits", out)
+    except AttributeError:
+        pass
+    return out
+
+
+def braking_acceleration(v: np.ndarray, amax: np.ndarray, dt: float) -> np.ndarray:
+    """Braking along the path: ``-v / max(T, dt)`` with ``T`` the slowest DOF's stopping
+    time. Every DOF's deceleration is within its limit, the path is a straight line in pose
+    space, and the braking from the state it leads to continues it.
+
+    Parameters
+    ----------
+    v : ndarray, shape (..., 6)
+        Velocity now, m/s and rad/s.
+    amax : ndarray, shape (6,)
+        Deceleration limits (:func:`braking_limits`).
+    dt : float
+        Step, s.
+    """
+    return -v / max(_stop_time(v, amax), dt)
+
+
+def braking_samples(p: np.ndarray, v: np.ndarray, amax: np.ndarray,
+                    dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The samples of braking along the path (:func:`braking_acceleration` applied step after
+    step) from states ``(p, v)`` (each (B, 6)) to the stop, excluding the start: poses,
+    velocities and accelerations, each (B, M, 6), padded at rest at the stop.
+
+    While the stopping time ``T`` is at least a step the deceleration is the constant
+    ``v / T`` (``T`` shrinks by ``dt`` a step), so the samples are closed-form points of one
+    parabola; the remainder shorter than a step is one step of ``-v_m / dt``.
+
+    Parameters
+    ----------
+    p, v : ndarray, shape (B, 6)
+        The states braking starts from, m and rad and their rates.
+    amax : ndarray, shape (6,)
+        Deceleration limits (:func:`braking_limits`).
+    dt : float
+        Step, s.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(np.isfinite(amax) & (amax > 0), np.abs(v) / amax, 0.0)
+    T = ratio.max(axis=1)
+    m = np.floor(T / dt).astype(int)
+    M = int(m.max(initial=0)) + 1
+    safe_T = np.where(T > 0, T, 1.0)[:, None]
+    ab = np.where(T[:, None] > 0, -v / safe_T, 0.0)
+    i = np.arange(1, M + 1)[None, :]
+    t = (np.minimum(i, m[:, None]) * dt)[:, :, None]  # (B, M, 1)
+    on = (i <= m[:, None])[:, :, None]
+    par_p = p[:, None, :] + t * v[:, None, :] + 0.5 * t * t * ab[:, None, :]
+    par_v = v[:, None, :] + t * ab[:, None, :]
+    tm = (m * dt)[:, None]
+    vm = v + tm * ab
+    pm = p + tm * v + 0.5 * tm * tm * ab
+    p_stop = pm + 0.5 * dt * vm
+    final = (i == m[:, None] + 1)[:, :, None]
+    poses = np.where(on, par_p, p_stop[:, None, :])
+    vels = np.where(on, par_v, 0.0)
+    accs = np.where(on, ab[:, None, :], np.where(final, (-vm / dt)[:, None, :], 0.0))
+    return poses, vels, accs
