@@ -247,7 +247,7 @@ def test_bad_preview_mode_is_a_user_error(tmp_path, capsys):
 
 # ---------------------------------------------------------------------- speed bookkeeping
 def test_yardsticks_replay_the_recorded_qps(monkeypatch):
-    from mpc_cueing.bench import speed
+    from mpc_cueing.bench import speed, speed_yardsticks
     from mpc_cueing.cueing.mpc import MPCCueing
     from mpc_cueing.harness import simulate
     from mpc_cueing.perception import get_perception
@@ -266,8 +266,8 @@ def test_yardsticks_replay_the_recorded_qps(monkeypatch):
     res = simulate(alg, plat, Trajectory(t, f, np.zeros((t.size, 3))), per, preview="hold")
     assert res.violations == []
     assert len(rec.records) == 12
-    real_have = speed._have
-    monkeypatch.setattr(speed, "_have",
+    real_have = speed_yardsticks._have
+    monkeypatch.setattr(speed_yardsticks, "_have",
                         lambda pkg: "cvxpy not installed (test)" if pkg == "cvxpy"
                         else real_have(pkg))
     y = speed.run_yardsticks(alg, rec, ["osqp (replay)", "piqp", "cvxpy osqp"])
