@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import time
 import warnings
+from array import array
 from collections.abc import Mapping
 from typing import Any
 
@@ -233,9 +234,10 @@ class MPCCueing(CueingAlgorithm):
                                        "solver_failures": 0, "solver_exceptions": 0,
                                        "rejected_answers": 0, "time_limit_hits": 0}
         self.last_exception: str | None = None
-        self._iters: list[int] = []
-        self._solve_ms: list[float] = []
-        self._cpu_ms: list[float] = []
+        # the per-solve records of diagnostics(): typed arrays, no object kept per step
+        self._iters = array("l")
+        self._solve_ms = array("d")
+        self._cpu_ms = array("d")
         self.last_result: QPResult | None = None
 
     def reset(self, initial: Sample, state: PlatformState) -> None:
