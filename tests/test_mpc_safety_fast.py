@@ -90,3 +90,14 @@ def test_actuator_check_is_the_platforms(hexapod_safety, prev, move):
     lengths = prev + move
     assert safety._actuators_ok(lengths, prev) == platform.actuators_ok(lengths, prev, 0.01,
                                                                         braking=True)
+
+
+@settings(max_examples=50, deadline=None)
+@given(poses=st.lists(vec6, min_size=1, max_size=20).map(np.array))
+def test_lengths_and_jacobians_are_the_kinematics(hexapod_safety, poses):
+    # the controller's one-pass kinematics against the platform's own at the same poses
+    platform, _ = hexapod_safety
+    poses = 0.3 * poses * np.array([1, 1, 1, 0.5, 0.5, 0.5])
+    ln, jac = platform.lengths_and_jacobians(poses)
+    np.testing.assert_allclose(ln, platform.inverse_kinematics(poses), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(jac, platform.jacobian(poses), rtol=0, atol=1e-14)

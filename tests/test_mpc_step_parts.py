@@ -90,3 +90,16 @@ def test_set_yaw_is_the_cost_of_the_lifted_model_at_that_yaw(hexapod_qp, yaw):
     np.testing.assert_allclose(qp.Q_z, Qz_want, rtol=0, atol=1e-12 * np.abs(Qz_want).max())
     Qr_want = -2.0 * Ge_w @ qp._Xi
     np.testing.assert_allclose(qp.Q_r, Qr_want, rtol=0, atol=1e-12 * np.abs(Qr_want).max())
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), tol=st.sampled_from([0.0, 1e-3, 1e-2, 0.1]))
+def test_answer_check_is_the_full_product(hexapod_qp, seed, tol):
+    # the check's product on the inputs plus the slack entries against A x whole
+    alg, _ = hexapod_qp
+    rng = np.random.default_rng(seed)
+    x = rng.normal(0.0, 0.5, alg.qp.n)
+    z = alg.constraint_matrix @ x
+    l, u = z - rng.uniform(-2 * tol, tol, z.size), z + rng.uniform(-2 * tol, tol, z.size)
+    want = bool(max((l - z).max(), (z - u).max()) <= alg.ANSWER_TOL)
+    assert alg._valid_answer(x, l, u) == want

@@ -278,20 +278,31 @@ class HexapodPlatform(Platform):
             Poses relative to neutral, m and rad.
         """
         p = np.asarray(poses, dtype=float)
-        r = _rotations(p[:, 3:])
-        ct, cy, sy, st = np.cos(p[:, 4]), np.cos(p[:, 5]), np.sin(p[:, 5]), np.sin(p[:, 4])
+        N = p.shape[0]
+        # the trigonometry once for the rotations and the Euler axes (jacobian() takes it
+        # twice), and the rotational columns written out (three components, no small
+        # stacked products)
+        cp, sp = np.cos(p[:, 3]), np.sin(p[:, 3])
+        ct, st = np.cos(p[:, 4]), np.sin(p[:, 4])
+        cy, sy = np.cos(p[:, 5]), np.sin(p[:, 5])
+        r = np.empty((N, 3, 3))
+        r[:, 0, 0], r[:, 0, 1], r[:, 0, 2] = cy * ct, cy * st * sp - sy * cp, cy * st * cp + sy * sp
+        r[:, 1, 0], r[:, 1, 1], r[:, 1, 2] = sy * ct, sy * st * sp + cy * cp, sy * st * cp - cy * sp
+        r[:, 2, 0], r[:, 2, 1], r[:, 2, 2] = -st, ct * sp, ct * cp
         rp = self._plat @ r.transpose(0, 2, 1)  # (N, 6, 3): R p_i
         d = rp + (self._offset[None] + p[:, None, :3])
         ln = np.sqrt((d * d).sum(axis=-1))
-        u = d / ln[..., None]
-        cross = rp[..., _I1] * u[..., _I2] - rp[..., _I2] * u[..., _I1]
-        axes = np.zeros((p.shape[0], 3, 3))
-        axes[:, 0, 0], axes[:, 0, 1] = cy * ct, -sy
-        axes[:, 1, 0], axes[:, 1, 1] = sy * ct, cy
-        axes[:, 2, 0], axes[:, 2, 2] = -st, 1.0
-        jac = np.empty(p.shape[:1] + (6, 6))
-        jac[..., :3] = u
-        jac[..., 3:] = cross @ axes
+        jac = np.empty((N, 6, 6))
+        u = jac[..., :3]
+        np.divide(d, ln[..., None], out=u)
+        rx, ry, rz = rp[..., 0], rp[..., 1], rp[..., 2]
+        ux, uy, uz = u[..., 0], u[..., 1], u[..., 2]
+        cx = ry * uz - rz * uy  # (R p_i x u_i)
+        cyy = rz * ux - rx * uz
+        jac[..., 5] = rx * uy - ry * ux
+        a0, a1 = (cy * ct)[:, None], (sy * ct)[:, None]
+        jac[..., 3] = cx * a0 + cyy * a1 - jac[..., 5] * st[:, None]
+        jac[..., 4] = cyy * cy[:, None] - cx * sy[:, None]
         return ln, jac
 
     def forward_kinematics(self, lengths: np.ndarray, guess: np.ndarray | None = None,

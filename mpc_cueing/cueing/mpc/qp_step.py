@@ -130,11 +130,9 @@ class CondensedStep:
             self._jac_v = (jac if jac_speed is None else jac_speed).copy()
             assert A is not None
             Jl = jac / self.len_half[None, :, None]
-            A[gl.start:gl.stop, :self.nu] = np.einsum("kad,kdn->kan", Jl,
-                                                      self._Gp_pts).reshape(-1, self.nu)
+            A[gl.start:gl.stop, :self.nu] = (Jl @ self._Gp_pts).reshape(-1, self.nu)
             Jv = self._jac_v / self.spd[None, :, None]
-            A[gv.start:gv.stop, :self.nu] = np.einsum("kad,kdn->kan", Jv,
-                                                      self._Gv_pts).reshape(-1, self.nu)
+            A[gv.start:gv.stop, :self.nu] = (Jv @ self._Gv_pts).reshape(-1, self.nu)
         J = self._jac
         pp = self._Phi_p_pts @ s0
         base = lengths + np.einsum("kad,kd->ka", J, pp - p_bar)
