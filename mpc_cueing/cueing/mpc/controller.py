@@ -185,13 +185,6 @@ class MPCCueing(CueingAlgorithm):
         cores = {"preview": _osqp_of(self._solver), "hold": _osqp_of(self._solver_hold)}
         self._cores = {k: c for k, c in cores.items() if c is not None and c.two_stage}
         self._z_buf = np.empty(self.qp.m)
-        # _valid_answer's product: A's slack columns are fixed (the relinearisations write
-        # the input columns only), at most one entry per row in them
-        nu = self.qp.nu
-        self._A_in = self._A[:, :nu]
-        t_rows, t_cols = np.nonzero(self._A[:, nu:])
-        self._tail = ((t_rows, t_cols + nu, self._A[t_rows, t_cols + nu].copy())
-                      if np.unique(t_rows).size == t_rows.size else None)
         #: the admissibility checks and the safe washout
         self.safety = MotionSafety(self.platform, dt, self.model.dofs,
                                    float(st.fallback.washout_frequency))
@@ -442,15 +435,7 @@ class MPCCueing(CueingAlgorithm):
         linearisations."""
         if x is None or x.shape != (self.qp.n,) or not np.isfinite(x).all():
             return False
-        if self._tail is None:
-            z = np.dot(self._A, x, out=self._z_buf)
-        else:
-            # the slack columns hold one entry per row: the product on the inputs, the
-            # slacks added (a third of the work)
-            nu = self.qp.nu
-            z = np.dot(self._A_in, x[:nu], out=self._z_buf)
-            rows, cols, vals = self._tail
-            z[rows] += vals * x[cols]
+        z = np.dot(self._A, x, out=self._z_buf)
         lo = l - z  # the largest excursion below l or above u
         np.maximum(lo, z - u, out=lo)
         return bool(lo.max() <= self.ANSWER_TOL)

@@ -67,8 +67,13 @@ class MotionSafety:
             self._chord_max = act.max_velocity * dt + tol
             self._act_braking = bool(np.any(np.isfinite(act.max_acceleration)))
             self._tol_dt = tol / dt
-        self._lim_lo = lim.position[:, 0]
-        self._lim_hi = lim.position[:, 1]
+        self._lim_lo_f = lim.position[:, 0].tolist()
+        self._lim_hi_f = lim.position[:, 1].tolist()
+        with np.errstate(divide="ignore"):
+            # 1 / a_max, 0 without a limit (stop_time's rule; on all six DOFs: the fast path)
+            inv = np.where(np.isfinite(lim.acceleration) & (lim.acceleration > 0),
+                           1.0 / lim.acceleration, 0.0)
+        self._inv_amax = inv.tolist()
 
     def _actuators_ok(self, lengths: np.ndarray, previous: np.ndarray) -> bool:
         """:meth:`Platform.actuators_ok` with ``braking=True`` and its default tolerance,
@@ -100,18 +105,21 @@ class MotionSafety:
         bound of its length change along the segment of its length ``length`` at ``p``."""
         if self._bound is None or cmd.velocity is None:
             return False
-        v = cmd.velocity
-        p = cmd.pose
-        T = self.stop_time(v, self.amax)
-        step = v * (0.5 * T * (1.0 + 1e-12))
-        end = p + step
-        lo, hi = self._lim_lo, self._lim_hi
-        if not (bool((p >= lo).all()) and bool((p <= hi).all())
-                and bool((end >= lo).all()) and bool((end <= hi).all())):
-            return False
+        # in plain floats: six numbers each, where numpy's per-call cost is most of the work
+        v = cmd.velocity.tolist()
+        p = cmd.pose.tolist()
+        # the stopping time, over by a relative 1e-12 (the exact one's rounding)
+        T = self.dt
+        for vj, ij in zip(v, self._inv_amax, strict=True):
+            T = max(T, abs(vj) * ij)
+        h = 0.5 * T * (1.0 + 1e-12)
+        for pj, vj, lo, hi in zip(p, v, self._lim_lo_f, self._lim_hi_f, strict=True):
+            e = pj + h * vj
+            if not (lo <= pj <= hi and lo <= e <= hi):
+                return False
         if self._act is None:
             return True
-        d = self._bound(step) + self.FAST_MARGIN
+        d = self._bound(cmd.velocity * h) + self.FAST_MARGIN
         return bool((length - d >= self._len_lo).all() and (length + d <= self._len_hi).all())
 
     def admissible(self, cmd: PlatformCommand, state: PlatformState) -> bool:
