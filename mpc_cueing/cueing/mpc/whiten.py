@@ -54,7 +54,12 @@ def lower_whitening(P_uu: np.ndarray) -> np.ndarray:
         raise ValueError("whitening: the input block of P is not positive definite (the MPC "
                          "needs a positive acceleration or jerk weight)") from None
     M = Lr[::-1, ::-1].T  # lower triangular, P_uu = M' M
-    return sla.solve_triangular(M, np.eye(P_uu.shape[0]), lower=True)
+    # LAPACK's triangular inverse (a third less work than solving against the identity, and
+    # no identity to form): T = M^-1 is in every relinearisation of the yaw
+    T, info = sla.lapack.dtrtri(M, lower=1)
+    if info != 0:
+        raise ValueError("whitening: the input block of P is singular")
+    return T
 
 
 def _causal_mask(A_mask: np.ndarray, n_u: int) -> np.ndarray:
