@@ -67,6 +67,8 @@ class MotionSafety:
             self._chord_max = act.max_velocity * dt + tol
             self._act_braking = bool(np.any(np.isfinite(act.max_acceleration)))
             self._tol_dt = tol / dt
+        self._last_pose: np.ndarray | None = None  # (admissible's last command and its legs)
+        self._last_lengths: np.ndarray | None = None
         self._lim_lo_f = lim.position[:, 0].tolist()
         self._lim_hi_f = lim.position[:, 1].tolist()
         with np.errstate(divide="ignore"):
@@ -149,10 +151,18 @@ class MotionSafety:
                                                                            lengths[2:])
         # the start and the command first; the braking poses' kinematics only when the
         # conservative test of their segment cannot decide (near a stroke end)
-        lengths = self.platform.inverse_kinematics(np.stack([state.pose, cmd.pose]))
-        if not self.check(cmd, state, lengths):
+        # one pose at a time (a pose's own kinematics cost a third of a batch of two, with the
+        # same numbers); the start is usually the pose of the last command tested
+        ik = self.platform.inverse_kinematics
+        if self._last_pose is not None and np.array_equal(state.pose, self._last_pose):
+            l0 = self._last_lengths
+        else:
+            l0 = ik(state.pose)
+        l1 = ik(cmd.pose)
+        self._last_pose, self._last_lengths = cmd.pose.copy(), l1
+        if not self.check(cmd, state, (l0, l1)):
             return False
-        return self._surely_stoppable(cmd, lengths[1]) or self.stoppable(cmd)
+        return self._surely_stoppable(cmd, l1) or self.stoppable(cmd)
 
     def check(self, cmd: PlatformCommand, state: PlatformState,
               lengths: np.ndarray | None = None) -> bool:
@@ -168,7 +178,7 @@ class MotionSafety:
             The move to test.
         state : PlatformState
             The achieved state it starts from.
-        lengths : ndarray, shape (2, na), optional
+        lengths : ndarray, shape (2, na), or a pair of (na,) arrays, optional
             The leg lengths at ``state.pose`` and ``cmd.pose`` (m), when known.
 
         Returns
