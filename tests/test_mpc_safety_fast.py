@@ -101,3 +101,16 @@ def test_lengths_and_jacobians_are_the_kinematics(hexapod_safety, poses):
     ln, jac = platform.lengths_and_jacobians(poses)
     np.testing.assert_allclose(ln, platform.inverse_kinematics(poses), rtol=0, atol=1e-14)
     np.testing.assert_allclose(jac, platform.jacobian(poses), rtol=0, atol=1e-14)
+
+
+@settings(max_examples=300, deadline=None)
+@given(pose=vec6, vel=vec6, acc=vec6, scale=st.sampled_from([0.05, 0.3, 0.6, 1.0, 1.2]))
+def test_float_checks_are_the_array_checks(hexapod_safety, pose, vel, acc, scale):
+    # the plain-float DOF and actuator tests against the array forms they replace
+    platform, safety = hexapod_safety
+    arrays = MotionSafety(platform, 0.01, np.arange(6), 0.2)
+    arrays._bound = None
+    arrays._act_floats = None
+    state, cmd = _move(platform, scale * pose, scale * vel, acc)
+    assert safety.check(cmd, state) == arrays.check(cmd, state)
+    assert safety.admissible(cmd, state) == arrays.admissible(cmd, state)

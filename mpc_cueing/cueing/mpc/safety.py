@@ -67,6 +67,12 @@ class MotionSafety:
             self._chord_max = act.max_velocity * dt + tol
             self._act_braking = bool(np.any(np.isfinite(act.max_acceleration)))
             self._tol_dt = tol / dt
+        amx = None if act is None else act.max_acceleration
+        fl = act is not None and bool(np.all(np.isfinite(amx) & (amx > 0))) and bool(
+            np.all(np.isfinite(act.min_length) & np.isfinite(act.max_length)))
+        self._act_floats = (None if not fl else tuple(
+            x.tolist() for x in (self._len_lo_tol, self._len_hi_tol, self._chord_max,
+                                 act.min_length, act.max_length, amx)))
         self._last_pose: np.ndarray | None = None  # (admissible's last command and its legs)
         self._last_lengths: np.ndarray | None = None
         self._lim_lo_f = lim.position[:, 0].tolist()
@@ -76,10 +82,30 @@ class MotionSafety:
             inv = np.where(np.isfinite(lim.acceleration) & (lim.acceleration > 0),
                            1.0 / lim.acceleration, 0.0)
         self._inv_amax = inv.tolist()
+        self._vmax_f = self._vmax.tolist()
+        self._half_inv_f = self._half_inv_amax.tolist()
+
+    def _dofs_ok(self, p: list[float], v: list[float], p0: list[float]) -> bool:
+        """:meth:`check`'s DOF test (position, speed and braking room) on all six DOFs in
+        plain floats: the same operations in the same order as the arrays', the same answer
+        at a fraction of the calls."""
+        dt = self.dt
+        for pj, vj, p0j, lo, hi, vm, h in zip(p, v, p0, self._lim_lo_f, self._lim_hi_f,
+                                              self._vmax_f, self._half_inv_f, strict=True):
+            if not (pj >= lo and pj <= hi):
+                return False
+            brake = abs(vj) * dt + vj * vj * h
+            room = hi - p0j if vj > 0 else p0j - lo
+            if not (abs(vj) <= vm and brake <= room + 1e-12):
+                return False
+        return True
 
     def _actuators_ok(self, lengths: np.ndarray, previous: np.ndarray) -> bool:
-        """:meth:`Platform.actuators_ok` with ``braking=True`` and its default tolerance,
-        with the bounds formed once and both braking directions in one pass."""
+        """:meth:`Platform.actuators_ok` with ``braking=True`` and its default tolerance, in
+        plain floats where the limits allow (the same operations in the same order as the
+        arrays': the same answer), else with the bounds formed once."""
+        if self._act_floats is not None:
+            return self._actuators_ok_floats(lengths.tolist(), previous.tolist())
         ok = bool((lengths >= self._len_lo_tol).all() and (lengths <= self._len_hi_tol).all()
                   and (np.abs(lengths - previous) <= self._chord_max).all())
         if ok and self._act_braking:
@@ -94,6 +120,24 @@ class MotionSafety:
             ok = bool((speed <= v[0] + self._tol_dt).all()
                       and (-speed <= v[1] + self._tol_dt).all())
         return ok
+
+    def _actuators_ok_floats(self, L: list[float], P: list[float]) -> bool:
+        """:meth:`_actuators_ok` leg by leg (finite, positive acceleration limits)."""
+        lo_tol, hi_tol, chord_max, lo, hi, amax = self._act_floats
+        for l_, p_, a, b, c in zip(L, P, lo_tol, hi_tol, chord_max, strict=True):
+            if not (l_ >= a and l_ <= b and abs(l_ - p_) <= c):
+                return False
+        dt, tol_dt = self.dt, self._tol_dt
+        shrink = 1.0 - 1e-12
+        for l_, p_, lmin, lmax, am in zip(L, P, lo, hi, amax, strict=True):
+            speed = (l_ - p_) / dt
+            d = max(lmax - p_, 0.0)
+            up = 2.0 * d / (dt + math.sqrt(dt * dt + 2.0 * d / am)) * shrink
+            d = max(p_ - lmin, 0.0)
+            down = 2.0 * d / (dt + math.sqrt(dt * dt + 2.0 * d / am)) * shrink
+            if not (speed <= up + tol_dt and -speed <= down + tol_dt):
+                return False
+        return True
 
     #: Allowance (m) on the leg lengths of the fast stopping test for the rounding of the
     #: kinematics: far above it, far below any stroke.
@@ -188,8 +232,11 @@ class MotionSafety:
         dofs = self.dofs
         lo, hi = self._pos_lo, self._pos_hi
         p, v = cmd.pose[dofs], cmd.velocity[dofs] if cmd.velocity is not None else None
-        ok = bool(np.all((p >= lo) & (p <= hi)))
-        if ok and v is not None:
+        if self._bound is not None and v is not None:
+            ok = self._dofs_ok(p.tolist(), v.tolist(), state.pose.tolist())
+        else:
+            ok = bool(np.all((p >= lo) & (p <= hi)))
+        if ok and v is not None and self._bound is None:
             brake = np.abs(v) * self.dt + v * v * self._half_inv_amax
             p0 = state.pose[dofs]
             room = np.where(v > 0, hi - p0, p0 - lo)
