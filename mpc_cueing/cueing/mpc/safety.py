@@ -63,6 +63,7 @@ class MotionSafety:
         if act is not None:
             tol = 1e-12  # (Platform.actuators_ok's default)
             self._len_lo, self._len_hi = act.min_length, act.max_length
+            self._len_lo_f, self._len_hi_f = act.min_length.tolist(), act.max_length.tolist()
             self._len_lo_tol, self._len_hi_tol = act.min_length - tol, act.max_length + tol
             self._chord_max = act.max_velocity * dt + tol
             self._act_braking = bool(np.any(np.isfinite(act.max_acceleration)))
@@ -165,8 +166,12 @@ class MotionSafety:
                 return False
         if self._act is None:
             return True
-        d = self._bound(cmd.velocity * h) + self.FAST_MARGIN
-        return bool((length - d >= self._len_lo).all() and (length + d <= self._len_hi).all())
+        d = (self._bound(cmd.velocity * h) + self.FAST_MARGIN).tolist()
+        for lj, dj, lo, hi in zip(length.tolist(), d, self._len_lo_f, self._len_hi_f,
+                                  strict=True):
+            if not (lj - dj >= lo and lj + dj <= hi):
+                return False
+        return True
 
     def admissible(self, cmd: PlatformCommand, state: PlatformState) -> bool:
         """Whether ``cmd`` may be applied from ``state``: the safety projection leaves it
