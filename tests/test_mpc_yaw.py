@@ -13,6 +13,7 @@ from mpc_cueing.cueing.mpc.model import LiftedModel
 from mpc_cueing.cueing.mpc.qp import CondensedQP, OSQPSolver, PIQPSolver
 from mpc_cueing.harness import simulate
 from mpc_cueing.perception import get_perception
+from mpc_cueing.perception.base import REST
 from mpc_cueing.platforms import IdealPlatform, load_platform
 from mpc_cueing.signals import Trajectory
 
@@ -297,7 +298,8 @@ def test_the_blend_predictor_takes_one_time_per_channel():
     orig = alg.qp.linear_cost
 
     def linear_cost(s0, dz, r, a_prev, **kw):
-        seen["r"] = r.reshape(alg.H, 6)
+        # the held and blended predictions reach the cost as Q_r r, from the horizon sums
+        seen["qr"] = kw["qr"]
         return orig(s0, dz, r, a_prev, **kw)
 
     alg.qp.linear_cost = linear_cost
@@ -308,7 +310,11 @@ def test_the_blend_predictor_takes_one_time_per_channel():
     cmd = alg.step(rest, None, plat.neutral_state())
     sample = Sample(k=1, t=DT, f=np.array([1.0, 1.0, G]), omega=np.zeros(3))
     alg.step(sample, None, dataclasses.replace(plat.neutral_state(), pose=cmd.pose))
-    r = seen["r"]
+    r = alg._blend(sample.reference - REST)
+    Q_r = alg.qp.Q_r
+    np.testing.assert_allclose(seen["qr"], Q_r @ r, rtol=0,
+                               atol=1e-12 * np.abs(Q_r).sum(axis=1).max())
+    r = r.reshape(alg.H, 6)
     t = np.arange(alg.H) * DT
     np.testing.assert_allclose(r[:, 0], 1.0, rtol=1e-6)  # f_x held
     # f_y: the low-pass has barely moved, the rest decays over 0.1 s
