@@ -137,6 +137,7 @@ class HexapodPlatform(Platform):
         self._plat = self.platform_joints
         self._platT = np.ascontiguousarray(self.platform_joints.T)
         self._offset = self.neutral_position[None, :] - self._base
+        self._plat_radius = np.sqrt((self._plat * self._plat).sum(axis=1))
         jac = self.jacobian(np.zeros(6))
         sv = np.linalg.svd(jac, compute_uv=False)
         cond = sv[0] / sv[-1] if sv[-1] > 0 else math.inf
@@ -187,6 +188,25 @@ class HexapodPlatform(Platform):
         """
         d = self.leg_vectors(pose)
         return np.sqrt(np.einsum("...i,...i->...", d, d))
+
+    def length_change_bound(self, step: np.ndarray) -> np.ndarray:
+        """An upper bound (6,) of how far each leg's length can move between a pose ``p`` and
+        any pose ``p + s step``, ``0 <= s <= 1`` (m), whatever ``p``: ``|step_xyz| + |p_i|
+        (|step_roll| + |step_pitch| + |step_yaw|)``. The leg vector moves by the translation
+        and by ``(R(e') - R(e)) p_i``, and each elementary rotation moves a point by at most
+        its angle times its distance from the axis, so ``|R(e') - R(e)| <= sum |e'_k - e_k|``.
+
+        A cheap test that a straight pose segment stays inside the strokes without the
+        kinematics of its points (:class:`~mpc_cueing.cueing.mpc.safety.MotionSafety`).
+
+        Parameters
+        ----------
+        step : ndarray, shape (6,)
+            The pose change along the segment, m and rad.
+        """
+        t = step[:3]
+        ang = abs(step[3]) + abs(step[4]) + abs(step[5])
+        return math.sqrt(float(t @ t)) + self._plat_radius * ang
 
     def lengths_and_jacobian(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Leg lengths (6,) and the analytic Jacobian (6, 6) at one pose.
@@ -246,6 +266,44 @@ class HexapodPlatform(Platform):
         jac[..., :3] = u
         jac[..., 3:] = cross @ axes
         return jac
+
+    def lengths_and_jacobians(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Leg lengths (N, 6) and the analytic Jacobians (N, 6, 6) at (N, 6) poses in one
+        pass (the formula of :meth:`jacobian`; the lengths are its leg norms): a controller
+        step that needs both at a handful of poses pays the rotations once.
+
+        Parameters
+        ----------
+        poses : ndarray, shape (N, 6)
+            Poses relative to neutral, m and rad.
+        """
+        p = np.asarray(poses, dtype=float)
+        N = p.shape[0]
+        # the trigonometry once for the rotations and the Euler axes (jacobian() takes it
+        # twice), and the rotational columns written out (three components, no small
+        # stacked products)
+        cp, sp = np.cos(p[:, 3]), np.sin(p[:, 3])
+        ct, st = np.cos(p[:, 4]), np.sin(p[:, 4])
+        cy, sy = np.cos(p[:, 5]), np.sin(p[:, 5])
+        r = np.empty((N, 3, 3))
+        r[:, 0, 0], r[:, 0, 1], r[:, 0, 2] = cy * ct, cy * st * sp - sy * cp, cy * st * cp + sy * sp
+        r[:, 1, 0], r[:, 1, 1], r[:, 1, 2] = sy * ct, sy * st * sp + cy * cp, sy * st * cp - cy * sp
+        r[:, 2, 0], r[:, 2, 1], r[:, 2, 2] = -st, ct * sp, ct * cp
+        rp = self._plat @ r.transpose(0, 2, 1)  # (N, 6, 3): R p_i
+        d = rp + (self._offset[None] + p[:, None, :3])
+        ln = np.sqrt((d * d).sum(axis=-1))
+        jac = np.empty((N, 6, 6))
+        u = jac[..., :3]
+        np.divide(d, ln[..., None], out=u)
+        rx, ry, rz = rp[..., 0], rp[..., 1], rp[..., 2]
+        ux, uy, uz = u[..., 0], u[..., 1], u[..., 2]
+        cx = ry * uz - rz * uy  # (R p_i x u_i)
+        cyy = rz * ux - rx * uz
+        jac[..., 5] = rx * uy - ry * ux
+        a0, a1 = (cy * ct)[:, None], (sy * ct)[:, None]
+        jac[..., 3] = cx * a0 + cyy * a1 - jac[..., 5] * st[:, None]
+        jac[..., 4] = cyy * cy[:, None] - cx * sy[:, None]
+        return ln, jac
 
     def forward_kinematics(self, lengths: np.ndarray, guess: np.ndarray | None = None,
                            tol: float = 1e-13, max_iter: int = 50) -> np.ndarray:

@@ -10,8 +10,9 @@ while it is admissible, else the safe washout (:meth:`MotionSafety.washout_accel
 DOF decelerates in proportion to its velocity, at the layer's braking limits, so the path does
 not bend; then a critically damped return to neutral.
 
-The braking these checks assume is the layer's (:func:`~mpc_cueing.platforms.safety.braking_limits`,
-:func:`~mpc_cueing.platforms.safety.braking_samples`): a faster braking than the layer's lets
+The braking these checks assume is the layer's
+(:func:`~mpc_cueing.platforms.braking.braking_limits`,
+:func:`~mpc_cueing.platforms.braking.braking_samples`): a braking faster than the layer's lets
 moves through that the layer then has to change.
 """
 
@@ -23,7 +24,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ...platforms.base import Platform, PlatformCommand, PlatformState
-from ...platforms.safety import braking_limits, braking_samples
+from ...platforms.braking import braking_limits, braking_samples
 
 __all__ = ["MotionSafety"]
 
@@ -61,9 +62,129 @@ class MotionSafety:
         self._vmax = lim.velocity[dofs]
         with np.errstate(divide="ignore"):
             # the braking distance v^2 / (2 a_brake); none without a braking limit
-            self._half_inv_bmax = np.where(np.isfinite(self.brake_max) & (self.brake_max > 0),
-                                           0.5 / self.brake_max, 0.0)
+            self._half_inv_brake = np.where(np.isfinite(self.brake_max) & (self.brake_max > 0),
+                                            0.5 / self.brake_max, 0.0)
         self._omega_w = 2 * math.pi * float(washout_frequency)
+        # the fast path of admissible: all six DOFs (the command's pose is the braking
+        # start) and a platform that bounds its legs' motion along a segment
+        self._bound = (getattr(platform, "length_change_bound", None)
+                       if np.array_equal(dofs, np.arange(6)) else None)
+        self._act = act = platform.actuator_limits
+        self._own_actuators_ok = type(platform).actuators_ok is Platform.actuators_ok
+        if act is not None:
+            tol = 1e-12  # (Platform.actuators_ok's default)
+            self._len_lo, self._len_hi = act.min_length, act.max_length
+            self._len_lo_f, self._len_hi_f = act.min_length.tolist(), act.max_length.tolist()
+            self._len_lo_tol, self._len_hi_tol = act.min_length - tol, act.max_length + tol
+            self._chord_max = act.max_velocity * dt + tol
+            self._act_braking = bool(np.any(np.isfinite(act.max_acceleration)))
+            self._tol_dt = tol / dt
+        amx = None if act is None else act.max_acceleration
+        fl = act is not None and bool(np.all(np.isfinite(amx) & (amx > 0))) and bool(
+            np.all(np.isfinite(act.min_length) & np.isfinite(act.max_length)))
+        self._act_floats = (None if not fl else tuple(
+            x.tolist() for x in (self._len_lo_tol, self._len_hi_tol, self._chord_max,
+                                 act.min_length, act.max_length, amx)))
+        self._last_pose: np.ndarray | None = None  # (admissible's last command and its legs)
+        self._last_lengths: np.ndarray | None = None
+        self._lim_lo_f = lim.position[:, 0].tolist()
+        self._lim_hi_f = lim.position[:, 1].tolist()
+        with np.errstate(divide="ignore"):
+            # 1 / a_brake, 0 without a limit (stop_time's rule; on all six DOFs: the fast path)
+            lb = self._layer_brake
+            inv = np.where(np.isfinite(lb) & (lb > 0), 1.0 / lb, 0.0)
+        self._inv_brake = inv.tolist()
+        self._vmax_f = self._vmax.tolist()
+        self._half_inv_f = self._half_inv_brake.tolist()
+
+    def _dofs_ok(self, p: list[float], v: list[float], p0: list[float]) -> bool:
+        """:meth:`check`'s DOF test (position, speed and braking room) on all six DOFs in
+        plain floats: the same operations in the same order as the arrays', the same answer
+        at a fraction of the calls."""
+        dt = self.dt
+        for pj, vj, p0j, lo, hi, vm, h in zip(p, v, p0, self._lim_lo_f, self._lim_hi_f,
+                                              self._vmax_f, self._half_inv_f, strict=True):
+            if not (pj >= lo and pj <= hi):
+                return False
+            brake = abs(vj) * dt + vj * vj * h
+            room = hi - p0j if vj > 0 else p0j - lo
+            if not (abs(vj) <= vm and brake <= room + 1e-12):
+                return False
+        return True
+
+    def _actuators_ok(self, lengths: np.ndarray, previous: np.ndarray) -> bool:
+        """:meth:`Platform.actuators_ok` with ``braking=True`` and its default tolerance, in
+        plain floats where the limits allow (the same operations in the same order as the
+        arrays': the same answer), else with the bounds formed once."""
+        if self._act_floats is not None:
+            return self._actuators_ok_floats(lengths.tolist(), previous.tolist())
+        ok = bool((lengths >= self._len_lo_tol).all() and (lengths <= self._len_hi_tol).all()
+                  and (np.abs(lengths - previous) <= self._chord_max).all())
+        if ok and self._act_braking:
+            speed = (lengths - previous) / self.dt
+            dist = np.stack([self._len_hi - previous, previous - self._len_lo])
+            np.maximum(dist, 0.0, out=dist)
+            dt = self.dt
+            v = 2.0 * dist / (dt + np.sqrt(dt * dt + 2.0 * dist / self._act.max_acceleration))
+            if not np.isfinite(v).all():
+                v = np.where(np.isinf(dist), np.inf, v)
+            v *= 1.0 - 1e-12
+            ok = bool((speed <= v[0] + self._tol_dt).all()
+                      and (-speed <= v[1] + self._tol_dt).all())
+        return ok
+
+    def _actuators_ok_floats(self, L: list[float], P: list[float]) -> bool:
+        """:meth:`_actuators_ok` leg by leg (finite, positive acceleration limits)."""
+        lo_tol, hi_tol, chord_max, lo, hi, amax = self._act_floats
+        for l_, p_, a, b, c in zip(L, P, lo_tol, hi_tol, chord_max, strict=True):
+            if not (l_ >= a and l_ <= b and abs(l_ - p_) <= c):
+                return False
+        dt, tol_dt = self.dt, self._tol_dt
+        shrink = 1.0 - 1e-12
+        for l_, p_, lmin, lmax, am in zip(L, P, lo, hi, amax, strict=True):
+            speed = (l_ - p_) / dt
+            d = max(lmax - p_, 0.0)
+            up = 2.0 * d / (dt + math.sqrt(dt * dt + 2.0 * d / am)) * shrink
+            d = max(p_ - lmin, 0.0)
+            down = 2.0 * d / (dt + math.sqrt(dt * dt + 2.0 * d / am)) * shrink
+            if not (speed <= up + tol_dt and -speed <= down + tol_dt):
+                return False
+        return True
+
+    #: Allowance (m) on the leg lengths of the fast stopping test for the rounding of the
+    #: kinematics: far above it, far below any stroke.
+    FAST_MARGIN = 1e-9
+
+    def _surely_stoppable(self, cmd: PlatformCommand, length: np.ndarray) -> bool:
+        """A conservative :meth:`stoppable` without the braking poses' kinematics: True only
+        when the exact test passes too. The braking poses lie on the segment from the
+        command's pose ``p`` to ``p + v (T / 2 + dt / 8)`` (:meth:`braking_poses`: the
+        layer's last step, shorter than ``dt``, ends at most ``v dt^2 / (8 T)`` beyond the
+        continuous stop ``p + v T / 2``), so the DOF limits hold at all of them when they hold
+        at both ends, and every leg stays within the platform's bound of its length change
+        along the segment of its length ``length`` at ``p``."""
+        if self._bound is None or cmd.velocity is None:
+            return False
+        # in plain floats: six numbers each, where numpy's per-call cost is most of the work
+        v = cmd.velocity.tolist()
+        p = cmd.pose.tolist()
+        # the stopping time, over by a relative 1e-12 (the exact one's rounding)
+        T = self.dt
+        for vj, ij in zip(v, self._inv_brake, strict=True):
+            T = max(T, abs(vj) * ij)
+        h = (0.5 * T + 0.125 * self.dt) * (1.0 + 1e-12)
+        for pj, vj, lo, hi in zip(p, v, self._lim_lo_f, self._lim_hi_f, strict=True):
+            e = pj + h * vj
+            if not (lo <= pj <= hi and lo <= e <= hi):
+                return False
+        if self._act is None:
+            return True
+        d = (self._bound(cmd.velocity * h) + self.FAST_MARGIN).tolist()
+        for lj, dj, lo, hi in zip(length.tolist(), d, self._len_lo_f, self._len_hi_f,
+                                  strict=True):
+            if not (lj - dj >= lo and lj + dj <= hi):
+                return False
+        return True
 
     def admissible(self, cmd: PlatformCommand, state: PlatformState) -> bool:
         """Whether ``cmd`` may be applied from ``state``: the safety projection leaves it
@@ -82,26 +203,41 @@ class MotionSafety:
         -------
         bool
         """
-        brake = self.braking_poses(cmd)
-        lengths = None
-        if self.platform.actuator_limits is not None:
+        if self._act is None:
+            return self.check(cmd, state) and self.stoppable(cmd)
+        if self._bound is None:
+            brake = self.braking_poses(cmd)
             lengths = np.atleast_2d(self.platform.inverse_kinematics(
                 np.vstack([state.pose, cmd.pose, brake])))
-        return (self.check(cmd, state, None if lengths is None else lengths[:2])
-                and self.stoppable(cmd, brake, None if lengths is None else lengths[2:]))
+            return self.check(cmd, state, lengths[:2]) and self.stoppable(cmd, brake,
+                                                                           lengths[2:])
+        # the start and the command first; the braking poses' kinematics only when the
+        # conservative test of their segment cannot decide (near a stroke end)
+        # one pose at a time (a pose's own kinematics cost a third of a batch of two, with the
+        # same numbers); the start is usually the pose of the last command tested
+        ik = self.platform.inverse_kinematics
+        if self._last_pose is not None and np.array_equal(state.pose, self._last_pose):
+            l0 = self._last_lengths
+        else:
+            l0 = ik(state.pose)
+        l1 = ik(cmd.pose)
+        self._last_pose, self._last_lengths = cmd.pose.copy(), l1
+        if not self.check(cmd, state, (l0, l1)):
+            return False
+        return self._surely_stoppable(cmd, l1) or self.stoppable(cmd)
 
     def made_safe(self, cmd: PlatformCommand, state: PlatformState) -> PlatformCommand:
         """``cmd`` itself when it is admissible (:meth:`admissible`), else the move the
         platform's safety layer makes of it (:meth:`~mpc_cueing.platforms.base.Platform.project`:
-        the acceleration nearest to the command's from which the layer can still brake to a stop
-        within every limit).
+        the acceleration nearest to the command's from which the layer can still brake to a
+        stop within every limit).
 
         The QP holds the strokes through a linearisation and does not model the braking that
-        must stay possible after the move, so near the strokes a first move can ask a little more
-        than the layer allows. Applying the layer's move here keeps the plan the QP solved for
-        (the next solve starts from where the move led) instead of dropping it for the washout,
-        and keeps the controller's output within the limits it knows; the controller counts these
-        moves (``projected_moves`` in its diagnostics).
+        must stay possible after the move, so near the strokes a first move can ask a little
+        more than the layer allows. Applying the layer's move here keeps the plan the QP solved
+        for (the next solve starts from where the move led) instead of dropping it for the
+        washout, and keeps the controller's output within the limits it knows; the controller
+        counts these moves (``projected_moves`` in its diagnostics).
 
         Parameters
         ----------
@@ -133,7 +269,7 @@ class MotionSafety:
             The move to test.
         state : PlatformState
             The achieved state it starts from.
-        lengths : ndarray, shape (2, na), optional
+        lengths : ndarray, shape (2, na), or a pair of (na,) arrays, optional
             The leg lengths at ``state.pose`` and ``cmd.pose`` (m), when known.
 
         Returns
@@ -143,16 +279,20 @@ class MotionSafety:
         dofs = self.dofs
         lo, hi = self._pos_lo, self._pos_hi
         p, v = cmd.pose[dofs], cmd.velocity[dofs] if cmd.velocity is not None else None
-        ok = bool(np.all((p >= lo) & (p <= hi)))
-        if ok and v is not None:
-            brake = np.abs(v) * self.dt + v * v * self._half_inv_bmax
+        if self._bound is not None and v is not None:
+            ok = self._dofs_ok(p.tolist(), v.tolist(), state.pose.tolist())
+        else:
+            ok = bool(np.all((p >= lo) & (p <= hi)))
+        if ok and v is not None and self._bound is None:
+            brake = np.abs(v) * self.dt + v * v * self._half_inv_brake
             p0 = state.pose[dofs]
             room = np.where(v > 0, hi - p0, p0 - lo)
             ok = bool(np.all((np.abs(v) <= self._vmax) & (brake <= room + 1e-12)))
-        if ok and self.platform.actuator_limits is not None:
+        if ok and self._act is not None:
             if lengths is None:
                 lengths = self.platform.inverse_kinematics(np.vstack([state.pose, cmd.pose]))
-            ok = self.platform.actuators_ok(lengths[1], lengths[0], self.dt, braking=True)
+            ok = (self._actuators_ok(lengths[1], lengths[0]) if self._own_actuators_ok else
+                  self.platform.actuators_ok(lengths[1], lengths[0], self.dt, braking=True))
         if ok:
             return True
         safe, clamps = self.platform.project(cmd, state, self.dt)
@@ -163,7 +303,7 @@ class MotionSafety:
 
     def braking_poses(self, cmd: PlatformCommand) -> np.ndarray:
         """The poses of the safety layer's braking from the state ``cmd`` reaches
-        (:func:`~mpc_cueing.platforms.safety.braking_samples` at the layer's braking limits).
+        (:func:`~mpc_cueing.platforms.braking.braking_samples` at the layer's braking limits).
 
         Parameters
         ----------

@@ -54,7 +54,12 @@ def lower_whitening(P_uu: np.ndarray) -> np.ndarray:
         raise ValueError("whitening: the input block of P is not positive definite (the MPC "
                          "needs a positive acceleration or jerk weight)") from None
     M = Lr[::-1, ::-1].T  # lower triangular, P_uu = M' M
-    return sla.solve_triangular(M, np.eye(P_uu.shape[0]), lower=True)
+    # LAPACK's triangular inverse (a third less work than solving against the identity, and
+    # no identity to form): T = M^-1 is in every relinearisation of the yaw
+    T, info = sla.lapack.dtrtri(M, lower=1)
+    if info != 0:
+        raise ValueError("whitening: the input block of P is singular")
+    return T
 
 
 def _causal_mask(A_mask: np.ndarray, n_u: int) -> np.ndarray:
@@ -66,6 +71,13 @@ def _causal_mask(A_mask: np.ndarray, n_u: int) -> np.ndarray:
     last = np.where(has, n_u - 1 - np.argmax(head[:, ::-1], axis=1), -1)
     mask[:, :n_u] = np.arange(n_u)[None, :] <= last[:, None]
     return mask
+
+
+def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
+    """``idx`` (ascending) as a slice when it is a contiguous range, else as it is."""
+    if idx[-1] - idx[0] + 1 == idx.size:
+        return slice(int(idx[0]), int(idx[-1]) + 1)
+    return idx
 
 
 class WhitenedSolver(QPSolver):
@@ -95,11 +107,14 @@ class WhitenedSolver(QPSolver):
             raise ValueError("whitening: P couples the whitened inputs to the other variables")
         self.T = lower_whitening(P[:n_u, :n_u])
         self._Tt = np.ascontiguousarray(self.T.T)
+        old = getattr(self, "_Pw", None)
+        if old is not None and np.array_equal(old[n_u:], P[n_u:]):
+            return  # (the whitened P is the same: only the input block moved)
         Pw = P.copy()
         Pw[:n_u, :n_u] = np.eye(n_u)
         self._Pw = Pw
 
-    def _A_white(self, A: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+    def _A_white(self, A: np.ndarray, rows: np.ndarray | slice | None = None) -> np.ndarray:
         """``A`` with its input columns times ``T`` (all rows, or only ``rows`` refreshed)."""
         n_u = self.n_u
         if rows is None:
@@ -190,15 +205,16 @@ class WhitenedSolver(QPSolver):
         elif A is not None:
             A = np.asarray(A, dtype=float)
             changed = np.flatnonzero(np.any(A != self._A, axis=1))
-            self._A[changed] = A[changed]
             if changed.size:
-                Aw = self._Aw = self._A_white(self._A, changed)
+                rows = _as_slice(changed)  # (the actuator rows: a range, so views)
+                self._A[rows] = A[rows]
+                Aw = self._Aw = self._A_white(self._A, rows)
         if q is not None:
             if q is not self._q:
                 np.copyto(self._q, q)
             self._q_white(self._q)
         P_inner = None
-        if P is not None and not np.array_equal(self._Pw_sent, self._Pw):
+        if P is not None and self._Pw_sent is not self._Pw:
             P_inner = self._Pw_sent = self._Pw  # (the slack block changed)
         self.inner.update(q=None if q is None else self._qw, l=l, u=u, A=Aw, P=P_inner)
         if (P is not None and self._last_v is not None
