@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -43,6 +44,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--out", default=str(tuned_folder()))
     p.add_argument("--warm", metavar="FOLDER",
                    help="add the tables in FOLDER (a previous run) to the initial population")
+    p.add_argument("--starts", metavar="FILE.json",
+                   help="a JSON list of partial parameter tables added to every platform's "
+                        "initial population (designed candidates)")
+    p.add_argument("--start-offsets", metavar="F,F,...",
+                   help="fractions where the feasibility-only runs start (empty: none; "
+                        "default the tuner's)")
     p.add_argument("--rescore", action="store_true",
                    help="only re-score the existing tables with the current code")
     args = p.parse_args(argv)
@@ -53,12 +60,22 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(line)
         return 0
     names = [s.strip() for s in args.platforms.split(",") if s.strip()]
+    starts = []
+    if args.starts:
+        starts = json.loads(Path(args.starts).read_text())
+        if not isinstance(starts, list) or not all(isinstance(s, dict) for s in starts):
+            raise SystemExit(f"--starts {args.starts}: expected a JSON list of parameter "
+                             "tables")
+    offsets = None
+    if args.start_offsets is not None:
+        offsets = [float(f) for f in args.start_offsets.split(",") if f.strip()]
     with Engine(workers=args.workers, scheduler=args.scheduler) as engine:
         ship_tables(args.algorithm, names, args.scenarios.split(","), out,
                     maxiter=args.maxiter, popsize=args.popsize, seed=args.seed,
                     duration=args.duration, local_maxfev=args.local,
                     warm=Path(args.warm) if args.warm else None,
-                    engine=engine if engine.distributed else None)
+                    engine=engine if engine.distributed else None, starts=starts,
+                    start_offsets=offsets)
     return 0
 
 

@@ -141,12 +141,15 @@ def load_scenarios(names: Sequence[str], dt: float = 0.01,
     """Trajectories of built-in scenarios or CSV files, on a uniform grid, optionally cut.
 
     A label ``name[0:30s]``, as this function writes it, cuts that scenario to 30 s, so that
-    the labels of a tuned document load the same trajectories again.
+    the labels of a tuned document load the same trajectories again; ``name[60:95s]`` keeps
+    the window from 60 s to 95 s (a shortened training window: the braking of ``brake``
+    without its run-up).
 
     Parameters
     ----------
     names : sequence of str
-        Scenario names, trajectory CSV files (``*.csv``) or labels ``name[0:Ts]``.
+        Scenario names, trajectory CSV files (``*.csv``) or labels ``name[A:Bs]`` (a window,
+        s).
     dt : float
         Sample time, s.
     duration : float, optional
@@ -166,16 +169,27 @@ def load_scenarios(names: Sequence[str], dt: float = 0.01,
     """
     trajs, labels = [], []
     for name in names:
-        m = re.fullmatch(r"(.+)\[0:([0-9.eE+-]+)s\]", name)
-        cut = duration
+        m = re.fullmatch(r"(.+)\[([0-9.eE+-]+):([0-9.eE+-]+)s\]", name)
+        cut, begin = duration, 0.0
         if m:
-            name, cut = m.group(1), float(m.group(2))
+            name, begin, cut = m.group(1), float(m.group(2)), float(m.group(3))
+            if not 0.0 <= begin < cut:
+                raise ValueError(f"scenario window {m.group(0)!r}: expected 0 <= start < "
+                                 "stop, s")
         if name.endswith(".csv"):
             traj, _ = load_telemetry(name, dt=dt)  # the one reader: its checks and grid
         else:
             traj = make_scenario(name, dt=dt)
         label = traj.name or name
-        if cut is not None and cut < traj.duration:
+        if begin > 0.0:
+            k0 = int(round(begin / dt))
+            if k0 >= traj.n - 1:
+                raise ValueError(f"scenario window {name}[{begin:g}:{cut:g}s]: starts after "
+                                 f"the scenario's end ({traj.duration:g} s)")
+            stop = min(int(round(cut / dt)) + 1, traj.n)
+            traj = traj.slice(k0, stop)
+            label = f"{label}[{begin:g}:{cut:g}s]"
+        elif cut is not None and cut < traj.duration:
             n = int(round(cut / dt)) + 1
             traj = traj.slice(0, n)
             label = f"{label}[0:{cut:g}s]"
@@ -264,7 +278,9 @@ def tune_algorithm(algorithm: str, platform: Any, scenarios: Sequence[str] | Non
     allow_clamps : bool
         Accept clamped (but violation-free) runs as feasible.
     space : ParameterSpace, optional
-        Default: the algorithm's declared space restricted to the platform's DOFs.
+        Default: the algorithm's declared space restricted to the platform's DOFs (for
+        ``preview="hold"`` its held-preview space where it has one,
+        :data:`~mpc_cueing.tuning.space.HOLD_SPACES`).
     fast : bool, optional
         Use the batch evaluation path when the algorithm has one (default yes).
     extra_starts : sequence of dict
@@ -294,7 +310,7 @@ def tune_algorithm(algorithm: str, platform: Any, scenarios: Sequence[str] | Non
     starts = start_parameters(algorithm, plat)
     defaults = default_parameters(algorithm, plat, dt, model)
     if space is None:
-        space = parameter_space(algorithm, plat.dofs)
+        space = parameter_space(algorithm, plat.dofs, preview=preview)
     return tune(ev, space, seed=seed, maxiter=maxiter, popsize=popsize, workers=workers,
                 start=starts[0] if starts else defaults,
                 extra_starts=[*starts[1:], *extra_starts],

@@ -49,7 +49,7 @@ from ..platforms.base import Platform, PlatformState
 from ..platforms.safety import integrate, tracking_acceleration
 
 if TYPE_CHECKING:
-    from .engine import Evaluator
+    from .evaluation import Evaluator
 
 __all__ = ["fast_path", "classical_batch", "classical_inputs", "step_loop",
            "feasibility_failures", "FastRun", "CHECK_SAMPLES", "CHECK_TOL"]

@@ -25,7 +25,7 @@ cluster.
 from __future__ import annotations
 
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +33,7 @@ from ..perception import get_perception
 from ..platforms import load_platform
 from ..tuned import platform_fingerprint
 from ..tuned.document import load_document, write_document
-from . import ACTIVE_THRESHOLD, Evaluator, load_scenarios, tune_algorithm
+from . import ACTIVE_THRESHOLD, START_OFFSETS, Evaluator, load_scenarios, tune_algorithm
 
 __all__ = ["SHIP_PLATFORMS", "tuned_folder", "rescore", "ship_tables"]
 
@@ -93,7 +93,9 @@ def rescore(folder: Path, algorithm: str = "classical") -> list[str]:
 def ship_tables(algorithm: str, platforms: Sequence[str], scenarios: Sequence[str],
                 out: Path, *, maxiter: int = 25, popsize: int = 20, seed: int = 0,
                 duration: float | None = None, local_maxfev: int = 0,
-                warm: Path | None = None, engine: Any = None) -> list[Path]:
+                warm: Path | None = None, engine: Any = None,
+                starts: Sequence[Mapping[str, Any]] = (),
+                start_offsets: Sequence[float] | None = None) -> list[Path]:
     """Tune an algorithm on each platform and write one table per platform.
 
     A platform with no feasible parameters gets no table (said on stderr).
@@ -114,6 +116,12 @@ def ship_tables(algorithm: str, platforms: Sequence[str], scenarios: Sequence[st
         A folder of earlier tables of the same names, added to the initial population.
     engine : Engine, optional
         A distributed :class:`~mpc_cueing.sweeps.Engine`; None: serial, in this process.
+    starts : sequence of dict
+        Designed parameter sets (partial tables over the algorithm's defaults, SI) added to
+        every platform's initial population after the warm table.
+    start_offsets : sequence of float, optional
+        Where the feasibility-only runs start (:func:`~mpc_cueing.tuning.offset_slices`);
+        None: :data:`~mpc_cueing.tuning.START_OFFSETS`, empty: none.
 
     Returns
     -------
@@ -122,15 +130,18 @@ def ship_tables(algorithm: str, platforms: Sequence[str], scenarios: Sequence[st
     """
     written = []
     for name in platforms:
-        starts, warm_doc = [], None
+        first, warm_doc = [], None
         if warm is not None:
             wp = Path(warm) / f"{name}-{algorithm}.json"
             if wp.is_file():
                 warm_doc = load_document(wp)
-                starts.append(warm_doc["parameters"])
+                first.append(warm_doc["parameters"])
         res = tune_algorithm(algorithm, name, list(scenarios), duration=duration, seed=seed,
-                             maxiter=maxiter, popsize=popsize, progress=False, engine=engine,
-                             extra_starts=starts, local_maxfev=local_maxfev)
+                             maxiter=maxiter, popsize=popsize, progress=None, engine=engine,
+                             extra_starts=[*first, *(dict(s) for s in starts)],
+                             local_maxfev=local_maxfev,
+                             start_offsets=(START_OFFSETS if start_offsets is None
+                                            else tuple(start_offsets)))
         print(res.summary(), flush=True)
         if not res.feasible:
             print(f"{name}: no feasible parameters; not written", file=sys.stderr)

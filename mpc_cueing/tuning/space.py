@@ -17,355 +17,15 @@ optimiser's start.
 
 from __future__ import annotations
 
-import copy
-import math
-import re
-from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Iterable, Mapping
 from typing import Any
 
-import numpy as np
-
 from ..cueing.base import ConfigError
+from .axes import Bound, ParameterSpace, get_dotted, set_dotted
 
-__all__ = ["Bound", "ParameterSpace", "PARAMETER_SPACES", "parameter_space", "get_dotted",
-           "set_dotted", "NoParameterSpace"]
-
-_SCALES = ("lin", "log", "int")
-
-
-@dataclass(frozen=True)
-class Bound:
-    """One searched parameter.
-
-    Attributes
-    ----------
-    low, high : float
-        Bounds in SI (``low < high``; ``low > 0`` on a ``log`` axis).
-    scale : {"lin", "log", "int"}
-        Search axis: linear, base-10 logarithmic, or integers.
-    needs : tuple of str
-        Platform DOFs of which at least one must exist for the parameter to matter (empty:
-        always).
-    """
-
-    low: float
-    high: float
-    scale: str = "lin"
-    needs: tuple[str, ...] = ()
-
-    def __post_init__(self) -> None:
-        if self.scale not in _SCALES:
-            raise ValueError(f"bound scale must be one of {_SCALES}, got {self.scale!r}")
-        if not (math.isfinite(self.low) and math.isfinite(self.high) and self.low < self.high):
-            raise ValueError(f"bound needs finite low < high, got ({self.low}, {self.high})")
-        if self.scale == "log" and self.low <= 0:
-            raise ValueError(f"a log-scaled bound needs low > 0, got {self.low}")
-
-    @classmethod
-    def parse(cls, spec: Bound | Sequence[Any] | Mapping[str, Any]) -> Bound:
-        """A bound from its written forms.
-
-        Parameters
-        ----------
-        spec : Bound, sequence or mapping
-            A Bound (returned as is), ``(low, high[, scale[, needs]])`` or a table with
-            ``low``, ``high`` and optionally ``scale`` and ``needs``.
-
-        Returns
-        -------
-        Bound
-            The bound, checked.
-
-        Raises
-        ------
-        ValueError
-            If the sequence has the wrong length or the bound is not valid (``low < high``,
-            finite; ``low > 0`` on a log axis; a known scale).
-        KeyError
-            If a table lacks ``low`` or ``high``.
-        """
-        if isinstance(spec, Bound):
-            return spec
-        if isinstance(spec, Mapping):
-            return cls(float(spec["low"]), float(spec["high"]), str(spec.get("scale", "lin")),
-                       tuple(spec.get("needs", ())))
-        spec = tuple(spec)
-        if not 2 <= len(spec) <= 4:
-            raise ValueError(f"bound must be (low, high[, scale[, needs]]), got {spec!r}")
-        scale = str(spec[2]) if len(spec) > 2 else "lin"
-        needs = tuple(spec[3]) if len(spec) > 3 else ()
-        return cls(float(spec[0]), float(spec[1]), scale, needs)
-
-    @property
-    def z_bounds(self) -> tuple[float, float]:
-        """Bounds on the optimiser's axis."""
-        if self.scale == "log":
-            return math.log10(self.low), math.log10(self.high)
-        return float(self.low), float(self.high)
-
-    def to_z(self, value: float) -> float:
-        """The optimiser coordinate of a parameter value.
-
-        Parameters
-        ----------
-        value : float
-            The parameter value, SI; clipped into the bounds first.
-
-        Returns
-        -------
-        float
-            The coordinate (``log10`` of the value on a log axis).
-        """
-        v = min(max(float(value), self.low), self.high)
-        return math.log10(v) if self.scale == "log" else v
-
-    def from_z(self, z: float) -> float | int:
-        """The parameter value of an optimiser coordinate.
-
-        Parameters
-        ----------
-        z : float
-            The coordinate; clipped into the bounds of the search axis first.
-
-        Returns
-        -------
-        float or int
-            The value, SI (rounded to an integer on an ``int`` axis).
-        """
-        lo, hi = self.z_bounds
-        z = min(max(float(z), lo), hi)
-        if self.scale == "log":
-            return min(max(10.0 ** z, self.low), self.high)
-        if self.scale == "int":
-            return int(round(z))
-        return z
-
-
-def _parts(key: str) -> list[str | int]:
-    """``"weights.perceived[2]"`` -> ``["weights", "perceived", 2]``."""
-    out: list[str | int] = []
-    for part in key.split("."):
-        m = re.fullmatch(r"([^\[\]]+)((?:\[\d+\])*)", part)
-        if not m:
-            raise KeyError(f"bad parameter key {key!r}")
-        out.append(m.group(1))
-        out.extend(int(i) for i in re.findall(r"\[(\d+)\]", m.group(2)))
-    return out
-
-
-def get_dotted(params: Mapping[str, Any], key: str) -> Any:
-    """A nested parameter by its dotted key: ``params["a"]["b"]`` for ``"a.b"``.
-
-    Parameters
-    ----------
-    params : mapping
-        Nested parameter tables.
-    key : str
-        Dotted key; ``"a.b[2]"`` indexes a list or tuple.
-
-    Returns
-    -------
-    object
-        The value.
-
-    Raises
-    ------
-    KeyError
-        If the key is absent or malformed, naming it.
-    """
-    node: Any = params
-    for part in _parts(key):
-        if isinstance(part, int):
-            if not isinstance(node, (list, tuple)) or part >= len(node):
-                raise KeyError(f"parameter {key!r} not found")
-        elif not isinstance(node, Mapping) or part not in node:
-            raise KeyError(f"parameter {key!r} not found")
-        node = node[part]
-    return node
-
-
-def set_dotted(params: dict[str, Any], key: str, value: Any) -> None:
-    """Set a nested parameter by its dotted key: ``params["a"]["b"] = value`` for ``"a.b"``.
-
-    Missing tables are created; ``"a.b[2]"`` sets element 2 of a list, padding it with 0.0
-    if shorter.
-
-    Parameters
-    ----------
-    params : dict
-        Nested parameter tables, changed in place.
-    key : str
-        Dotted key.
-    value : object
-        The value to set.
-
-    Raises
-    ------
-    KeyError
-        If the key is malformed, or it would set an element of a tuple.
-    """
-    parts = _parts(key)
-    node: Any = params
-    for part, nxt in zip(parts[:-1], parts[1:], strict=True):
-        if isinstance(part, int):
-            node = node[part]
-        else:
-            if part not in node:
-                node[part] = [] if isinstance(nxt, int) else {}
-            node = node[part]
-    last = parts[-1]
-    if isinstance(last, int):
-        if isinstance(node, tuple):
-            raise KeyError(f"parameter {key!r}: cannot set an element of a tuple")
-        while len(node) <= last:
-            node.append(0.0)
-    node[last] = value
-
-
-@dataclass
-class ParameterSpace:
-    """The searched parameters of one algorithm (a dict of dotted key -> :class:`Bound`) and the
-    base parameters they are merged onto.
-
-    Parameters
-    ----------
-    bounds : mapping of str to Bound or (low, high[, scale[, needs]])
-        The searched keys, in search order.
-    base : dict, optional
-        Parameters not searched (nested, SI); the decoded ones override them.
-    """
-
-    bounds: dict[str, Bound]
-    base: dict[str, Any] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        self.bounds = {str(k): Bound.parse(v) for k, v in dict(self.bounds).items()}
-        if not self.bounds:
-            raise ValueError("parameter space has no parameters to search")
-        self.base = copy.deepcopy(dict(self.base))
-
-    @property
-    def keys(self) -> list[str]:
-        """Dotted keys in search order."""
-        return list(self.bounds)
-
-    @property
-    def dim(self) -> int:
-        """Number of searched parameters."""
-        return len(self.bounds)
-
-    def scipy_bounds(self) -> list[tuple[float, float]]:
-        """Bounds of the optimiser's vector, for :func:`scipy.optimize.differential_evolution`."""
-        return [b.z_bounds for b in self.bounds.values()]
-
-    def integrality(self) -> np.ndarray:
-        """Boolean (dim,): which coordinates are integers."""
-        return np.array([b.scale == "int" for b in self.bounds.values()])
-
-    def decode(self, z: Sequence[float] | np.ndarray) -> dict[str, Any]:
-        """The nested parameter table of an optimiser vector.
-
-        Parameters
-        ----------
-        z : array_like, shape (dim,)
-            Optimiser coordinates, in search order.
-
-        Returns
-        -------
-        dict
-            The base parameters with the decoded ones set (nested, SI).
-
-        Raises
-        ------
-        ValueError
-            If ``z`` does not have ``dim`` coordinates.
-        """
-        z = np.asarray(z, dtype=float).reshape(-1)
-        if z.shape[0] != self.dim:
-            raise ValueError(f"expected {self.dim} coordinates, got {z.shape[0]}")
-        out = copy.deepcopy(self.base)
-        for (key, b), zi in zip(self.bounds.items(), z, strict=True):
-            set_dotted(out, key, b.from_z(zi))
-        return out
-
-    def encode(self, params: Mapping[str, Any]) -> np.ndarray:
-        """The optimiser vector of a parameter table.
-
-        Parameters
-        ----------
-        params : mapping
-            Nested parameters (SI). A searched key it lacks takes the middle of its bound on
-            the search axis; values are clipped into the bounds.
-
-        Returns
-        -------
-        ndarray, shape (dim,)
-            The coordinates, in search order.
-        """
-        z = []
-        for key, b in self.bounds.items():
-            try:
-                v = get_dotted(params, key)
-            except KeyError:
-                lo, hi = b.z_bounds
-                z.append(0.5 * (lo + hi))
-                continue
-            z.append(b.to_z(v))
-        return np.array(z)
-
-    def restrict(self, dofs: Iterable[str]) -> ParameterSpace:
-        """The space without the keys that matter for none of a platform's DOFs.
-
-        Parameters
-        ----------
-        dofs : iterable of str
-            The platform's DOF names (``x``, ..., ``yaw``).
-
-        Returns
-        -------
-        ParameterSpace
-            The keys whose ``needs`` is empty or shares a DOF with ``dofs``.
-
-        Raises
-        ------
-        ValueError
-            If no key is left.
-        """
-        dofs = set(dofs)
-        kept = {k: b for k, b in self.bounds.items() if not b.needs or dofs & set(b.needs)}
-        return ParameterSpace(kept, self.base)
-
-    def without(self, keys: Iterable[str]) -> ParameterSpace:
-        """The space with some keys no longer searched.
-
-        Parameters
-        ----------
-        keys : iterable of str
-            Dotted keys, or prefixes ending in ``.`` (``tilt.``) for every key under them.
-
-        Returns
-        -------
-        ParameterSpace
-            The remaining keys, on the same base.
-
-        Raises
-        ------
-        ValueError
-            If no key is left.
-        """
-        keys = list(keys)
-
-        def dropped(k: str) -> bool:
-            return any(k == d or (d.endswith(".") and k.startswith(d)) for d in keys)
-
-        return ParameterSpace({k: b for k, b in self.bounds.items() if not dropped(k)},
-                              self.base)
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-data form (for the export's tuning record)."""
-        return {k: {"low": b.low, "high": b.high, "scale": b.scale}
-                for k, b in self.bounds.items()}
+# the axes and the space type live in .axes; their names stay importable from here
+__all__ = ["Bound", "ParameterSpace", "PARAMETER_SPACES", "HOLD_SPACES", "parameter_space",
+           "get_dotted", "set_dotted", "NoParameterSpace"]
 
 
 # ---------------------------------------------------------------------- the spaces
@@ -398,6 +58,40 @@ def _mpc_space() -> dict[str, tuple[Any, ...]]:
     s["weights.position"] = (1e-3, 1.0, "log")
     s["weights.velocity"] = (1e-3, 1.0, "log")
     s["weights.acceleration"] = (1e-4, 0.1, "log")
+    return s
+
+
+#: The platform DOFs that can cue each perceived channel (f_x, f_y, f_z, omega_x, omega_y,
+#: omega_z): a translation, or the tilt that fakes its sustained part.
+_CHANNEL_DOFS: tuple[tuple[str, ...], ...] = (("x", "pitch"), ("y", "roll"), ("z", "roll", "pitch"),
+                                              ("roll",), ("pitch",), ("yaw",))
+
+
+def _mpc_hold_space() -> dict[str, tuple[Any, ...]]:
+    """The MPC's real-time (held-preview) space, searched when the tuning's preview is
+    ``hold``.
+
+    On a held preview the MPC solves its ``hold`` QP (``hold.*``), so the base perceived
+    weights (``weights.perceived``) do not act there; what does: the hold QP's perceived
+    weights relative to f_x's (log axes) and their decay over the horizon
+    (``hold.perceived_decay_time``, 0 = none, s), the blend prediction's decay times
+    (``hold.decay_time``, s, log axes) and the longitudinal low-pass that keeps a sustained
+    braking force (``hold.lowpass_time[0]``, s), the washout and effort weights, and the
+    false-cue hinge (``false_cue.weight``, 0 = off). A channel's keys need a DOF that can cue
+    it (:data:`_CHANNEL_DOFS`).
+    """
+    s: dict[str, tuple[Any, ...]] = {}
+    for j in range(1, 6):
+        s[f"hold.perceived[{j}]"] = (0.1, 10.0, "log", _CHANNEL_DOFS[j])
+    s["weights.position"] = (1e-3, 1.0, "log")
+    s["weights.velocity"] = (1e-3, 1.0, "log")
+    s["weights.acceleration"] = (1e-4, 0.1, "log")
+    for j in range(6):
+        s[f"hold.perceived_decay_time[{j}]"] = (0.0, 2.0, "lin", _CHANNEL_DOFS[j])
+    for j in range(6):
+        s[f"hold.decay_time[{j}]"] = (0.05, 5.0, "log", _CHANNEL_DOFS[j])
+    s["hold.lowpass_time[0]"] = (0.1, 10.0, "log", _CHANNEL_DOFS[0])
+    s["false_cue.weight"] = (0.0, 40.0, "lin", ("roll", "pitch", "yaw"))
     return s
 
 
@@ -442,6 +136,12 @@ PARAMETER_SPACES: dict[str, dict[str, tuple[Any, ...]]] = {
 }
 
 
+#: Spaces that replace :data:`PARAMETER_SPACES`' entry when the tuning runs in the real-time
+#: preview mode ``hold`` (:func:`parameter_space`'s ``preview``): the MPC's held-preview QP
+#: has weights of its own.
+HOLD_SPACES: dict[str, dict[str, tuple[Any, ...]]] = {"mpc": _mpc_hold_space()}
+
+
 class NoParameterSpace(ConfigError, KeyError):
     """An algorithm without a declared parameter space: nothing to tune (a user's error on the
     command line, a KeyError for the mapping it looks up)."""
@@ -452,7 +152,8 @@ class NoParameterSpace(ConfigError, KeyError):
 
 def parameter_space(algorithm: str, dofs: Iterable[str] | None = None,
                     base: Mapping[str, Any] | None = None,
-                    overrides: Mapping[str, Any] | None = None) -> ParameterSpace:
+                    overrides: Mapping[str, Any] | None = None,
+                    preview: str | None = None) -> ParameterSpace:
     """The search space of a registered algorithm, restricted to a platform's DOFs.
 
     Parameters
@@ -465,6 +166,9 @@ def parameter_space(algorithm: str, dofs: Iterable[str] | None = None,
         Parameters that are not searched.
     overrides : mapping, optional
         Replace or add bounds (dotted key -> bound spec); a value of ``None`` drops the key.
+    preview : str, optional
+        The harness preview mode the tuning runs in; ``"hold"`` takes the algorithm's
+        :data:`HOLD_SPACES` entry when it has one (the MPC's held-preview weights).
 
     Returns
     -------
@@ -477,7 +181,8 @@ def parameter_space(algorithm: str, dofs: Iterable[str] | None = None,
         (a KeyError and a ConfigError) For an algorithm without a declared space.
     """
     try:
-        spec = dict(PARAMETER_SPACES[algorithm])
+        spec = dict(HOLD_SPACES[algorithm] if preview == "hold" and algorithm in HOLD_SPACES
+                    else PARAMETER_SPACES[algorithm])
     except KeyError:
         raise NoParameterSpace(f"no parameter space declared for algorithm {algorithm!r}; "
                                f"expected one of {', '.join(PARAMETER_SPACES)}, or pass a "
