@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from mpc_cueing.cueing.mpc import controller as mpc_controller
 from mpc_cueing.perception import get_perception
 from mpc_cueing.platforms import load_platform
 from mpc_cueing.signals import Trajectory
-from mpc_cueing.tuning import Evaluator, parameter_space, tune
+from mpc_cueing.tuning import Evaluator, load_scenarios, parameter_space, tune
 
 BASE = {"horizon": 0.5, "n_blocks": 5, "first_block": 0.05}
 
@@ -38,3 +39,74 @@ def test_mpc_weights_tune_with_the_same_engine():
     assert set(res.searched) == {"weights.perceived[3]", "weights.position",
                                  "weights.velocity"}
     assert res.parameters["horizon"] == 0.5
+
+
+def _step(n: int = 60, channel: int = 1, amplitude: float = 1.5) -> Trajectory:
+    t = np.arange(n) * 0.01
+    ref = np.zeros((n, 6))
+    ref[:, 2] = 9.81
+    ref[15:, channel] = amplitude
+    return Trajectory.from_reference(t, ref, name="step")
+
+
+def test_the_hold_space_searches_what_a_held_preview_uses():
+    """In ``hold`` mode the MPC solves its held-preview QP: the space is its weights, decay
+    times and the false-cue hinge, not the base perceived weights, restricted to the DOFs that
+    can cue each channel."""
+    six = parameter_space("mpc", load_platform("hexapod").dofs, preview="hold")
+    assert "hold.perceived[3]" in six.keys and "false_cue.weight" in six.keys
+    assert "hold.decay_time[0]" in six.keys and "hold.lowpass_time[0]" in six.keys
+    assert not any(k.startswith("weights.perceived") for k in six.keys)
+    # the oracle (and any preview that is a true future) keeps the base weights
+    assert "weights.perceived[3]" in parameter_space("mpc", preview="oracle").keys
+    rail = parameter_space("mpc", load_platform("rail-yaw-2dof").dofs, preview="hold")
+    # x cues f_x, yaw cues omega_z: nothing for f_y, f_z, roll or pitch rate
+    assert {k for k in rail.keys if "[" in k} == {
+        "hold.perceived[5]", "hold.perceived_decay_time[0]", "hold.perceived_decay_time[5]",
+        "hold.decay_time[0]", "hold.decay_time[5]", "hold.lowpass_time[0]"}
+
+
+def test_in_hold_mode_the_base_perceived_weights_do_not_act_and_the_hold_ones_do():
+    """Why the hold space exists: two MPCs that differ only in ``weights.perceived`` give the
+    same closed loop on a held preview; a change of ``hold.perceived`` changes it."""
+    plat = load_platform("rpz-3dof")
+    per = get_perception("reid-nahon")
+    traj = _step()
+
+    def run(extra):
+        ev = Evaluator("mpc", plat, [traj], per, preview="hold", factory=_factory,
+                       allow_clamps=True)
+        return ev.simulate(extra)[0].pose
+
+    base = run({})
+    other = run({"weights": {"perceived": [1.0, 5.0, 1.0, 0.2, 1.0, 1.0]}})
+    np.testing.assert_allclose(other, base, rtol=0, atol=1e-12)
+    held = run({"hold": {"perceived": [1.0, 5.0, 1.0, 0.2, 1.0, 1.0]}})
+    assert np.max(np.abs(held - base)) > 1e-6
+
+
+def test_a_decoded_hold_space_point_is_a_valid_mpc_configuration():
+    plat = load_platform("hexapod")
+    per = get_perception("reid-nahon")
+    defaults = _factory(plat, 0.01, per, {}).parameters
+    space = parameter_space("mpc", plat.dofs, base=defaults, preview="hold")
+    for corner in (0.0, 1.0):
+        lo, hi = np.array(space.scipy_bounds()).T
+        params = space.decode(lo + corner * (hi - lo))
+        alg = _factory(plat, 0.01, per, params)
+        assert alg.parameters["false_cue"]["weight"] == params["false_cue"]["weight"]
+        assert alg.parameters["hold"]["decay_time"] == params["hold"]["decay_time"]
+
+
+def test_scenario_windows_load_the_same_samples_as_the_full_scenario():
+    full, _ = load_scenarios(["lane-change"], 0.01)
+    win, labels = load_scenarios(["lane-change[2:5s]"], 0.01)
+    assert labels == ["lane-change[2:5s]"] and win[0].name == "lane-change[2:5s]"
+    assert win[0].t[0] == pytest.approx(2.0) and win[0].t[-1] == pytest.approx(5.0)
+    np.testing.assert_array_equal(win[0].f, full[0].f[200:501])
+    # the label a document records loads the same window again
+    again, _ = load_scenarios(labels, 0.01)
+    np.testing.assert_array_equal(again[0].omega, win[0].omega)
+    for bad in ("lane-change[5:2s]", "lane-change[30:40s]"):
+        with pytest.raises(ValueError, match="lane-change"):
+            load_scenarios([bad], 0.01)

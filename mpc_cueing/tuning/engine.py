@@ -212,7 +212,9 @@ def _tune(evaluator: Evaluator, space: ParameterSpace | None, *, seed: int, maxi
     t0 = time.perf_counter()
     ev_start = evaluator.evaluate(space.decode(x0))
     eval_time = time.perf_counter() - t0
-    ev_default = evaluator.evaluate(defaults, full=False)
+    # the MPC starts from its defaults: one evaluation of the same parameters is enough
+    ev_default = (ev_start if start_params == defaults
+                  else evaluator.evaluate(defaults, full=False))
 
     rng = np.random.default_rng(seed)
     init = _lhs_population(space, popsize, rng, x0)
