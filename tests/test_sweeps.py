@@ -154,11 +154,32 @@ def test_tuned_mpc_parameters_are_the_same_serially_and_on_two_workers(cluster):
     assert over["weights"]["position"] == b.parameters["weights"]["position"]
 
 
-def test_no_mpc_table_is_shipped_so_the_benchmark_runs_the_defaults():
-    from mpc_cueing.platforms import load_platform
+def _leaves(table, where=""):
+    for k, v in table.items():
+        if isinstance(v, dict):
+            yield from _leaves(v, f"{where}{k}.")
+        else:
+            yield f"{where}{k}", v
 
-    for name in ("hexapod", "rpz-3dof"):
-        assert tuned_overrides("mpc", load_platform(name)) == (None, None)
+
+def test_every_shipped_mpc_table_is_what_the_mpc_and_the_benchmark_run_on_its_preset():
+    from mpc_cueing.cueing import make_algorithm
+    from mpc_cueing.platforms import load_platform
+    from mpc_cueing.tuned.document import load_document
+    from mpc_cueing.tuning.ship import tuned_folder
+    from mpc_cueing.tuning.space import get_dotted
+
+    files = sorted(tuned_folder().glob("*-mpc.json"))
+    assert files, "no MPC table is shipped"
+    for path in files:
+        doc = load_document(path)
+        plat = load_platform(doc["platform"])
+        # the benchmark names the table it ran with, the MPC starts from it
+        assert tuned_overrides("mpc", plat)[1] == path.name
+        alg = make_algorithm("mpc", plat, 0.01, None)
+        assert alg.tuned_table is not None and alg.tuned_table.name == path.name
+        for key, value in _leaves(doc["parameters"]):
+            assert get_dotted(alg.parameters, key) == value, (path.name, key)
     # the classical looks its own table up; the benchmark merges nothing for it
     assert tuned_overrides("classical", load_platform("hexapod")) == (None, None)
 

@@ -7,23 +7,27 @@ The command (:mod:`mpc_cueing.cli.ship`)::
                                   [--workers N | --scheduler ADDRESS]
 
 :func:`ship_tables` runs :func:`mpc_cueing.tuning.tune_algorithm` for the algorithm (default
-the classical washout; ``--algorithm mpc`` tunes the MPC's cost weights,
-:data:`~mpc_cueing.tuning.PARAMETER_SPACES`) on each platform over
-:data:`~mpc_cueing.tuning.TRAINING_SCENARIOS` (full length, dt = 0.01 s, Reid & Nahon
-perception, all channel weights 1, zero violations and zero clamps), and writes the export
-document with the tuning record (seed, budget, wall time, start and default scores) into the
-package's ``tuned`` folder. The same command with the same seed gives the same files, whatever
-the engine (serial, ``--workers N`` local Dask processes, or a cluster at ``--scheduler``).
+the classical washout; ``--algorithm mpc`` tunes the MPC in real time, ``hold``: its
+held-preview weights, decay times and false-cue hinge,
+:data:`~mpc_cueing.tuning.space.HOLD_SPACES`) on each platform over
+:data:`~mpc_cueing.tuning.TRAINING_SCENARIOS` (full length unless windows ``name[A:Bs]`` are
+given, dt = 0.01 s, Reid & Nahon perception, all channel weights 1, zero violations and zero
+clamps), and writes the export document with the tuning record (seed, budget, wall time, start
+and default scores) into the package's ``tuned`` folder; an MPC table keeps only the searched
+keys (:func:`searched_only`). ``--starts FILE.json`` adds designed parameter sets to every
+initial population. The same command with the same seed gives the same files, whatever the
+engine (serial, ``--workers N`` local Dask processes, or a cluster at ``--scheduler``).
 
 The classical washout reads its table itself (:func:`~mpc_cueing.cueing.classical.
-classical_defaults`); the benchmark merges an MPC table's searched weights over the MPC's
-defaults (:func:`mpc_cueing.bench.runner.tuned_overrides`). One MPC evaluation is a few
-closed-loop MPC runs of about a minute each: a useful MPC tuning is hours of CPU, a job for a
-cluster.
+classical_defaults`), and so does the MPC (merged over its defaults, found by the platform's
+fingerprint); the benchmark records the table it ran with
+(:func:`mpc_cueing.bench.runner.tuned_overrides`). One MPC evaluation is a few closed-loop MPC
+runs of about a minute each: a useful MPC tuning is hours of CPU, a job for a cluster.
 """
 
 from __future__ import annotations
 
+import copy
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -35,7 +39,7 @@ from ..tuned import platform_fingerprint
 from ..tuned.document import load_document, write_document
 from . import ACTIVE_THRESHOLD, START_OFFSETS, Evaluator, load_scenarios, tune_algorithm
 
-__all__ = ["SHIP_PLATFORMS", "tuned_folder", "rescore", "ship_tables"]
+__all__ = ["SHIP_PLATFORMS", "tuned_folder", "rescore", "ship_tables", "searched_only"]
 
 #: Platforms the classical washout is tuned for (every shipped preset it applies to; the
 #: ideal 6-DOF platform has no limits to tune against).
@@ -88,6 +92,39 @@ def rescore(folder: Path, algorithm: str = "classical") -> list[str]:
         write_document(doc, path)
         lines.append(f"{path.name}: score {old:.4f} -> {e.score:.4f}, feasible {e.feasible}")
     return lines
+
+
+def searched_only(doc: dict[str, Any]) -> dict[str, Any]:
+    """A tuned document whose ``parameters`` keep only what its tuning searched.
+
+    The shipped MPC tables hold only the searched keys (a list element's key keeps its whole
+    list), because the MPC merges its table over its own defaults: a complete table would
+    freeze the horizon and the solver settings at the values of the day it was tuned.
+
+    Parameters
+    ----------
+    doc : dict
+        A tuned-gains document with ``parameters`` and the ``tuning.searched`` record.
+
+    Returns
+    -------
+    dict
+        A copy with the reduced ``parameters`` (the document itself when it records no
+        searched keys).
+    """
+    searched = (doc.get("tuning") or {}).get("searched") or {}
+    if not searched:
+        return doc
+    out: dict[str, Any] = {}
+    for key in searched:
+        path = key.split("[", 1)[0].split(".")
+        src: Any = doc["parameters"]
+        dst = out
+        for part in path[:-1]:
+            src = src[part]
+            dst = dst.setdefault(part, {})
+        dst[path[-1]] = copy.deepcopy(src[path[-1]])
+    return {**doc, "parameters": out}
 
 
 def ship_tables(algorithm: str, platforms: Sequence[str], scenarios: Sequence[str],
@@ -147,6 +184,8 @@ def ship_tables(algorithm: str, platforms: Sequence[str], scenarios: Sequence[st
             print(f"{name}: no feasible parameters; not written", file=sys.stderr)
             continue
         doc = res.to_document()
+        if algorithm == "mpc":
+            doc = searched_only(doc)
         if warm_doc is not None:
             prev = warm_doc.get("tuning", {})
             doc["tuning"]["warm_start"] = {
