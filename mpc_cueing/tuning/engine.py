@@ -32,6 +32,7 @@ re-run in the full harness (``verify``), and that run's scores are the result.
 from __future__ import annotations
 
 import copy
+import math
 import os
 import sys
 import time
@@ -59,14 +60,26 @@ __all__ = ["INFEASIBLE", "ACTIVE_THRESHOLD", "AlgorithmFactory", "Evaluation", "
 
 class _Objective:
     """``z -> evaluator.objective(space.decode(z))``: what the optimiser (and each worker)
-    calls."""
+    calls. :attr:`known` holds objectives already computed, with their vectors (the start's,
+    scored before the search, is the population's first member again, back from scipy's
+    scaling within rounding): one closed-loop evaluation of the MPC is minutes."""
 
     def __init__(self, evaluator: Evaluator, space: ParameterSpace) -> None:
         self.evaluator = evaluator
         self.space = space
+        self.known: list[tuple[np.ndarray, float]] = []
+
+    def lookup(self, z: np.ndarray) -> float | None:
+        """The known objective of ``z`` (equal within 1e-12 per coordinate), or None."""
+        z = np.asarray(z, dtype=float)
+        for zk, v in self.known:
+            if np.allclose(z, zk, rtol=1e-12, atol=1e-12):
+                return v
+        return None
 
     def __call__(self, z: np.ndarray) -> float:
-        return self.evaluator.objective(self.space.decode(z))
+        v = self.lookup(z)
+        return self.evaluator.objective(self.space.decode(z)) if v is None else v
 
 
 def _call_objective(objective: _Objective, z: np.ndarray) -> float:
@@ -95,15 +108,22 @@ class _EngineMap:
         gen = self.generation
         self.generation += 1
 
+        known = [self.objective.lookup(z) for z in zs]
+        todo = [i for i, v in enumerate(known) if v is None]
+
         def failed(f: Any) -> float:
-            self.failed.append({"generation": gen, "member": f.index, "reason": f.reason,
+            self.failed.append({"generation": gen, "member": todo[f.index], "reason": f.reason,
                                 "attempts": f.attempts,
                                 "parameters": self.objective.space.decode(f.item)})
             return 2 * INFEASIBLE
 
-        return [float(v) for v in self.engine.map(
-            _call_objective, zs, desc="evaluations", progress=False, on_failure=failed,
-            shared=self.objective, use_shared=True)]
+        values = self.engine.map(
+            _call_objective, [zs[i] for i in todo], desc="evaluations", progress=False,
+            on_failure=failed, shared=self.objective, use_shared=True)
+        out = [math.nan if v is None else float(v) for v in known]
+        for i, v in zip(todo, values, strict=True):
+            out[i] = float(v)
+        return out
 
 
 def _lhs_population(space: ParameterSpace, n: int, rng: np.random.Generator,
@@ -221,6 +241,7 @@ def _tune(evaluator: Evaluator, space: ParameterSpace | None, *, seed: int, maxi
     for i, z in enumerate(extra[:popsize - 1], start=1):
         init[i] = z
     objective = _Objective(evaluator, space)
+    objective.known.append((np.asarray(x0, dtype=float), ev_start.objective))
     own = None
     if engine is None and workers > 1:
         own = engine = Engine(workers=workers, announce=progress is not False)
