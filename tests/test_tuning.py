@@ -242,3 +242,17 @@ def test_constraint_runs_count_for_feasibility_only(perception):
         assert a.scores == b.scores and set(b.scores) == {"drive"}
         assert b.clamps > a.clamps and not b.feasible
     assert plain.feasible
+
+
+def test_the_start_is_evaluated_once(perception):
+    """The start is scored before the search and is the population's first member: with the
+    defaults as the start, one population and no generation the evaluations are the start,
+    the other members and the verifying run, and nfev counts what was run."""
+    plat = load_platform("hexapod")
+    ev = Evaluator("classical", plat, [drive(300, seed=3, name="a")], perception)
+    space = parameter_space("classical", plat.dofs).without(["y.", "z.", "roll.", "yaw."])
+    start = start_parameters("classical", plat)[0]
+    res = tune(ev, space, seed=1, maxiter=0, popsize=5, start=start, defaults=start,
+               progress=False)
+    assert ev.n_evaluations == 1 + 4 + 1
+    assert res.nfev == 5 and res.defaults["objective"] == res.start["objective"]

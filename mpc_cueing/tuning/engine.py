@@ -68,12 +68,14 @@ class _Objective:
         self.evaluator = evaluator
         self.space = space
         self.known: list[tuple[np.ndarray, float]] = []
+        self.hits = 0
 
     def lookup(self, z: np.ndarray) -> float | None:
         """The known objective of ``z`` (equal within 1e-12 per coordinate), or None."""
         z = np.asarray(z, dtype=float)
         for zk, v in self.known:
             if np.allclose(z, zk, rtol=1e-12, atol=1e-12):
+                self.hits += 1
                 return v
         return None
 
@@ -235,6 +237,7 @@ def _tune(evaluator: Evaluator, space: ParameterSpace | None, *, seed: int, maxi
     # the MPC starts from its defaults: one evaluation of the same parameters is enough
     ev_default = (ev_start if start_params == defaults
                   else evaluator.evaluate(defaults, full=False))
+    n_start = 1 if ev_default is ev_start else 2
 
     rng = np.random.default_rng(seed)
     init = _lhs_population(space, popsize, rng, x0)
@@ -314,7 +317,7 @@ def _tune(evaluator: Evaluator, space: ParameterSpace | None, *, seed: int, maxi
                "feasible": ev_start.feasible},
         defaults={"parameters": defaults, "objective": ev_default.objective,
                   "score": ev_default.score, "feasible": ev_default.feasible},
-        weights=evaluator.weights.tolist(), nfev=int(res.nfev) + 2 + n_local,
+        weights=evaluator.weights.tolist(), nfev=int(res.nfev) - objective.hits + n_start + n_local,
         nit=int(res.nit),
         wall_time_s=time.perf_counter() - wall0, evaluation_time_s=eval_time,
         settings={"seed": int(seed), "popsize": int(popsize), "maxiter": int(maxiter),
