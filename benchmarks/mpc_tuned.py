@@ -11,8 +11,8 @@ Usage::
 Rows per platform: ``classical`` (its shipped table), ``mpc default`` (the MPC's built-in
 settings, no table), ``mpc shipped`` (the table ``mpc_cueing/tuned/<platform>-mpc.json`` the
 MPC applies by default, when there is one) and, with ``--candidates DIR``, ``mpc candidate``
-(the complete parameters of ``DIR/<platform>-mpc.json``, a table before it is shipped: the
-shipping rule compares it with the row it would replace). ``--oracle`` adds the shipped (or
+(the parameters of ``DIR/<platform>-mpc.json`` over the MPC's defaults: a table before it is
+shipped, which the shipping rule compares with the row it would replace). ``--oracle`` adds the shipped (or
 default) MPC with the future known, for reference. Columns: score (perceived thresholds),
 ratio to the classical (geometric mean over the scenarios, worst in brackets), the scenarios
 where the row is worse than the classical, above-threshold false cues (all channels, roll
@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from mpc_cueing.bench.runner import load_trajectory
+from mpc_cueing.cueing.base import merge_parameters
 from mpc_cueing.cueing.mpc.controller import MPCCueing
 from mpc_cueing.cueing.mpc.settings import MPCSettings
 from mpc_cueing.cueing.registry import make_algorithm
@@ -64,8 +65,9 @@ def _algorithm(platform: Any, row: str, params: dict[str, Any] | None) -> Any:
         return make_algorithm("mpc", platform, DT, perc)
     if row == "mpc default":
         return MPCCueing(platform, DT, perc, settings=MPCSettings())
-    # a candidate: its complete table, no shipped table under it
-    return MPCCueing(platform, DT, perc, settings=MPCSettings.from_dict(params or {}))
+    # a candidate: its table over the MPC's built-in defaults, no shipped table under it
+    table = merge_parameters(MPCCueing.default_parameters(), params or {})
+    return MPCCueing(platform, DT, perc, settings=MPCSettings.from_dict(table))
 
 
 def run_case(case: dict[str, Any]) -> dict[str, Any]:
