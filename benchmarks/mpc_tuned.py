@@ -6,17 +6,18 @@ training set, full length.
 Usage::
 
     PYTHONPATH=. python benchmarks/mpc_tuned.py [--platforms hexapod,...] [--sets heldout,training]
-        [--candidates DIR] [--oracle] [--workers 2] [--max-duration S] [--cache DIR] [--write]
+        [--candidates DIR] [--oracle] [--rows A,B] [--workers 2] [--max-duration S]
+        [--cache DIR] [--write]
 
 Rows per platform: ``classical`` (its shipped table), ``mpc default`` (the MPC's built-in
 settings, no table), ``mpc shipped`` (the table ``mpc_cueing/tuned/<platform>-mpc.json`` the
 MPC applies by default, when there is one) and, with ``--candidates DIR``, ``mpc candidate``
 (the parameters of ``DIR/<platform>-mpc.json`` over the MPC's defaults: a table before it is
-shipped, which the shipping rule compares with the row it would replace). ``--oracle`` adds the shipped (or
-default) MPC with the future known, for reference. Columns: score (perceived thresholds),
-ratio to the classical (geometric mean over the scenarios, worst in brackets), the scenarios
-where the row is worse than the classical, above-threshold false cues (all channels, roll
-rate, pitch rate, yaw rate), perceived roll- and pitch-rate RMS errors, violations and
+shipped, which the shipping rule compares with the row it would replace). ``--oracle`` adds the
+shipped (or default) MPC with the future known, for reference. Columns: score (perceived
+thresholds), ratio to the classical (geometric mean over the scenarios, worst in brackets), the
+scenarios where the row is worse than the classical, above-threshold false cues (all channels,
+roll rate, pitch rate, yaw rate), perceived roll- and pitch-rate RMS errors, violations and
 clamps.
 
 A run is one closed-loop harness run; ``--cache DIR`` keeps each run's metrics under a hash
@@ -186,6 +187,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--max-duration", type=float)
     ap.add_argument("--cache", metavar="DIR")
+    ap.add_argument("--rows", metavar="A,B", help="run only these rows (e.g. 'classical,mpc "
+                    "candidate'); default all")
     ap.add_argument("--write", action="store_true")
     a = ap.parse_args(argv)
     cases, tables = [], {}
@@ -200,6 +203,9 @@ def main(argv: list[str] | None = None) -> int:
             rows.append(("mpc candidate", load_document(cand)["parameters"]))
         if a.oracle:
             rows.append(("mpc oracle", None))
+        if a.rows:
+            keep = {r.strip() for r in a.rows.split(",")}
+            rows = [r for r in rows if r[0] in keep]
         for st in a.sets.split(","):
             for sc in SETS[st]:
                 for row, params in rows:
