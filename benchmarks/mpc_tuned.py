@@ -139,8 +139,9 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
     return summary
 
 
-def markdown(summary: dict[str, Any], tables: dict[str, str]) -> str:
-    """The tables, one per platform and set."""
+def markdown(summary: dict[str, Any], tables: dict[str, str],
+             records: dict[str, dict[str, Any]]) -> str:
+    """The tables, one per platform and set, with each shipped table's tuning record."""
     lines = ["# Tuned MPC weights per platform, real time (hold)", "",
              "Ratios are to the tuned `classical` on the same platform and scenario (geometric "
              "mean over the set's scenarios; worst in brackets). False cues: above-threshold "
@@ -148,6 +149,12 @@ def markdown(summary: dict[str, Any], tables: dict[str, str]) -> str:
              "Roll / pitch rate: perceived RMS error, deg/s, mean over the set.", ""]
     for plat, sets in summary.items():
         lines += [f"## {plat}", "", f"MPC table: {tables.get(plat) or 'none'}", ""]
+        rec = records.get(plat)
+        if rec:
+            lines += [f"Its tuning (training windows {', '.join(rec['scenarios'])}, hold): "
+                      f"score {rec['score']:.4f} against {rec['start_score']:.4f} for the "
+                      f"table or defaults it started from, {rec['nfev']} evaluations, "
+                      f"{rec['violations']} violations, {rec['clamps']} clamps.", ""]
         for st, rows in sets.items():
             scen = ", ".join(next(iter(rows.values()))["scenarios"])
             lines += [f"### {st} ({scen})", "",
@@ -191,10 +198,16 @@ def main(argv: list[str] | None = None) -> int:
                     "candidate'); default all")
     ap.add_argument("--write", action="store_true")
     a = ap.parse_args(argv)
-    cases, tables = [], {}
+    cases, tables, records = [], {}, {}
     for plat in a.platforms.split(","):
         found = find_tuned("mpc", load_platform(plat))
         tables[plat] = getattr(found.path, "name", None)
+        tun = (found.document or {}).get("tuning") or {}
+        if "start_score" in tun:
+            records[plat] = {"scenarios": found.document["scenarios"],
+                             "score": found.document["score"], **{
+                                 k: tun.get(k) for k in ("start_score", "default_score", "nfev",
+                                                         "violations", "clamps")}}
         rows: list[tuple[str, Any]] = [("classical", None), ("mpc default", None)]
         if found.document is not None:
             rows.append(("mpc shipped", None))
@@ -218,13 +231,13 @@ def main(argv: list[str] | None = None) -> int:
     with Engine(workers=a.workers) as engine:
         records = engine.map(run_case, cases, desc="mpc_tuned", order=order)
     summary = summarise([r for r in records if isinstance(r, dict)])
-    text = markdown(summary, tables)
+    text = markdown(summary, tables, records)
     print(text)
     if a.write:
         out = Path(__file__).resolve().parent / "results"
         (out / "mpc_tuned.md").write_text(text)
         (out / "mpc_tuned.json").write_text(json.dumps(
-            {"tables": tables, "sets": {k: list(v) for k, v in SETS.items()},
+            {"tables": tables, "tuning": records, "sets": {k: list(v) for k, v in SETS.items()},
              "max_duration": a.max_duration, "summary": summary, "runs": records},
             indent=1, default=str) + "\n")
     return 0
