@@ -76,8 +76,10 @@ def _mpc_hold_space() -> dict[str, tuple[Any, ...]]:
     weights relative to f_x's (log axes) and their decay over the horizon
     (``hold.perceived_decay_time``, 0 = none, s), the blend prediction's decay times
     (``hold.decay_time``, s, log axes) and the longitudinal low-pass that keeps a sustained
-    braking force (``hold.lowpass_time[0]``, s), the washout and effort weights, and the
-    false-cue hinge (``false_cue.weight``, 0 = off). A channel's keys need a DOF that can cue
+    braking force (``hold.lowpass_time[0]``, s), the washout and effort weights, the
+    false-cue hinge (``false_cue.weight``, 0 = off) and the constraints' margin
+    (``constraints.margin``, a fraction of each limit: a held guess of the future makes the
+    plan's actuator lengths, linearised, miss the real ones, and the safety layer clamps). A channel's keys need a DOF that can cue
     it (:data:`_CHANNEL_DOFS`).
     """
     s: dict[str, tuple[Any, ...]] = {}
@@ -92,6 +94,7 @@ def _mpc_hold_space() -> dict[str, tuple[Any, ...]]:
         s[f"hold.decay_time[{j}]"] = (0.05, 5.0, "log", _CHANNEL_DOFS[j])
     s["hold.lowpass_time[0]"] = (0.1, 10.0, "log", _CHANNEL_DOFS[0])
     s["false_cue.weight"] = (0.0, 40.0, "lin", ("roll", "pitch", "yaw"))
+    s["constraints.margin"] = (0.005, 0.1, "log")
     return s
 
 
