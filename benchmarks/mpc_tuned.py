@@ -198,13 +198,13 @@ def main(argv: list[str] | None = None) -> int:
                     "candidate'); default all")
     ap.add_argument("--write", action="store_true")
     a = ap.parse_args(argv)
-    cases, tables, records = [], {}, {}
+    cases, tables, tuning = [], {}, {}
     for plat in a.platforms.split(","):
         found = find_tuned("mpc", load_platform(plat))
         tables[plat] = getattr(found.path, "name", None)
         tun = (found.document or {}).get("tuning") or {}
         if "start_score" in tun:
-            records[plat] = {"scenarios": found.document["scenarios"],
+            tuning[plat] = {"scenarios": found.document["scenarios"],
                              "score": found.document["score"], **{
                                  k: tun.get(k) for k in ("start_score", "default_score", "nfev",
                                                          "violations", "clamps")}}
@@ -231,13 +231,13 @@ def main(argv: list[str] | None = None) -> int:
     with Engine(workers=a.workers) as engine:
         records = engine.map(run_case, cases, desc="mpc_tuned", order=order)
     summary = summarise([r for r in records if isinstance(r, dict)])
-    text = markdown(summary, tables, records)
+    text = markdown(summary, tables, tuning)
     print(text)
     if a.write:
         out = Path(__file__).resolve().parent / "results"
         (out / "mpc_tuned.md").write_text(text)
         (out / "mpc_tuned.json").write_text(json.dumps(
-            {"tables": tables, "tuning": records, "sets": {k: list(v) for k, v in SETS.items()},
+            {"tables": tables, "tuning": tuning, "sets": {k: list(v) for k, v in SETS.items()},
              "max_duration": a.max_duration, "summary": summary, "runs": records},
             indent=1, default=str) + "\n")
     return 0
