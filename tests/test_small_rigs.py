@@ -57,7 +57,7 @@ def test_the_table_is_found_by_fingerprint_and_applied_under_the_callers_paramet
                      {**SMALL, "hold": {"perceived_decay_time": mine}})
     assert alg2.parameters["hold"]["perceived_decay_time"] == mine
     # a platform without a table keeps the defaults
-    hexa = MPCCueing(load_platform("hexapod"), DT, get_perception("reid-nahon"), SMALL)
+    hexa = MPCCueing(load_platform("ideal-6dof"), DT, get_perception("reid-nahon"), SMALL)
     assert hexa.tuned_table is None
     assert (hexa.parameters["hold"]["perceived_decay_time"]
             == MPCCueing.default_parameters()["hold"]["perceived_decay_time"])
