@@ -79,8 +79,8 @@ def _mpc_hold_space() -> dict[str, tuple[Any, ...]]:
     braking force (``hold.lowpass_time[0]``, s), the washout and effort weights, the
     false-cue hinge (``false_cue.weight``, 0 = off) and the constraints' margin
     (``constraints.margin``, a fraction of each limit: a held guess of the future makes the
-    plan's actuator lengths, linearised, miss the real ones, and the safety layer clamps). A channel's keys need a DOF that can cue
-    it (:data:`_CHANNEL_DOFS`).
+    plan's actuator lengths, linearised, miss the real ones, and the safety layer clamps). A
+    channel's keys need a DOF that can cue it (:data:`_CHANNEL_DOFS`).
     """
     s: dict[str, tuple[Any, ...]] = {}
     for j in range(1, 6):
