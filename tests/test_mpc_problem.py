@@ -26,7 +26,7 @@ def test_the_problem_is_the_controllers(hexapod):
     plat, perc = hexapod
     settings = MPCSettings.from_dict(SMALL)
     pb = MPCProblem.build(plat, perc, DT, settings)
-    alg = MPCCueing(plat, DT, perc, SMALL)
+    alg = MPCCueing(plat, DT, perc, settings=settings)  # (the settings: no shipped table)
     assert alg.problem.settings == pb.settings
     assert pb.horizon_steps == alg.preview_samples == 50
     assert list(pb.blocks) == [10] * 5

@@ -101,7 +101,7 @@ def test_the_table_round_trips(perceived, jerk, points, margin, decay):
 def test_a_controller_from_settings_is_the_one_from_the_dict():
     """``settings=`` builds the same QPs and moves as the equivalent ``parameters`` table (on a
     platform without a shipped MPC table, which ``parameters`` would go over)."""
-    plat = load_platform("hexapod")
+    plat = load_platform("ideal-6dof")
     perc = get_perception("reid-nahon")
     params = {**SMALL, "weights": {"jerk": 1e-3}, "solver": {"max_time_ms": 0.0}}
     by_dict = MPCCueing(plat, DT, perc, params)

@@ -164,7 +164,9 @@ def test_first_moves_match_the_exact_solution_of_the_same_qp():
                                                              "osqp": one_stage}}),
                          ("plain", {**earlier, "solver": {**earlier["solver"], "whiten": False,
                                                           "osqp": one_stage}})):
-        errors, d = _first_move_errors(plat, perc, traj, params)
+        # the constraint margin the tolerances below were set at (hexapod's table widens it)
+        errors, d = _first_move_errors(plat, perc, traj,
+                                       {"constraints": {"margin": 0.01}, **params})
         assert len(errors) >= 398  # (PIQP, the reference, solves every one of them)
         worst[name] = max(errors)
         if name == "two-stage":
