@@ -7,25 +7,29 @@ The command (:mod:`mpc_cueing.cli.ship`)::
                                   [--workers N | --scheduler ADDRESS]
 
 :func:`ship_tables` runs :func:`mpc_cueing.tuning.tune_algorithm` for the algorithm (default
-the classical washout; ``--algorithm mpc`` tunes the MPC's cost weights,
-:data:`~mpc_cueing.tuning.PARAMETER_SPACES`) on each platform over
-:data:`~mpc_cueing.tuning.TRAINING_SCENARIOS` (full length, dt = 0.01 s, Reid & Nahon
-perception, all channel weights 1, zero violations and zero clamps), and writes the export
-document with the tuning record (seed, budget, wall time, start and default scores) into the
-package's ``tuned`` folder. The same command with the same seed gives the same files, whatever
-the engine (serial, ``--workers N`` local Dask processes, or a cluster at ``--scheduler``).
+the classical washout; ``--algorithm mpc`` tunes the MPC in real time, ``hold``: its
+held-preview weights, decay times and false-cue hinge,
+:data:`~mpc_cueing.tuning.space.HOLD_SPACES`) on each platform over
+:data:`~mpc_cueing.tuning.TRAINING_SCENARIOS` (full length unless windows ``name[A:Bs]`` are
+given, dt = 0.01 s, Reid & Nahon perception, all channel weights 1, zero violations and zero
+clamps), and writes the export document with the tuning record (seed, budget, wall time, start
+and default scores) into the package's ``tuned`` folder; an MPC table keeps only the searched
+keys (:func:`searched_only`). ``--starts FILE.json`` adds designed parameter sets to every
+initial population. The same command with the same seed gives the same files, whatever the
+engine (serial, ``--workers N`` local Dask processes, or a cluster at ``--scheduler``).
 
 The classical washout reads its table itself (:func:`~mpc_cueing.cueing.classical.
-classical_defaults`); the benchmark merges an MPC table's searched weights over the MPC's
-defaults (:func:`mpc_cueing.bench.runner.tuned_overrides`). One MPC evaluation is a few
-closed-loop MPC runs of about a minute each: a useful MPC tuning is hours of CPU, a job for a
-cluster.
+classical_defaults`), and so does the MPC (merged over its defaults, found by the platform's
+fingerprint); the benchmark records the table it ran with
+(:func:`mpc_cueing.bench.runner.tuned_overrides`). One MPC evaluation is a few closed-loop MPC
+runs of about a minute each: a useful MPC tuning is hours of CPU, a job for a cluster.
 """
 
 from __future__ import annotations
 
+import copy
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -33,9 +37,9 @@ from ..perception import get_perception
 from ..platforms import load_platform
 from ..tuned import platform_fingerprint
 from ..tuned.document import load_document, write_document
-from . import ACTIVE_THRESHOLD, Evaluator, load_scenarios, tune_algorithm
+from . import ACTIVE_THRESHOLD, START_OFFSETS, Evaluator, load_scenarios, tune_algorithm
 
-__all__ = ["SHIP_PLATFORMS", "tuned_folder", "rescore", "ship_tables"]
+__all__ = ["SHIP_PLATFORMS", "tuned_folder", "rescore", "ship_tables", "searched_only"]
 
 #: Platforms the classical washout is tuned for (every shipped preset it applies to; the
 #: ideal 6-DOF platform has no limits to tune against).
@@ -90,10 +94,45 @@ def rescore(folder: Path, algorithm: str = "classical") -> list[str]:
     return lines
 
 
+def searched_only(doc: dict[str, Any]) -> dict[str, Any]:
+    """A tuned document whose ``parameters`` keep only what its tuning searched.
+
+    The shipped MPC tables hold only the searched keys (a list element's key keeps its whole
+    list), because the MPC merges its table over its own defaults: a complete table would
+    freeze the horizon and the solver settings at the values of the day it was tuned.
+
+    Parameters
+    ----------
+    doc : dict
+        A tuned-gains document with ``parameters`` and the ``tuning.searched`` record.
+
+    Returns
+    -------
+    dict
+        A copy with the reduced ``parameters`` (the document itself when it records no
+        searched keys).
+    """
+    searched = (doc.get("tuning") or {}).get("searched") or {}
+    if not searched:
+        return doc
+    out: dict[str, Any] = {}
+    for key in searched:
+        path = key.split("[", 1)[0].split(".")
+        src: Any = doc["parameters"]
+        dst = out
+        for part in path[:-1]:
+            src = src[part]
+            dst = dst.setdefault(part, {})
+        dst[path[-1]] = copy.deepcopy(src[path[-1]])
+    return {**doc, "parameters": out}
+
+
 def ship_tables(algorithm: str, platforms: Sequence[str], scenarios: Sequence[str],
                 out: Path, *, maxiter: int = 25, popsize: int = 20, seed: int = 0,
                 duration: float | None = None, local_maxfev: int = 0,
-                warm: Path | None = None, engine: Any = None) -> list[Path]:
+                warm: Path | None = None, engine: Any = None,
+                starts: Sequence[Mapping[str, Any]] = (),
+                start_offsets: Sequence[float] | None = None) -> list[Path]:
     """Tune an algorithm on each platform and write one table per platform.
 
     A platform with no feasible parameters gets no table (said on stderr).
@@ -114,6 +153,12 @@ def ship_tables(algorithm: str, platforms: Sequence[str], scenarios: Sequence[st
         A folder of earlier tables of the same names, added to the initial population.
     engine : Engine, optional
         A distributed :class:`~mpc_cueing.sweeps.Engine`; None: serial, in this process.
+    starts : sequence of dict
+        Designed parameter sets (partial tables over the algorithm's defaults, SI) added to
+        every platform's initial population after the warm table.
+    start_offsets : sequence of float, optional
+        Where the feasibility-only runs start (:func:`~mpc_cueing.tuning.offset_slices`);
+        None: :data:`~mpc_cueing.tuning.START_OFFSETS`, empty: none.
 
     Returns
     -------
@@ -122,20 +167,25 @@ def ship_tables(algorithm: str, platforms: Sequence[str], scenarios: Sequence[st
     """
     written = []
     for name in platforms:
-        starts, warm_doc = [], None
+        first, warm_doc = [], None
         if warm is not None:
             wp = Path(warm) / f"{name}-{algorithm}.json"
             if wp.is_file():
                 warm_doc = load_document(wp)
-                starts.append(warm_doc["parameters"])
+                first.append(warm_doc["parameters"])
         res = tune_algorithm(algorithm, name, list(scenarios), duration=duration, seed=seed,
-                             maxiter=maxiter, popsize=popsize, progress=False, engine=engine,
-                             extra_starts=starts, local_maxfev=local_maxfev)
+                             maxiter=maxiter, popsize=popsize, progress=None, engine=engine,
+                             extra_starts=[*first, *(dict(s) for s in starts)],
+                             local_maxfev=local_maxfev,
+                             start_offsets=(START_OFFSETS if start_offsets is None
+                                            else tuple(start_offsets)))
         print(res.summary(), flush=True)
         if not res.feasible:
             print(f"{name}: no feasible parameters; not written", file=sys.stderr)
             continue
         doc = res.to_document()
+        if algorithm == "mpc":
+            doc = searched_only(doc)
         if warm_doc is not None:
             prev = warm_doc.get("tuning", {})
             doc["tuning"]["warm_start"] = {
