@@ -34,7 +34,9 @@ def test_lap_start_runs_without_a_clamp(hexapod):
     count the moves, no washout, and the motion keeps every limit."""
     perception = get_perception("reid-nahon")
     traj = make_scenario("lap", dt=DT).slice(0, 360)
-    alg = MPCCueing(hexapod, DT, perception)
+    # the stroke margin of the MPC's defaults (hexapod's shipped table widens it, which
+    # keeps this lap's first moves inside the layer's braking on its own)
+    alg = MPCCueing(hexapod, DT, perception, {"constraints": {"margin": 0.01}})
     res = simulate(alg, hexapod, traj, perception, preview="hold")
     m = res.metrics()
     d = alg.diagnostics()
