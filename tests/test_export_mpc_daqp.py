@@ -30,17 +30,28 @@ PARAMS = {"horizon": 1.0, "n_blocks": 10, "first_block": 0.05,
           "solver": {"backend": "daqp", "max_time_ms": 0.0}}
 
 
-@pytest.mark.parametrize("name,actuators,mode", [
-    ("rpz-3dof", False, "preview"), ("hexapod", True, "hold")])
-def test_generated_daqp_mpc_reproduces_the_python_controller(tmp_path, name, actuators, mode):
-    """Exit flags, iterations and first moves within 1e-9 of the acceleration limit."""
+@pytest.mark.parametrize("name,actuators,mode,soft", [
+    ("rpz-3dof", False, "preview", False), ("hexapod", True, "hold", False),
+    ("hexapod", True, "hold", True), ("rpz-3dof", False, "preview", True)])
+def test_generated_daqp_mpc_reproduces_the_python_controller(tmp_path, name, actuators, mode,
+                                                             soft):
+    """Exit flags, iterations and first moves within 1e-9 of the acceleration limit; with
+    ``solver.daqp.soft_slacks`` (the slack variables as DAQP's soft rows) too."""
     from mpc_cueing.export.mpc_daqp_c import MPC_DAQP_TEST_PROGRAM, export_mpc_daqp_c
 
     plat = load_platform(name)
     per = get_perception("reid-nahon")
-    params = {**PARAMS, "constraints": {**PARAMS["constraints"], "actuators": actuators}}
-    out = export_mpc_daqp_c(mpc_controller.MPCCueing(plat, 0.01, per, params),
-                            tmp_path / "gen", mode=mode)
+    params = {**PARAMS, "constraints": {**PARAMS["constraints"], "actuators": actuators},
+              "solver": {**PARAMS["solver"], "daqp": {"soft_slacks": soft}}}
+    built = mpc_controller.MPCCueing(plat, 0.01, per, params)
+    inner = built.solver(mode)
+    inner = getattr(getattr(inner, "first", inner), "inner", inner)
+    assert inner._soft == soft  # the QP has slacks, and the setting reaches the solver
+    out = export_mpc_daqp_c(built, tmp_path / "gen", mode=mode)
+    data = (out / "mc_mpc_daqp_data.h").read_text()
+    assert f"#define MC_DAQP_SOFT {int(soft)}" in data
+    nk = int(re.search(r"#define MC_DAQP_NX (\d+)", data)[1])
+    assert (nk < built.qp.n) == soft  # DAQP without the slack variables
     header = (out / "mc_mpc.h").read_text()
     assert '#define MC_MPC_SOLVER "daqp"' in header and "OSQP" not in header
     assert not (out / "osqp").exists()

@@ -53,13 +53,16 @@ _ACTIVE, _IMMUTABLE = 1, 4
 
 _DAQP_STATE = r"""
 #include "api.h"
+#include "utils.h"
 #include "mc_mpc_daqp_data.h"
 
-/* The whitened QP as DAQP holds it (dense, row-major), its working set and its result. */
+/* The whitened QP as DAQP holds it (dense, row-major; with soft rows, without the slack
+   variables: the first MC_DAQP_NX of the problem's), its working set and its result (the
+   slacks, which nothing downstream reads, stay zero in x). */
 static DAQPWorkspace mc_daqp_work;
 static DAQPProblem mc_daqp_qp;
-static double mc_daqp_H[MC_MPC_NX * MC_MPC_NX], mc_daqp_A[MC_MPC_NC * MC_MPC_NX];
-static double mc_daqp_f[MC_MPC_NX], mc_daqp_bl[MC_MPC_NC], mc_daqp_bu[MC_MPC_NC];
+static double mc_daqp_H[MC_DAQP_NX * MC_DAQP_NX], mc_daqp_A[MC_MPC_NC * MC_DAQP_NX];
+static double mc_daqp_f[MC_DAQP_NX], mc_daqp_bl[MC_MPC_NC], mc_daqp_bu[MC_MPC_NC];
 static double mc_daqp_x[MC_MPC_NX], mc_daqp_lam[MC_MPC_NC];
 static int mc_daqp_sense[MC_MPC_NC], mc_daqp_sense0[MC_MPC_NC], mc_daqp_eq[MC_MPC_NC];
 static int mc_daqp_ready = 0, mc_daqp_solved = 0, mc_daqp_setup_flag = 0;
@@ -85,18 +88,25 @@ static void mc_daqp_reset_set(void)
     mc_daqp_update(0, mc_daqp_sense);
 }
 
-/* Equality rows (l >= u) of the current bounds; a change of them resets the working set. */
+/* The working set of the equality rows alone: hard rows with l >= u, and the soft bit of
+   the soft rows (DAQPSolver's _sense0). */
+static void mc_daqp_sense_of_eq(void)
+{
+    for (int i = 0; i < MC_MPC_NC; ++i)
+        mc_daqp_sense0[i] = (mc_daqp_eq[i] ? (DAQP_ACTIVE | DAQP_IMMUTABLE) : 0)
+                            | MC_DAQP_SOFT_BITS[i];
+}
+
+/* Equality rows of the current bounds; a change of them resets the working set. */
 static int mc_daqp_eq_changed(void)
 {
     int changed = 0;
     for (int i = 0; i < MC_MPC_NC; ++i) {
-        int eq = (mc_daqp_bu[i] - mc_daqp_bl[i]) <= 0.0;
+        int eq = (mc_daqp_bu[i] - mc_daqp_bl[i]) <= 0.0 && !MC_DAQP_SOFT_BITS[i];
         if (eq != mc_daqp_eq[i]) changed = 1;
         mc_daqp_eq[i] = eq;
     }
-    if (changed)
-        for (int i = 0; i < MC_MPC_NC; ++i)
-            mc_daqp_sense0[i] = mc_daqp_eq[i] ? (DAQP_ACTIVE | DAQP_IMMUTABLE) : 0;
+    if (changed) mc_daqp_sense_of_eq();
     return changed;
 }
 
@@ -111,12 +121,11 @@ static int mc_daqp_setup(void)
     memcpy(mc_daqp_f, MC_MPC_F0, sizeof mc_daqp_f);
     memcpy(mc_daqp_bl, MC_MPC_L0, sizeof mc_daqp_bl);
     memcpy(mc_daqp_bu, MC_MPC_U0, sizeof mc_daqp_bu);
-    for (int i = 0; i < MC_MPC_NC; ++i) {
-        mc_daqp_eq[i] = (mc_daqp_bu[i] - mc_daqp_bl[i]) <= 0.0;
-        mc_daqp_sense0[i] = mc_daqp_eq[i] ? (DAQP_ACTIVE | DAQP_IMMUTABLE) : 0;
-    }
+    for (int i = 0; i < MC_MPC_NC; ++i)
+        mc_daqp_eq[i] = (mc_daqp_bu[i] - mc_daqp_bl[i]) <= 0.0 && !MC_DAQP_SOFT_BITS[i];
+    mc_daqp_sense_of_eq();
     memcpy(mc_daqp_sense, mc_daqp_sense0, sizeof mc_daqp_sense);
-    mc_daqp_qp.n = MC_MPC_NX; mc_daqp_qp.m = MC_MPC_NC; mc_daqp_qp.ms = 0;
+    mc_daqp_qp.n = MC_DAQP_NX; mc_daqp_qp.m = MC_MPC_NC; mc_daqp_qp.ms = 0;
     mc_daqp_qp.H = mc_daqp_H; mc_daqp_qp.f = mc_daqp_f; mc_daqp_qp.A = mc_daqp_A;
     mc_daqp_qp.bupper = mc_daqp_bu; mc_daqp_qp.blower = mc_daqp_bl;
     mc_daqp_qp.sense = mc_daqp_sense;
@@ -130,6 +139,13 @@ static int mc_daqp_setup(void)
     st->iter_limit = MC_DAQP_ITER_LIMIT; st->cycle_tol = MC_DAQP_CYCLE_TOL;
     st->pivot_tol = MC_DAQP_PIVOT_TOL; st->zero_tol = MC_DAQP_ZERO_TOL;
     st->eps_prox = MC_DAQP_EPS_PROX; st->time_limit = MC_DAQP_TIME_LIMIT;
+#if MC_DAQP_SOFT
+    /* the slacks' weights (1 / their Hessian entry), as DAQPSolver.setup gives them */
+    static double rho[MC_MPC_NC];
+    memcpy(rho, MC_DAQP_RHO, sizeof rho);
+    if (!daqp_set_soft_weights(&mc_daqp_work, rho, rho, NULL, NULL))
+        return DAQP_EXIT_UNSUPPORTED;  /* (DAQP built with DAQP_NO_SOFT_WEIGHTS) */
+#endif
     mc_daqp_ready = 1;
     return 0;
 }
@@ -149,8 +165,12 @@ static int mc_daqp_solve(long *iterations)
         daqp_solve(&res, &mc_daqp_work);
         *iterations += res.iter;
     }
-    for (int i = 0; i < MC_MPC_NX; ++i)
+    for (int i = 0; i < MC_DAQP_NX; ++i)
         if (!(mc_daqp_x[i] == mc_daqp_x[i])) return DAQP_EXIT_NONCONVEX; /* non-finite */
+#if MC_DAQP_SOFT
+    /* the softened rows are the problem's own slack rows: their optimum is the problem's */
+    if (res.exitflag == DAQP_EXIT_SOFT_OPTIMAL) return DAQP_EXIT_OPTIMAL;
+#endif
     return res.exitflag;
 }
 """
@@ -204,7 +224,7 @@ _REPLACEMENTS = [
      '    const double *xsol = mc_mpc_solver.solution->x;\n'
      '    s->iterations = (long)mc_mpc_solver.info->iter; s->stages = 1; s->certified = 0;\n',
      '#if !MC_MPC_HAS_ACTUATOR_ROWS\n    int a_changed = 0;\n#endif\n'
-     '    memcpy(mc_daqp_f, q, sizeof mc_daqp_f);\n'
+     '    memcpy(mc_daqp_f, q, sizeof mc_daqp_f);  /* (the slacks\' zero cost left out) */\n'
      '    memcpy(mc_daqp_bl, l, sizeof mc_daqp_bl);\n'
      '    memcpy(mc_daqp_bu, u, sizeof mc_daqp_bu);\n'
      '    int eq_changed = mc_daqp_eq_changed();\n'
@@ -236,8 +256,17 @@ _HEADER_REPLACEMENTS = [
 ]
 
 _MAKEFILE = """# Builds libmc_mpc.a: DAQP, the CasADi functions and the step.
+#   make              portable (the target's baseline instruction set)
+#   make NATIVE=1     for the building machine's own (-march=native: AVX2/FMA where it has them)
 CC ?= gcc
-CFLAGS ?= -O2 -std=c99
+CFLAGS ?= -O3 -std=c99
+# The step's time is in DAQP's dense products (M v, M u: sums over the variables). They
+# vectorise only when the compiler may reorder the sums, which moves the answer at the
+# rounding level and nothing else (NaN and infinity stay as they are). Empty: IEEE order.
+MATH_FLAGS ?= -fno-math-errno -fassociative-math -fno-signed-zeros -fno-trapping-math
+ifeq ($(NATIVE),1)
+ARCH_FLAGS ?= -march=native
+endif
 # PROFILING: DAQP's time limit (POSIX clock_gettime); empty on a target without it
 DAQP_FLAGS ?= -DPROFILING -D_POSIX_C_SOURCE=200112L
 INCLUDES = -Idaqp/include -I.
@@ -248,7 +277,7 @@ libmc_mpc.a: $(OBJS)
 \tar rcs $@ $^
 
 %.o: %.c
-\t$(CC) $(CFLAGS) $(DAQP_FLAGS) $(INCLUDES) -c $< -o $@
+\t$(CC) $(CFLAGS) $(MATH_FLAGS) $(ARCH_FLAGS) $(DAQP_FLAGS) $(INCLUDES) -c $< -o $@
 
 clean:
 \trm -f $(OBJS) libmc_mpc.a
@@ -277,13 +306,32 @@ def _daqp_solver(alg: Any, mode: str) -> tuple[Any, Any]:
     return (solver if solver is not inner else None), inner
 
 
+def _soft_rows(inner: Any) -> tuple[int, np.ndarray, np.ndarray]:
+    """(DAQP's variables, the soft bit per row, the soft weight per row) of the DAQP solver:
+    with ``solver.daqp.soft_slacks`` its slack variables are soft rows of DAQP and the
+    variables it keeps must be the problem's first ones (the generated functions' ``x``
+    then starts with DAQP's, and the slacks, which only their own rows read, stay zero)."""
+    A = np.asarray(inner.A)
+    m, nk = A.shape
+    bits = np.zeros(m, dtype=int)
+    rho = np.full(m, 1e-6)
+    if getattr(inner, "_soft", False):
+        if not np.array_equal(np.asarray(inner._keep), np.arange(nk)):
+            raise ValueError("the DAQP C export needs the slack variables after all others "
+                             "(solver.daqp.soft_slacks with another layout of the QP)")
+        bits[np.asarray(inner._rows)] = 8  # DAQP's soft bit (constants.h)
+        rho = np.asarray(inner._rho, dtype=float)
+    return nk, bits, rho
+
+
 def _pattern(inner: Any, outer: Any) -> tuple[np.ndarray, np.ndarray]:
     """(rows, cols) in CSC order of ``A``'s structural nonzeros as the DAQP solver holds it
-    (the whitened causal structure, and any value off it)."""
+    (the whitened causal structure, and any value off it; without the slack columns when
+    they are soft rows, which are the last ones)."""
     A = np.asarray(inner.A)
     mask = A != 0
     if outer is not None and getattr(outer, "A_mask", None) is not None:
-        mask = mask | np.asarray(outer.A_mask, dtype=bool)
+        mask = mask | np.asarray(outer.A_mask, dtype=bool)[:, :A.shape[1]]
     cols, rows = np.nonzero(mask.T)
     return rows, cols
 
@@ -295,6 +343,7 @@ def _data_header(alg: Any, inner: Any, rows: np.ndarray, cols: np.ndarray) -> st
     st = inner.backend_settings
     budget = alg.time_budget
     dense = rows.astype(np.int64) * n + cols
+    nk, bits, rho = _soft_rows(inner)
     lines = [
         "/* The whitened QP at setup and the DAQP settings (mpc_cueing; mpc_daqp_c.py) */",
         f"#define MC_MPC_H_NNZ {h_idx.size}",
@@ -315,7 +364,14 @@ def _data_header(alg: Any, inner: Any, rows: np.ndarray, cols: np.ndarray) -> st
         f"#define MC_DAQP_ZERO_TOL {float(st.zero_tol)!r}",
         f"#define MC_DAQP_EPS_PROX {float(st.eps_prox)!r}",
         f"#define MC_DAQP_TIME_LIMIT {budget!r}  /* s; solver.max_time_ms (0: none) */",
+        "/* solver.daqp.soft_slacks: the slack variables as DAQP's soft rows, weights 1 / "
+        "their Hessian entry */",
+        f"#define MC_DAQP_SOFT {int(bits.any())}",
+        f"#define MC_DAQP_NX {nk}  /* DAQP's variables: the problem's first ones */",
+        f"static const int MC_DAQP_SOFT_BITS[MC_MPC_NC] = {{{', '.join(map(str, bits))}}};",
     ]
+    if bits.any():
+        lines.append(f"static const double MC_DAQP_RHO[MC_MPC_NC] = {_array(rho)};")
     return "\n".join(lines) + "\n"
 
 
@@ -353,9 +409,6 @@ def export_mpc_daqp_c(alg: Any, outdir: str | os.PathLike[str], *,
         raise ValueError("the MPC C export needs a configured MPC controller")
     alg, mode = cg.exported_controller(alg, "daqp", mode)
     outer, inner = _daqp_solver(alg, mode)
-    if getattr(inner, "_soft", False):
-        raise ValueError("the DAQP C export keeps the slacks as variables: build the "
-                         "controller with solver.daqp.soft_slacks = false")
     rows, cols = _pattern(inner, outer)
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
