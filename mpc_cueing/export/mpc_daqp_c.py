@@ -40,8 +40,16 @@ from typing import Any
 
 import numpy as np
 
-from . import mpc_codegen as cg
+from .._version import __version__
 from .c_header import _array
+from .mpc_c_functions import (
+    _solver_of,
+    actuator_functions,
+    exported_controller,
+    generate_functions,
+    mpc_functions,
+)
+from .mpc_c_text import C_TEXT, MPC_TEST_PROGRAM, header_text
 
 __all__ = ["export_mpc_daqp_c", "DAQP_SOURCES", "MPC_DAQP_TEST_PROGRAM"]
 
@@ -284,7 +292,7 @@ clean:
 """
 
 #: The OSQP export's test program, without the OSQP headers (it only needs ``mc_mpc.h``).
-MPC_DAQP_TEST_PROGRAM = cg.MPC_TEST_PROGRAM.replace(
+MPC_DAQP_TEST_PROGRAM = MPC_TEST_PROGRAM.replace(
     '#include "osqp.h"\n#include "mc_mpc_workspace.h"\n', "")
 
 
@@ -299,7 +307,7 @@ def _replace_all(text: str, pairs: list[tuple[str, str]], what: str) -> str:
 
 def _daqp_solver(alg: Any, mode: str) -> tuple[Any, Any]:
     """(the whitened outer solver or None, the DAQP solver) of ``mode``."""
-    solver = cg._solver_of(alg, mode)
+    solver = _solver_of(alg, mode)
     inner = getattr(solver, "inner", solver)
     if getattr(inner, "name", "") != "daqp":
         raise ValueError("export_mpc_daqp_c needs the controller on solver.backend = 'daqp'")
@@ -407,7 +415,7 @@ def export_mpc_daqp_c(alg: Any, outdir: str | os.PathLike[str], *,
 
     if getattr(alg, "qp", None) is None:
         raise ValueError("the MPC C export needs a configured MPC controller")
-    alg, mode = cg.exported_controller(alg, "daqp", mode)
+    alg, mode = exported_controller(alg, "daqp", mode)
     outer, inner = _daqp_solver(alg, mode)
     rows, cols = _pattern(inner, outer)
     out = Path(outdir)
@@ -419,13 +427,13 @@ def export_mpc_daqp_c(alg: Any, outdir: str | os.PathLike[str], *,
     shutil.copytree(DAQP_SOURCES / "include", out / "daqp" / "include")
     for f in ("LICENSE", "SOURCE.md"):
         shutil.copyfile(DAQP_SOURCES / f, out / "daqp" / f)
-    funcs = cg.mpc_functions(alg, mode)
-    act = cg.actuator_functions(alg, mode, pattern=(rows, cols))
+    funcs = mpc_functions(alg, mode)
+    act = actuator_functions(alg, mode, pattern=(rows, cols))
     if act is not None:
         funcs = funcs + act[0]
-    sizes = cg.generate_functions(out, funcs)
+    sizes = generate_functions(out, funcs)
     info = act[1] if act is not None else None
-    h = cg._h_text(alg, score, list(scenarios or []), info)
+    h = header_text(alg, score, list(scenarios or []), info)
     h = _replace_all(h, _HEADER_REPLACEMENTS, "header")
     prediction = alg.hold_prediction() if mode == "hold" else None
     blend = prediction is not None
@@ -454,7 +462,7 @@ def export_mpc_daqp_c(alg: Any, outdir: str | os.PathLike[str], *,
             f"static const double MC_MPC_LP_GAIN[6] = {_array(prediction[0])};\n")
     elif pred.exists():
         pred.unlink()
-    c_text = _replace_all(cg._C_TEXT, _REPLACEMENTS, "step template")
-    (out / "mc_mpc.c").write_text(c_text.replace("__VERSION__", cg.__version__))
+    c_text = _replace_all(C_TEXT, _REPLACEMENTS, "step template")
+    (out / "mc_mpc.c").write_text(c_text.replace("__VERSION__", __version__))
     (out / "Makefile").write_text(_MAKEFILE)
     return out

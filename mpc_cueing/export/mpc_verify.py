@@ -67,6 +67,8 @@ class PythonRun:
         Per step, the pose, velocity and acceleration (x..yaw) the harness fed it, then what
         the controller kept of that step's solution (0 applied, 1 kept the previous plan,
         2 washed out): the input of the test programs.
+    result : SimulationResult or None
+        The harness's run itself (its metrics and per-step times).
     """
 
     moves: list[np.ndarray]
@@ -75,6 +77,7 @@ class PythonRun:
     certified: list[int]
     stages: list[int]
     state: np.ndarray  # (n, 19): pose, velocity, acceleration fed at step k, then the code
+    result: Any = None
 
 
 def record_python_run(alg: Any, plat: Any, ref: np.ndarray, per: Any, preview: str,
@@ -138,12 +141,13 @@ def record_python_run(alg: Any, plat: Any, ref: np.ndarray, per: Any, preview: s
     state[:, 18] = codes
     state[1:, :6], state[1:, 6:12], state[1:, 12:18] = (res.pose[:-1], res.velocity[:-1],
                                                       res.acceleration[:-1])
-    return PythonRun(moves, iters, used, certified, stages, state)
+    return PythonRun(moves, iters, used, certified, stages, state, res)
 
 
 def build_and_run(out: Path, program: str, includes: list[Path], ref: np.ndarray,
-                  state: np.ndarray, hold: bool, cflags: str = "-O1 -std=c99",
-                  sources: list[Path] | None = None) -> list[list[str]]:
+                  state: np.ndarray, hold: bool, cflags: str | None = "-O1 -std=c99",
+                  sources: list[Path] | None = None,
+                  make_args: list[str] | None = None) -> list[list[str]]:
     """Build a generated directory and a test program against it; run it on a recorded run.
 
     Parameters
@@ -160,10 +164,13 @@ def build_and_run(out: Path, program: str, includes: list[Path], ref: np.ndarray
         :attr:`PythonRun.state`.
     hold : bool
         Pass no preview (the held sample) instead of the oracle window.
-    cflags : str
-        Compiler flags of the library and the program.
+    cflags : str or None
+        Compiler flags of the library and the program (``CFLAGS`` of its ``Makefile``);
+        None: the ``Makefile``'s own, and ``-O2 -std=c99`` for the program.
     sources : list of Path, optional
         More C files to compile into the program.
+    make_args : list of str, optional
+        More arguments of ``make`` (``NATIVE=1``, ``MATH_FLAGS=``).
 
     Returns
     -------
@@ -176,14 +183,17 @@ def build_and_run(out: Path, program: str, includes: list[Path], ref: np.ndarray
     RuntimeError
         If the build or the program fails (with the compiler's or the program's message).
     """
-    build = subprocess.run(["make", "-s", "-C", str(out), "-j2", f"CFLAGS={cflags}"],
-                           capture_output=True, text=True)
+    subprocess.run(["make", "-s", "-C", str(out), "clean"], capture_output=True, text=True)
+    build = subprocess.run(["make", "-s", "-C", str(out), "-j2",
+                            *([f"CFLAGS={cflags}"] if cflags is not None else []),
+                            *(make_args or [])], capture_output=True, text=True)
     if build.returncode != 0:
         raise RuntimeError(f"make in {out} failed: {build.stderr[-2000:]}")
     (out / "test.c").write_text(program)
     exe = out / "t"
-    cc = subprocess.run(["gcc", *cflags.split(), *(f"-I{p}" for p in includes), "-o",
-                         str(exe), str(out / "test.c"), *(str(p) for p in sources or []),
+    cc = subprocess.run(["gcc", *(cflags or "-O2 -std=c99").split(),
+                         *(f"-I{p}" for p in includes), "-o", str(exe), str(out / "test.c"),
+                         *(str(p) for p in sources or []),
                          str(out / "libmc_mpc.a"), "-lm"], capture_output=True, text=True)
     if cc.returncode != 0:
         raise RuntimeError(f"gcc of the test program failed: {cc.stderr[-2000:]}")
