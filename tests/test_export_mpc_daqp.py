@@ -90,3 +90,40 @@ def test_daqp_export_refuses_what_it_does_not_generate(tmp_path):
                                    {**PARAMS, "predictor": {"kind": "decay"}})
     with pytest.raises(ValueError, match="'preview' predictor"):
         export_mpc_daqp_c(dec, tmp_path / "y")
+
+
+def _c_array(text: str, name: str) -> np.ndarray:
+    body = re.search(rf"{name}\[[A-Z_]+\] = \{{([^}}]*)\}}", text)[1]
+    return np.array([float(v) for v in body.replace("\n", " ").split(",") if v.strip()])
+
+
+def test_soft_rows_of_the_export_are_the_qps_slacks(tmp_path):
+    """With soft_slacks the generated problem is the QP without its slack variables: each row
+    with a slack is a soft row of weight 1 / (its slack's Hessian entry), checked against the
+    controller's own QP (not the solver's reduction), and A keeps the other variables'
+    entries."""
+    from mpc_cueing.export.mpc_daqp_c import export_mpc_daqp_c
+
+    plat = load_platform("rpz-3dof")
+    params = {**PARAMS, "solver": {**PARAMS["solver"], "daqp": {"soft_slacks": True}},
+              "constraints": {**PARAMS["constraints"], "soft_penalty": 3e5,
+                              "terminal_penalty": 7e6}}
+    alg = mpc_controller.MPCCueing(plat, 0.01, get_perception("reid-nahon"), params)
+    qp = alg.qp
+    out = export_mpc_daqp_c(alg, tmp_path / "gen", mode="preview")
+    data = (out / "mc_mpc_daqp_data.h").read_text()
+    nk = int(re.search(r"#define MC_DAQP_NX (\d+)", data)[1])
+    assert nk == qp.nu  # DAQP keeps the inputs, and only them
+    bits = _c_array(data, "MC_DAQP_SOFT_BITS").astype(int)
+    rho = _c_array(data, "MC_DAQP_RHO")
+    A = np.asarray(qp.A, dtype=float)
+    rows_with_slack = np.flatnonzero(np.any(A[:, qp.nu:] != 0, axis=1))
+    assert np.array_equal(np.flatnonzero(bits), rows_with_slack)
+    assert set(bits[rows_with_slack]) == {8}  # DAQP's soft bit
+    # each slack's weight from the QP's own Hessian: the soft and the heavier terminal rows
+    P = np.asarray(qp.P, dtype=float)
+    for r in rows_with_slack:
+        col = qp.nu + int(np.flatnonzero(A[r, qp.nu:])[0])
+        assert rho[r] == pytest.approx(1.0 / P[col, col], rel=1e-15)
+    assert set(np.round(1.0 / rho[rows_with_slack])) <= {2 * 3e5, 2 * 7e6}
+    assert 2 * 7e6 in set(np.round(1.0 / rho[rows_with_slack]))

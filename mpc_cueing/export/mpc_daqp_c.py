@@ -13,6 +13,12 @@ dependent is retried from the equality rows, a failed solve resets it, as in Pyt
 generated controller's first moves are the Python controller's on the DAQP backend (its
 default), and its iterations are DAQP's.
 
+With ``solver.daqp.soft_slacks`` the Python solver hands the slack variables of the soft rows
+to DAQP as its soft rows (weight ``1 / P_jj`` each): the same optimum with a third of the
+variables. The generated DAQP does the same (``MC_DAQP_SOFT``, ``MC_DAQP_NX`` variables, the
+soft bits and weights in ``mc_daqp_data.h``); the slacks' entries of the solution, which
+nothing of the step reads, stay zero.
+
 What it writes into a directory
 -------------------------------
 ``daqp/``
@@ -21,8 +27,16 @@ What it writes into a directory
     The whitened QP at setup (the nonzeros of the Hessian and of ``A``, the initial cost and
     bounds) and the DAQP settings of the controller (``solver.daqp``), with its time budget
     ``solver.max_time_ms`` as DAQP's ``time_limit``.
-``mc_mpc_functions.c/.h``, ``mc_mpc.h``, ``mc_mpc.c``, ``Makefile``
+``mc_mpc_functions.c/.h``, ``mc_mpc.h``, ``mc_mpc.c``
     As in :mod:`~.mpc_codegen`; ``mc_mpc_step`` returns DAQP's exit flag (1: optimal).
+``Makefile``
+    ``make`` builds ``libmc_mpc.a`` for the target's baseline instruction set, ``make
+    NATIVE=1`` for the building machine's (``-march=native``). The step's time is in DAQP's
+    dense products (``M v`` of the new cost, ``M u`` of each iteration), sums over the
+    variables that the compiler vectorises only when it may reorder them:
+    ``MATH_FLAGS`` (``-fassociative-math`` and the flags it needs, not ``-ffast-math``: NaN
+    and infinity keep their meaning) lets it, at the price of differences at the rounding
+    level; ``make MATH_FLAGS=`` keeps IEEE order.
 
 The time budget needs ``-DPROFILING`` (the Makefile's default ``DAQP_FLAGS``; on a target
 without POSIX clocks, build with ``DAQP_FLAGS=`` and no budget). Not generated, as in the
@@ -409,8 +423,9 @@ def export_mpc_daqp_c(alg: Any, outdir: str | os.PathLike[str], *,
     Raises
     ------
     ValueError
-        For a controller that is not an MPC, a predictor other than ``preview``, or a mode
-        other than ``hold``/``preview``.
+        For a controller that is not an MPC, a predictor other than ``preview``, a mode
+        other than ``hold``/``preview``, or soft rows whose slacks are not the QP's last
+        variables.
     """
 
     if getattr(alg, "qp", None) is None:
