@@ -42,6 +42,8 @@ def cmd_export(args: argparse.Namespace) -> int:
                             allow_other_platform=args.allow_other_platform,
                             solver=args.solver)
     print(f"wrote {path}")
+    if is_dir_output:
+        print(f"build: make -C {path} (portable; NATIVE=1 for this machine's instruction set)")
     return 0
 
 
