@@ -48,7 +48,11 @@ from mpc_cueing.export import resolve_parameters  # noqa: E402
 from mpc_cueing.export.c_header import write_header  # noqa: E402
 from mpc_cueing.export.mpc_codegen import export_mpc_c  # noqa: E402
 from mpc_cueing.export.mpc_daqp_c import export_mpc_daqp_c  # noqa: E402
-from mpc_cueing.export.mpc_verify import build_and_run, record_python_run  # noqa: E402
+from mpc_cueing.export.mpc_verify import (  # noqa: E402
+    build_program,
+    record_python_run,
+    run_program,
+)
 from mpc_cueing.metrics import compute_metrics  # noqa: E402
 from mpc_cueing.perception import get_perception  # noqa: E402
 from mpc_cueing.platforms import load_platform  # noqa: E402
@@ -130,39 +134,40 @@ def run(scenarios: list[str], solvers: list[str], cflags: str | None,
     params, _, source = resolve_parameters("mpc", plat, None)
     params = dict(params or {})
     cl_params, _, _ = resolve_parameters("classical", plat, None)
+    refs = {scen: make_scenario(scen, dt=DT).reference for scen in scenarios}
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for scen in scenarios:
-            ref = make_scenario(scen, dt=DT).reference
+        # the generated C does not depend on the input: one export and build per case
+        for solver, soft_on in _cases(solvers, soft or [False]):
+            p = {**params, "solver": {**(params.get("solver") or {}), "backend": solver},
+                 # the generated controller keeps the neutral-yaw linearisation
+                 "linearisation": {**(params.get("linearisation") or {}), "yaw_step": 0.0}}
+            if solver == "osqp":  # the generated OSQP solves in one stage, to eps
+                p["solver"]["osqp"] = {**p["solver"].get("osqp", {}), "finish": "none"}
+                # and has no time budget (OSQP's embedded code keeps no clock): a Python
+                # solve cut by the budget would reset its solver where the C one goes on
+                p["solver"]["max_time_ms"] = 0.0
+            else:
+                p["solver"]["daqp"] = {**p["solver"].get("daqp", {}), "soft_slacks": soft_on}
+            alg = make_algorithm("mpc", plat, DT, per, p)
+            export = export_mpc_daqp_c if solver == "daqp" else export_mpc_c
+            tag = f"{solver}{'-soft' if soft_on else ''}"
             t0 = time.perf_counter()
-            for solver, soft_on in _cases(solvers, soft or [False]):
-                p = {**params, "solver": {**(params.get("solver") or {}), "backend": solver},
-                     # the generated controller keeps the neutral-yaw linearisation
-                     "linearisation": {**(params.get("linearisation") or {}),
-                                       "yaw_step": 0.0}}
-                if solver == "osqp":  # the generated OSQP solves in one stage, to eps
-                    p["solver"]["osqp"] = {**p["solver"].get("osqp", {}), "finish": "none"}
-                    # and has no time budget (OSQP's embedded code keeps no clock): a Python
-                    # solve cut by the budget would reset its solver where the C one goes on
-                    p["solver"]["max_time_ms"] = 0.0
-                else:
-                    p["solver"]["daqp"] = {**p["solver"].get("daqp", {}),
-                                           "soft_slacks": soft_on}
-                alg = make_algorithm("mpc", plat, DT, per, p)
-                export = export_mpc_daqp_c if solver == "daqp" else export_mpc_c
-                tag = f"{solver}{'-soft' if soft_on else ''}"
-                out = export(alg, Path(tmp) / f"{tag}-{scen}", mode="hold")
-                write_header(out / "classical.h",
-                             make_algorithm("classical", plat, DT, per, cl_params),
-                             platform=plat, prefix="CL_")
+            out = export(alg, Path(tmp) / tag, mode="hold")
+            write_header(out / "classical.h",
+                         make_algorithm("classical", plat, DT, per, cl_params),
+                         platform=plat, prefix="CL_")
+            inc = [out, out / "daqp" / "include"] if solver == "daqp" else [
+                out, out / "osqp", out / "osqp/inc/public", out / "osqp/inc/private"]
+            print(f"{tag}: building the generated C ...", file=sys.stderr)
+            exe = build_program(out, TIMING_PROGRAM, inc, cflags=cflags, make_args=make_args)
+            print(f"{tag}: built in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+            for scen, ref in refs.items():
                 print(f"{scen}: Python run ({tag}, {ref.shape[0]} steps) ...", file=sys.stderr)
                 py = record_python_run(make_algorithm("mpc", plat, DT, per, p), plat, ref,
                                        per, "hold", dt=DT)
-                inc = [out, out / "daqp" / "include"] if solver == "daqp" else [
-                    out, out / "osqp", out / "osqp/inc/public", out / "osqp/inc/private"]
                 print(f"{scen}: generated C ({tag}) ...", file=sys.stderr)
-                out_rows = build_and_run(out, TIMING_PROGRAM, inc, ref, py.state, hold=True,
-                                         cflags=cflags, make_args=make_args)
+                out_rows = run_program(exe, ref, py.state, hold=True)
                 nd = alg.model.nd
                 status = np.array([int(r[0]) for r in out_rows])
                 iters = np.array([int(r[1]) for r in out_rows])
@@ -183,7 +188,9 @@ def run(scenarios: list[str], solvers: list[str], cflags: str | None,
                     "python": {"score": float(compute_metrics(py.result)["score"]),
                                "step_ms": _stats(np.asarray(py.result.solve_ms[1:]))},
                     "parameters": source})
-            print(f"{scen}: {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+    # a scenario's rows side by side
+    order = {scen: i for i, scen in enumerate(scenarios)}
+    rows.sort(key=lambda r: order[r["scenario"]])
     return rows
 
 

@@ -20,7 +20,8 @@ import numpy as np
 from ..harness import simulate
 from ..signals import Trajectory
 
-__all__ = ["PythonRun", "record_python_run", "build_and_run", "moving_reference"]
+__all__ = ["PythonRun", "record_python_run", "build_program", "run_program", "build_and_run",
+           "moving_reference"]
 
 
 def moving_reference(n: int, dt: float = 0.01) -> np.ndarray:
@@ -144,11 +145,95 @@ def record_python_run(alg: Any, plat: Any, ref: np.ndarray, per: Any, preview: s
     return PythonRun(moves, iters, used, certified, stages, state, res)
 
 
+def build_program(out: Path, program: str, includes: list[Path],
+                  cflags: str | None = "-O1 -std=c99", sources: list[Path] | None = None,
+                  make_args: list[str] | None = None) -> Path:
+    """Build a generated directory (``make``) and a test program against its library.
+
+    Parameters
+    ----------
+    out : Path
+        The generated directory (its ``Makefile`` builds ``libmc_mpc.a``).
+    program : str
+        C source of the test program (``usage: PROG REF.txt STATE.txt N [hold]``).
+    includes : list of Path
+        Include directories of the program.
+    cflags : str or None
+        Compiler flags of the library and the program (``CFLAGS`` of its ``Makefile``);
+        None: the ``Makefile``'s own, and ``-O2 -std=c99`` for the program.
+    sources : list of Path, optional
+        More C files to compile into the program.
+    make_args : list of str, optional
+        More arguments of ``make`` (``NATIVE=1``, ``MATH_FLAGS=``).
+
+    Returns
+    -------
+    Path
+        The program (``out / "t"``).
+
+    Raises
+    ------
+    RuntimeError
+        If the build fails (with the compiler's message).
+    """
+    subprocess.run(["make", "-s", "-C", str(out), "clean"], capture_output=True, text=True)
+    build = subprocess.run(["make", "-s", "-C", str(out), "-j2",
+                            *([f"CFLAGS={cflags}"] if cflags is not None else []),
+                            *(make_args or [])], capture_output=True, text=True)
+    if build.returncode != 0:
+        raise RuntimeError(f"make in {out} failed: {build.stderr[-2000:]}")
+    (out / "test.c").write_text(program)
+    exe = out / "t"
+    cc = subprocess.run(["gcc", *(cflags or "-O2 -std=c99").split(),
+                         *(f"-I{p}" for p in includes), "-o", str(exe), str(out / "test.c"),
+                         *(str(p) for p in sources or []),
+                         str(out / "libmc_mpc.a"), "-lm"], capture_output=True, text=True)
+    if cc.returncode != 0:
+        raise RuntimeError(f"gcc of the test program failed: {cc.stderr[-2000:]}")
+    return exe
+
+
+def run_program(exe: Path, ref: np.ndarray, state: np.ndarray, hold: bool) -> list[list[str]]:
+    """Run a test program of :func:`build_program` on a recorded run.
+
+    Parameters
+    ----------
+    exe : Path
+        The program; its inputs are written next to it.
+    ref : ndarray, shape (n, 6)
+        The reference of the recorded run.
+    state : ndarray, shape (n, 19)
+        :attr:`PythonRun.state`.
+    hold : bool
+        Pass no preview (the held sample) instead of the oracle window.
+
+    Returns
+    -------
+    list of list of str
+        The program's output rows split into fields (the test programs: status,
+        iterations, stages, certified, then the first move).
+
+    Raises
+    ------
+    RuntimeError
+        If the program fails (with its message).
+    """
+    out = exe.parent
+    np.savetxt(out / "ref.txt", ref, fmt="%.17g")
+    np.savetxt(out / "state.txt", state, fmt="%.17g")
+    args = [str(exe), str(out / "ref.txt"), str(out / "state.txt"), str(ref.shape[0])]
+    run = subprocess.run(args + (["hold"] if hold else []), capture_output=True, text=True)
+    if run.returncode != 0:
+        raise RuntimeError(f"the test program failed ({run.returncode}): {run.stderr[-2000:]}")
+    return [ln.split() for ln in run.stdout.splitlines()]
+
+
 def build_and_run(out: Path, program: str, includes: list[Path], ref: np.ndarray,
                   state: np.ndarray, hold: bool, cflags: str | None = "-O1 -std=c99",
                   sources: list[Path] | None = None,
                   make_args: list[str] | None = None) -> list[list[str]]:
-    """Build a generated directory and a test program against it; run it on a recorded run.
+    """Build a generated directory and a test program against it; run it on a recorded run
+    (:func:`build_program`, then :func:`run_program`).
 
     Parameters
     ----------
@@ -165,42 +250,21 @@ def build_and_run(out: Path, program: str, includes: list[Path], ref: np.ndarray
     hold : bool
         Pass no preview (the held sample) instead of the oracle window.
     cflags : str or None
-        Compiler flags of the library and the program (``CFLAGS`` of its ``Makefile``);
-        None: the ``Makefile``'s own, and ``-O2 -std=c99`` for the program.
+        Compiler flags of the library and the program (see :func:`build_program`).
     sources : list of Path, optional
         More C files to compile into the program.
     make_args : list of str, optional
-        More arguments of ``make`` (``NATIVE=1``, ``MATH_FLAGS=``).
+        More arguments of ``make``.
 
     Returns
     -------
     list of list of str
-        The program's output rows split into fields (the test programs: status,
-        iterations, stages, certified, then the first move).
+        The program's output rows split into fields.
 
     Raises
     ------
     RuntimeError
         If the build or the program fails (with the compiler's or the program's message).
     """
-    subprocess.run(["make", "-s", "-C", str(out), "clean"], capture_output=True, text=True)
-    build = subprocess.run(["make", "-s", "-C", str(out), "-j2",
-                            *([f"CFLAGS={cflags}"] if cflags is not None else []),
-                            *(make_args or [])], capture_output=True, text=True)
-    if build.returncode != 0:
-        raise RuntimeError(f"make in {out} failed: {build.stderr[-2000:]}")
-    (out / "test.c").write_text(program)
-    exe = out / "t"
-    cc = subprocess.run(["gcc", *(cflags or "-O2 -std=c99").split(),
-                         *(f"-I{p}" for p in includes), "-o", str(exe), str(out / "test.c"),
-                         *(str(p) for p in sources or []),
-                         str(out / "libmc_mpc.a"), "-lm"], capture_output=True, text=True)
-    if cc.returncode != 0:
-        raise RuntimeError(f"gcc of the test program failed: {cc.stderr[-2000:]}")
-    np.savetxt(out / "ref.txt", ref, fmt="%.17g")
-    np.savetxt(out / "state.txt", state, fmt="%.17g")
-    args = [str(exe), str(out / "ref.txt"), str(out / "state.txt"), str(ref.shape[0])]
-    run = subprocess.run(args + (["hold"] if hold else []), capture_output=True, text=True)
-    if run.returncode != 0:
-        raise RuntimeError(f"the test program failed ({run.returncode}): {run.stderr[-2000:]}")
-    return [ln.split() for ln in run.stdout.splitlines()]
+    exe = build_program(out, program, includes, cflags, sources, make_args)
+    return run_program(exe, ref, state, hold)
