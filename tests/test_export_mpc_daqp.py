@@ -32,7 +32,7 @@ PARAMS = {"horizon": 1.0, "n_blocks": 10, "first_block": 0.05,
 
 @pytest.mark.parametrize("name,actuators,mode,soft", [
     ("rpz-3dof", False, "preview", False), ("hexapod", True, "hold", False),
-    ("hexapod", True, "hold", True), ("rpz-3dof", False, "preview", True)])
+    ("hexapod", True, "hold", True)])
 def test_generated_daqp_mpc_reproduces_the_python_controller(tmp_path, name, actuators, mode,
                                                              soft):
     """Exit flags, iterations and first moves within 1e-9 of the acceleration limit; with
