@@ -3,6 +3,9 @@ solves in a run (:class:`QPRecorder`), and the same QPs re-solved, in the same p
 the same order, by other routes (OSQP again, PIQP, CasADi's conic interface, CVXPY with
 parameters, do-mpc with IPOPT; :func:`run_yardsticks`), each timed as a ratio to the in-run
 time and its first move compared with a tight PIQP solution.
+
+The file is a little over 500 lines because the recorder and the routes that replay its QPs
+are one measurement: each route reads the recorder's records in the same way.
 """
 
 from __future__ import annotations

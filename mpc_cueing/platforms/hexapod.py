@@ -18,6 +18,9 @@ the actuator-space workspace is the set of poses whose six lengths lie within th
 The ``pid`` actuator model reproduces the leg servo of the scale-model hexapod paper
 (*Evaluating the Fidelity of a Scale Model Hexapod Motion Simulator*): a PID per leg on a
 10-bit leg length, a speed-saturated motor, backlash (:class:`LegServoActuators`).
+
+The file is a little over 500 lines because the platform class is one unit: its kinematics,
+their fused forms the MPC's step calls and the workspace queries share the geometry it holds.
 """
 
 from __future__ import annotations

@@ -15,11 +15,12 @@ Preview: the harness fills the preview window (``oracle``, ``hold``, ``decay``);
 perceived reference over the horizon is the vestibular model run on it from the current
 vehicle perception state.
 
-Fallbacks, each counted in :meth:`MPCCueing.diagnostics`: when the solver does not return a
-solved status (iteration cap, time limit, infeasibility, numerical failure, an injected
-failure), its first move would be changed materially by the platform's safety projection, or
-the washout could not stop the platform from where that move leads, the controller applies
-the previous plan shifted by one step (open loop, checked the same way); when that plan is
+Safety and fallbacks, each counted in :meth:`MPCCueing.diagnostics`: a solution's first move
+that the platform's safety projection would change materially, or from which the safety
+layer's braking could not stop the platform, is replaced by the layer's own move (the plan is
+kept; ``projected_moves``). When the solver does not return a solved status (iteration cap,
+time limit, infeasibility, numerical failure, an injected failure), the controller applies the
+previous plan shifted by one step (open loop, checked the same way); when that plan is
 exhausted or fails the check, the safe washout (:mod:`~mpc_cueing.cueing.mpc.safety`). The
 harness's safety layer still projects whatever is applied. The offline whole-trajectory
 design is :mod:`~mpc_cueing.cueing.mpc.offline`.
