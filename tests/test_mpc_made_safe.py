@@ -97,3 +97,32 @@ def _alg(platform) -> MPCCueing:
         _ALG[key] = MPCCueing(platform, DT, get_perception("reid-nahon"),
                               {"horizon": 0.5, "n_blocks": 5})
     return _ALG[key]
+
+
+def test_a_wrapped_solver_is_the_one_the_step_calls(hexapod):
+    """``wrap_solver`` (what the speed suite's recorder uses) puts the wrapper where the step
+    calls it: every solve of a held-preview run goes through it, and the commands are the
+    unwrapped controller's."""
+    perception = get_perception("reid-nahon")
+    traj = make_scenario("lane-change", dt=DT).slice(300, 330)
+    params = {"horizon": 0.5, "n_blocks": 5}
+
+    class Counting:
+        def __init__(self, inner):
+            self.inner, self.solves = inner, 0
+
+        def solve(self, *a, **k):
+            self.solves += 1
+            return self.inner.solve(*a, **k)
+
+        def __getattr__(self, name):
+            return getattr(self.inner, name)
+
+    plain = MPCCueing(hexapod, DT, perception, params)
+    watched = MPCCueing(hexapod, DT, perception, params)
+    w = watched.wrap_solver("hold", Counting)
+    assert watched.solver("hold") is w
+    a = simulate(plain, hexapod, traj, perception, preview="hold")
+    b = simulate(watched, hexapod, traj, perception, preview="hold")
+    assert w.solves == watched.diagnostics()["hold_solves"] == traj.n
+    np.testing.assert_array_equal(a.pose, b.pose)

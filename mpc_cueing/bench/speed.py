@@ -202,16 +202,16 @@ def _run_mpc(cfg: SpeedConfig, platform_name: str, parameters: dict[str, Any] | 
                 "reason": f"{type(exc).__name__}: {exc}"}
     recorders: list[QPRecorder] = []
     if record:
-        # the controller's solver(s): "_solver" (base weights) and, where it has one, a
-        # second "_solver_hold" for a held preview (its own Hessian "qp_hold.P")
-        for attr, qp_attr in (("_solver", "qp"), ("_solver_hold", "qp_hold")):
-            inner, qp = getattr(alg, attr, None), getattr(alg, qp_attr, None)
-            if inner is None or qp is None or not hasattr(qp, "P"):
+        # the controller's solver(s): the base QP's and, where it has one, a second for a
+        # held preview (its own Hessian "qp_hold.P")
+        modes = [("preview", alg.qp)] + ([("hold", alg.qp_hold)]
+                                         if getattr(alg, "qp_hold", None) is not None else [])
+        for mode, qp in modes:
+            if qp is None or not hasattr(qp, "P"):
                 continue
-            r = QPRecorder(inner, qp.P, getattr(alg, "_A", qp.A), _record_start(traj, cfg),
-                           cfg.n_record)
-            setattr(alg, attr, r)
-            recorders.append(r)
+            start = _record_start(traj, cfg)
+            recorders.append(alg.wrap_solver(mode, lambda inner, qp=qp, start=start: QPRecorder(
+                inner, qp.P, alg.constraint_matrix, start, cfg.n_record)))
         if not recorders:
             return {"status": "error", "reason": "the MPC exposes no solver/QP to record"}
     cpu_ms = _time_cpu(alg)  # CPU time of each step, next to the harness's wall time

@@ -35,7 +35,7 @@ from __future__ import annotations
 import time
 import warnings
 from array import array
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -581,6 +581,32 @@ class MPCCueing(CueingAlgorithm):
             return self._solver_hold
         assert self._solver is not None
         return self._solver
+
+    def wrap_solver(self, mode: str, wrap: Callable[[QPSolver], QPSolver]) -> QPSolver:
+        """Put ``wrap(solver)`` in the place of the solver the step calls for ``mode``: for
+        measurement tools that watch the QPs the step solves (the speed suite's recorder). The
+        wrapper must answer the step's calls as the solver does.
+
+        Parameters
+        ----------
+        mode : {"preview", "hold"}
+            As for :meth:`solver`; ``hold`` on a controller without a hold QP wraps the base
+            QP's solver.
+        wrap : callable
+            ``wrap(solver) -> QPSolver``.
+
+        Returns
+        -------
+        QPSolver
+            The wrapper, now the one the step calls.
+        """
+        inner = self.solver(mode)
+        new = wrap(inner)
+        if mode == "hold" and self._solver_hold is not None:
+            self._solver_hold = new
+        else:
+            self._solver = new
+        return new
 
     def two_stage_core(self, mode: str = "preview") -> Any:
         """The two-stage (OSQP, then DAQP's finish) solver of a mode.
