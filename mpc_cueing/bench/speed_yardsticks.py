@@ -167,7 +167,7 @@ def _osqp_route(alg: Any, P: np.ndarray, first: dict[str, Any],
     # the controller's formulation: whitened inputs when it solves with them (the settings
     # this interface has: the yardsticks' tables carry other solvers' keys too)
     own = {k: v for k, v in settings.items() if k in OSQP_DEFAULTS}
-    s = make_solver("osqp", own, getattr(alg, "_whiten", 0))
+    s = make_solver("osqp", own, alg.problem.whiten)
     s.setup(P, first["q"], first["A"], first["l"], first["u"], A_mask=alg.qp.A_mask)
 
     def solve(r: dict[str, Any]) -> np.ndarray | None:

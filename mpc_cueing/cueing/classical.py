@@ -221,6 +221,24 @@ class ClassicalWashout(CueingAlgorithm):
         self._u = np.zeros(len(blocks))
         self._bias = np.zeros(len(blocks))
 
+    @property
+    def tilt_scale(self) -> float:
+        """Tilt coordination's gain on the specific force (``tilt.scale``), rad per m/s^2 of
+        f over g: what the tilt channel is asked for before its low-pass and limits."""
+        return self._tilt_scale
+
+    @property
+    def tilt_max_sin(self) -> float:
+        """``sin`` of the tilt angle limit (1 when the limit is 0 or 90 degrees or more): the
+        largest ``f / g`` the tilt channel turns into an angle."""
+        return self._max_sin
+
+    @property
+    def dof_mask(self) -> np.ndarray:
+        """1.0 for the platform's DOFs, 0.0 for those it lacks (6,): the command is multiplied
+        by it (a copy)."""
+        return self._mask.copy()
+
     def channel_filters(self) -> dict[str, Any]:
         """The linear blocks by label (``x washout``, ``tilt low-pass x``, ``roll washout``,
         ...), each a :class:`~mpc_cueing.cueing.filters.StateSpaceFilter` with ``sos()``."""

@@ -228,7 +228,7 @@ def export_algorithm(algorithm: str, platform: str | Any, output: str | os.PathL
                             extra={"source": source, "platform_fingerprint": fp})
         return write_document(d, out, fmt)
     if algorithm == "mpc":
-        backend = solver or ("osqp" if getattr(alg, "_backend", "daqp") == "osqp" else "daqp")
+        backend = solver or ("osqp" if getattr(alg, "backend", "daqp") == "osqp" else "daqp")
         if backend not in ("daqp", "osqp"):
             raise ValueError(f"--solver: the MPC's C is generated for 'daqp' or 'osqp', got "
                              f"{backend!r}")

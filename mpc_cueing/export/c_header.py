@@ -317,13 +317,13 @@ def _classical_step(alg: Any, filt: list[ExportedFilter], P: str, p: str) -> lis
         return idx[(label, output)]
 
     lim_p, lim_r = alg.tilt_pitch, alg.tilt_roll
-    mask = alg._mask
+    mask = alg.dof_mask
     L: list[str] = []
     w = L.append
     w("")
     w("/* ---- the classical washout (mpc_cueing.cueing.classical.ClassicalWashout) */")
-    w(f"#define {P}TILT_SCALE {_f(alg._tilt_scale)}")
-    w(f"#define {P}TILT_MAX_SIN {_f(alg._max_sin)}")
+    w(f"#define {P}TILT_SCALE {_f(alg.tilt_scale)}")
+    w(f"#define {P}TILT_MAX_SIN {_f(alg.tilt_max_sin)}")
     w(f"#define {P}TILT_VMAX {_f(lim_p.vmax)}  /* tilt rate limit, rad/s (HUGE_VAL: none) */")
     w(f"#define {P}TILT_AMAX {_f(lim_p.amax)}  /* tilt angle limit, rad */")
     w(f"#define {P}TILT_FOLLOW {_f(lim_p.follow)}  /* tilt follow time, s */")

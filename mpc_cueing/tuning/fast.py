@@ -155,7 +155,7 @@ def classical_inputs(alg: Any, reference: np.ndarray) -> np.ndarray:
         The inputs, one column per block of the algorithm's filter bank.
     """
     f, w = reference[:, :3], reference[:, 3:]
-    ts = alg._tilt_scale
+    ts = alg.tilt_scale
     u = np.column_stack([f[:, 0], f[:, 1], f[:, 2] - G, ts * f[:, 0], ts * f[:, 1], w[:, 0],
                          w[:, 1], w[:, 2]])
     bias = np.zeros(8)
@@ -193,7 +193,7 @@ def classical_batch(alg: Any, reference: np.ndarray) -> tuple[np.ndarray, np.nda
     u = classical_inputs(alg, reference)
     outs = [_block_outputs(b, u[:, i]) for i, b in enumerate(alg.bank.filters)]
     x, y, z, lpx, lpy, rr, pr, yr = outs
-    max_sin = alg._max_sin
+    max_sin = alg.tilt_max_sin
     tgt_pitch = -np.arcsin(np.clip(lpx[:, 0] / G, -max_sin, max_sin))
     tgt_roll = np.arcsin(np.clip(lpy[:, 0] / G, -max_sin, max_sin))
     # fresh copies of the limiters at neutral, as reset() from the harness's neutral state
@@ -208,7 +208,7 @@ def classical_batch(alg: Any, reference: np.ndarray) -> tuple[np.ndarray, np.nda
                            yr[:, 1]])
     acc = np.column_stack([x[:, 2], y[:, 2], z[:, 2], ph_a + rr[:, 2], th_a + pr[:, 2],
                            yr[:, 2]])
-    m = alg._mask
+    m = alg.dof_mask
     return _tracked(pose * m, vel * m, acc * m, alg.dt)
 
 
