@@ -21,13 +21,13 @@ from typing import Any
 
 from .base import OK_STATUSES, STATUSES, BackendSettings, QPResult, QPSolver, SparsePattern
 from .daqp_qpif import DAQP_DEFAULTS, DAQPSettings, DAQPSolver
-from .osqp_qpif import OSQP_DEFAULTS, OSQPSettings, OSQPSolver
+from .osqp_qpif import OSQP_DEFAULTS, OSQPSettings, OSQPSolver, osqp_inside
 from .piqp_qpif import PIQP_DEFAULTS, PIQPSettings, PIQPSolver
 
 __all__ = ["QPResult", "QPSolver", "SparsePattern", "BackendSettings", "STATUSES",
            "OK_STATUSES", "BACKENDS", "DEFAULTS", "make_backend", "installed_backends",
            "DAQPSolver", "OSQPSolver", "PIQPSolver", "DAQPSettings", "OSQPSettings",
-           "PIQPSettings", "DAQP_DEFAULTS", "OSQP_DEFAULTS", "PIQP_DEFAULTS"]
+           "PIQPSettings", "DAQP_DEFAULTS", "OSQP_DEFAULTS", "PIQP_DEFAULTS", "osqp_inside"]
 
 #: The backends by name, and the Python package each needs.
 BACKENDS: dict[str, tuple[type[QPSolver], str]] = {

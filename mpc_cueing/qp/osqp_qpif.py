@@ -21,7 +21,7 @@ import osqp
 from .base import BackendSettings, QPResult, QPSolver, SparsePattern, positive, upper_pattern
 from .daqp_qpif import DAQPSolver
 
-__all__ = ["OSQPSolver", "OSQPSettings", "OSQP_DEFAULTS", "status_map"]
+__all__ = ["OSQPSolver", "OSQPSettings", "OSQP_DEFAULTS", "status_map", "osqp_inside"]
 
 #: the settings that are this interface's, not OSQP's
 _OWN = ("coarse_eps", "finish")
@@ -316,3 +316,18 @@ class OSQPSolver(QPSolver):
         y = None if r.y is None else np.array(r.y)
         return QPResult(x, status if x is not None or status != "solved" else "failed",
                         iters, t, y)
+
+
+def osqp_inside(solver: Any) -> OSQPSolver | None:
+    """The OSQP solver inside a chain of wrappers (rescue, whitening), or None.
+
+    Parameters
+    ----------
+    solver : QPSolver or None
+        A solver, or a wrapper holding one as ``first`` or ``inner``.
+    """
+    while not isinstance(solver, OSQPSolver):
+        solver = getattr(solver, "first", None) or getattr(solver, "inner", None)
+        if solver is None:
+            return None
+    return solver

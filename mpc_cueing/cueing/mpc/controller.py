@@ -43,7 +43,7 @@ import numpy as np
 from ..._threads import pin_blas_threads
 from ...perception.base import REST, PerceptionModel
 from ...platforms.base import Platform, PlatformCommand, PlatformState
-from ...qp import OSQPSolver, QPResult, QPSolver
+from ...qp import QPResult, QPSolver, osqp_inside
 from ...signals import Sample
 from ..base import ConfigError, CueingAlgorithm, find_tuned, merge_parameters
 from .model import sensed_deviation
@@ -183,7 +183,7 @@ class MPCCueing(CueingAlgorithm):
             if solver is not None and self._backend != "piqp":
                 solver.set_time_limit(self._max_time)
         # the two-stage OSQP inside each solver's wrappers, for the diagnostics' counts
-        cores = {"preview": _osqp_of(self._solver), "hold": _osqp_of(self._solver_hold)}
+        cores = {"preview": osqp_inside(self._solver), "hold": osqp_inside(self._solver_hold)}
         self._cores = {k: c for k, c in cores.items() if c is not None and c.two_stage}
         self._z_buf = np.empty(self.qp.m)
         #: the admissibility checks and the safe washout
@@ -590,8 +590,7 @@ class MPCCueing(CueingAlgorithm):
         Parameters
         ----------
         mode : {"preview", "hold"}
-            As for :meth:`solver`; ``hold`` on a controller without a hold QP wraps the base
-            QP's solver.
+            As for :meth:`solver` (``hold`` without a hold QP: the base QP's solver).
         wrap : callable
             ``wrap(solver) -> QPSolver``.
 
@@ -600,8 +599,7 @@ class MPCCueing(CueingAlgorithm):
         QPSolver
             The wrapper, now the one the step calls.
         """
-        inner = self.solver(mode)
-        new = wrap(inner)
+        new = wrap(self.solver(mode))
         if mode == "hold" and self._solver_hold is not None:
             self._solver_hold = new
         else:
@@ -700,12 +698,3 @@ class MPCCueing(CueingAlgorithm):
         return (np.array(self._plan[self._plan_pos:], dtype=float),
                 np.array(self.model.dofs))
 
-
-# ---------------------------------------------------------------------- helpers
-def _osqp_of(solver: Any) -> OSQPSolver | None:
-    """The OSQP solver inside a chain of wrappers (rescue, whitening), or None."""
-    while not isinstance(solver, OSQPSolver):
-        solver = getattr(solver, "first", None) or getattr(solver, "inner", None)
-        if solver is None:
-            return None
-    return solver

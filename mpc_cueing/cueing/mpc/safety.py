@@ -87,6 +87,8 @@ class MotionSafety:
                                  act.min_length, act.max_length, amx)))
         self._last_pose: np.ndarray | None = None  # (admissible's last command and its legs)
         self._last_lengths: np.ndarray | None = None
+        #: the last projection check made: (command, state, safe move)
+        self._projected: tuple[PlatformCommand, PlatformState, PlatformCommand] | None = None
         self._lim_lo_f = lim.position[:, 0].tolist()
         self._lim_hi_f = lim.position[:, 1].tolist()
         with np.errstate(divide="ignore"):
@@ -253,6 +255,9 @@ class MotionSafety:
         """
         if self.admissible(cmd, state):
             return cmd
+        last = self._projected
+        if last is not None and last[0] is cmd and last[1] is state:
+            return last[2]
         return self.platform.project(cmd, state, self.dt)[0]
 
     def check(self, cmd: PlatformCommand, state: PlatformState,
@@ -296,6 +301,8 @@ class MotionSafety:
         if ok:
             return True
         safe, clamps = self.platform.project(cmd, state, self.dt)
+        # made_safe applies this projection when the check rejects the move: not twice
+        self._projected = (cmd, state, safe)
         if not clamps:
             return True
         step = np.abs(cmd.pose - state.pose)
