@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import logging
 import math
 import os
 import sys
@@ -33,7 +32,7 @@ from typing import Any
 
 from mpc_cueing.bench.fidelity import FULL, QUICK, SMOKE, run_fidelity
 from mpc_cueing.bench.report import machine_description, machine_markdown
-from mpc_cueing.sweeps import Engine
+from mpc_cueing.sweeps import Engine, local_cluster
 
 SUITES = {"smoke": SMOKE, "quick": QUICK, "full": FULL}
 ENGINES = ("serial", "1", "2")
@@ -64,13 +63,7 @@ class _Cluster:
             return Engine(workers=1, announce=False).__enter__()
         n = int(self.name)
         if n == 1:
-            from distributed import LocalCluster
-
-            self.cluster = LocalCluster(
-                n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0",
-                env=dict.fromkeys(("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS",
-                                   "MKL_NUM_THREADS"), "1"),
-                silence_logs=logging.CRITICAL)
+            self.cluster = local_cluster(1)
             self.engine = Engine(scheduler=self.cluster.scheduler_address, announce=False)
         else:
             self.engine = Engine(workers=n, announce=False)

@@ -239,3 +239,33 @@ def test_cluster_results_follow_the_items_and_failures_their_place(cluster, xs, 
     out = cluster.map(math.sqrt, xs, order=order, progress=False,
                       on_failure=lambda f: ("failed", f.index))
     assert out == [math.sqrt(x) if x >= 0 else ("failed", i) for i, x in enumerate(xs)]
+
+
+def _page_faults_of_fresh_arrays(n: int) -> int:
+    """Minor page faults of ``n`` 1 MiB arrays allocated, written and freed in turn."""
+    import resource
+
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(n):
+        a = np.ones(1 << 17)
+        del a
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+
+
+def test_local_workers_start_without_dasks_malloc_trim_threshold(cluster):
+    """Dask starts workers with MALLOC_TRIM_THRESHOLD_=65536, which makes every freed large
+    array a fresh mapping (its pages fault again at the next allocation); the engine's
+    workers reuse memory like a plain process: 400 arrays of 1 MiB (256 pages each) fault
+    far fewer than 400 x 256 times."""
+    import cloudpickle
+
+    if os.environ.get("MALLOC_TRIM_THRESHOLD_"):
+        pytest.skip("the user's environment sets MALLOC_TRIM_THRESHOLD_: the workers inherit it")
+    assert cluster.map(os.getenv, ["MALLOC_TRIM_THRESHOLD_", "OPENBLAS_NUM_THREADS"],
+                       progress=False) == [None, "1"]
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    try:
+        faults = cluster.map(_page_faults_of_fresh_arrays, [400, 400], progress=False)
+    finally:
+        cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+    assert max(faults) < 0.1 * 400 * 256, faults

@@ -10,7 +10,8 @@ any cluster.
 - ``Engine()`` or ``Engine(workers=1)``: serial, in this process (no Dask needed).
 - ``Engine(workers=N)``: a :class:`distributed.LocalCluster` of ``N`` worker processes with one
   thread each (BLAS pinned to one thread in the workers: the runs are many small matrix
-  operations, and parallelism comes from the processes).
+  operations, and parallelism comes from the processes). The workers start without Dask's
+  ``MALLOC_TRIM_THRESHOLD_=65536`` (:func:`worker_environ`).
 - ``Engine(scheduler="tcp://host:8786")``: a running cluster (``dask scheduler`` and
   ``dask worker``, :class:`distributed.SSHCluster`, ``dask-jobqueue``...).
 
@@ -40,7 +41,8 @@ from .._threads import set_blas_threads, single_threaded_blas
 from ..cueing.base import ConfigError
 
 __all__ = ["Engine", "TaskFailure", "distributed_available", "MISSING_DISTRIBUTED",
-           "LineProgress", "current_engine", "ATTEMPTS"]
+           "LineProgress", "current_engine", "ATTEMPTS", "worker_environ",
+           "local_cluster"]
 
 #: Runs of an item before it is reported as failed (the first and one retry).
 ATTEMPTS = 2
@@ -49,6 +51,67 @@ MISSING_DISTRIBUTED = ("--workers N (N > 1) and --scheduler need Dask's distribu
                        "which is not installed: pip install \"mpc-cueing[distributed]\"")
 
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+#: set by Dask in a worker's environment before it starts; dropped by :func:`worker_environ`
+_TRIM_VAR = "MALLOC_TRIM_THRESHOLD_"
+
+
+def worker_environ(dask_environ: dict[str, Any] | None) -> dict[str, Any]:
+    """The environment a local cluster's worker processes start with.
+
+    Dask's (``distributed.nanny.pre-spawn-environ``) with BLAS pinned to one thread and
+    without ``MALLOC_TRIM_THRESHOLD_``. Dask sets that to 64 KiB so that workers holding
+    large data frames give memory back to the system; setting it also switches off glibc's
+    sliding mmap threshold, so that every array over 128 KiB a closed-loop run allocates and
+    frees is a fresh mapping: tens of thousands of page faults per run and a run's CPU time
+    longer than in a plain process. A sweep's tasks hold little memory.
+    A threshold the user sets in the environment is still inherited by the workers.
+
+    Parameters
+    ----------
+    dask_environ : dict or None
+        Dask's configured pre-spawn environment.
+
+    Returns
+    -------
+    dict
+        Variable -> value, for ``distributed.nanny.pre-spawn-environ``.
+    """
+    env = {k: v for k, v in (dask_environ or {}).items() if k != _TRIM_VAR}
+    env.update(dict.fromkeys(_THREAD_VARS, 1))
+    return env
+
+
+def local_cluster(workers: int) -> Any:
+    """A :class:`distributed.LocalCluster` of ``workers`` processes of one thread, as the
+    engine starts them.
+
+    BLAS pinned to one thread and no ``MALLOC_TRIM_THRESHOLD_`` (:func:`worker_environ`);
+    a lost worker fails its task at once (the engine retries it, once), and a worker holds
+    only the task it runs, so that a dying task takes no other one with it. The dashboard
+    is on any free port: several sweeps may run on one machine.
+
+    Parameters
+    ----------
+    workers : int
+        Worker processes, at least 1.
+
+    Returns
+    -------
+    distributed.LocalCluster
+        Running; the caller closes it.
+    """
+    import dask
+    from distributed import LocalCluster
+
+    spawn_env = worker_environ(dask.config.get("distributed.nanny.pre-spawn-environ",
+                                               default=None))
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0,
+                          "distributed.scheduler.worker-saturation": 1.0,
+                          "distributed.nanny.pre-spawn-environ": spawn_env}):
+        return LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
+                            env=dict.fromkeys(_THREAD_VARS, "1"), dashboard_address=":0",
+                            silence_logs=logging.CRITICAL)
 
 
 def distributed_available() -> bool:
@@ -230,8 +293,7 @@ class Engine:
         """Start the local cluster or connect to the scheduler (nothing when serial)."""
         if not self.distributed or self.client is not None:
             return
-        import dask
-        from distributed import Client, LocalCluster
+        from distributed import Client
 
         if self.scheduler is not None:
             target = str(self.scheduler)
@@ -243,17 +305,8 @@ class Engine:
             except (OSError, TimeoutError, ValueError) as exc:
                 raise ConfigError(f"--scheduler {target}: cannot connect ({exc})") from None
         else:
-            env = dict.fromkeys(_THREAD_VARS, "1")
-            dashboard = ":0"  # any free port: several sweeps may run on one machine
-            # a lost worker fails its task at once (the engine retries it, once), and a worker
-            # holds only the task it runs, so that a dying task takes no other one with it
-            with dask.config.set({"distributed.scheduler.allowed-failures": 0,
-                                  "distributed.scheduler.worker-saturation": 1.0}):
-                self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
-                                            processes=True, env=env,
-                                            dashboard_address=dashboard,
-                                            silence_logs=logging.CRITICAL)
-                self.client = Client(self.cluster)
+            self.cluster = local_cluster(self.workers)
+            self.client = Client(self.cluster)
         # without bokeh the scheduler's HTTP server runs but serves no dashboard
         services = self.client.scheduler_info().get("services", {})
         self.dashboard = (self.client.dashboard_link if "dashboard" in services
