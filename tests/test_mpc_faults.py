@@ -158,8 +158,10 @@ def test_the_time_budget_is_enforced_inside_the_solve(backend):
         assert inner._model.settings["time_limit"] == pytest.approx(2.5e-3)
     else:
         assert inner.native.settings.time_limit == pytest.approx(2.5e-3)
-    # a budget no OSQP solve can meet (OSQP checks it every iteration)
-    alg = MPCCueing(plat, DT, per, {"solver": {"backend": "osqp", "max_time_ms": 1e-6}})
+    # a budget no OSQP solve can meet (OSQP checks it every iteration; in one stage, since
+    # the finish's loose first stage may count an iterate it stops on as converged)
+    alg = MPCCueing(plat, DT, per, {"solver": {"backend": "osqp", "max_time_ms": 1e-6,
+                                               "osqp": {"finish": "none"}}})
     res = simulate(alg, plat, _busy(50), per, preview="oracle")
     d = res.diagnostics
     assert d["time_limit_hits"] >= 45 and d["status"]["time_limit"] == d["time_limit_hits"]

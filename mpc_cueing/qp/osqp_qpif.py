@@ -4,10 +4,19 @@ by DAQP from the active set OSQP has found.
 OSQP is cheap per iteration and sparse (its factorisation follows the problem's structure:
 long horizons, many blocks), but at the tolerances a control step can afford its first move
 is a few tenths of a per cent of its limit off the exact one. With ``finish = "daqp"`` a solve
-has two stages: OSQP runs to the coarse tolerance ``coarse_eps``, then DAQP
-(:mod:`~mpc_cueing.qp.daqp_qpif`) starts from OSQP's active set and ends on the exact
-solution, usually in a few active-set steps. Only when DAQP fails does OSQP go on, warm, to
-``eps_abs`` / ``eps_rel`` within the same ``max_iter``, and DAQP is tried once more.
+has two stages: OSQP runs to the coarse tolerance ``coarse_eps`` (at most
+``coarse_max_iter`` iterations), then DAQP (:mod:`~mpc_cueing.qp.daqp_qpif`) starts from
+OSQP's active set and ends on the exact solution, usually in a few active-set steps. Only when
+DAQP fails does OSQP go on, warm, to ``eps_abs`` / ``eps_rel`` within the same ``max_iter``,
+and DAQP is tried once more.
+
+The first stage is there for its active set, not its accuracy, and its cost is what the
+settings trim: a tolerance loose enough to stop at the first termination check on a warm
+receding-horizon solve, a cap that bounds the worst step (DAQP finishes from wherever OSQP
+stopped), and the constraint matrix's changes handed to OSQP only when its guesses show that
+its copy has drifted (``A_refresh_iter``), since each one refactors OSQP's KKT matrix while
+DAQP takes it for the price of a copy. The per-step calls go to OSQP's compiled solver
+directly (the Python wrapper's update and solve copy more than a step needs).
 """
 
 from __future__ import annotations
@@ -21,10 +30,15 @@ import osqp
 from .base import BackendSettings, QPResult, QPSolver, SparsePattern, positive, upper_pattern
 from .daqp_qpif import DAQPSolver
 
+#: OSQP's infinity: bounds beyond it are no bounds (the C interface takes them as they are)
+OSQP_INFTY = float(osqp.constant("OSQP_INFTY"))
+#: multipliers below this fraction of the largest are zeros (of the finish's active set)
+Y_ZERO = 1e-9
+
 __all__ = ["OSQPSolver", "OSQPSettings", "OSQP_DEFAULTS", "status_map", "osqp_inside"]
 
 #: the settings that are this interface's, not OSQP's
-_OWN = ("coarse_eps", "finish")
+_OWN = ("coarse_eps", "coarse_max_iter", "A_refresh_iter", "finish")
 
 
 @dataclass
@@ -37,6 +51,16 @@ class OSQPSettings(BackendSettings):
         The tight tolerance: of a one-stage solve, and of the second stage.
     max_iter : int
         Iterations of both stages together: the bound of the worst solve.
+    coarse_max_iter : int
+        Iterations of the first stage at most (0: ``max_iter``). DAQP finishes from wherever
+        the first stage stopped, so a cap bounds the worst step's ADMM work without losing
+        exactness; the second stage, if DAQP fails, has the rest of ``max_iter``.
+    A_refresh_iter : int
+        With the finish: a change of ``A`` goes to DAQP at once but to OSQP (a refactorisation
+        of its KKT matrix) only when a finish took more than this many DAQP iterations, a sign
+        that the first stage's active set has drifted, and before any second stage (0: at
+        once). The first stage only guesses the active set, and a guess from the rows of a few
+        relinearisations ago is as good; the answer is DAQP's, on the current ``A``.
     coarse_eps : float
         The first stage's tolerance (0: one stage). Loose, because DAQP only needs OSQP's
         active set, not its accuracy.
@@ -60,7 +84,9 @@ class OSQPSettings(BackendSettings):
     eps_abs: float = 1e-4
     eps_rel: float = 1e-4
     max_iter: int = 100
-    coarse_eps: float = 5e-3
+    coarse_max_iter: int = 20
+    A_refresh_iter: int = 3
+    coarse_eps: float = 0.2
     finish: str = "daqp"
     time_limit: float = 0.0
     rho: float = 0.1
@@ -75,8 +101,8 @@ class OSQPSettings(BackendSettings):
 
     def check(self) -> None:
         positive(self, "eps_abs", "eps_rel", "max_iter", "rho", "sigma", "alpha")
-        positive(self, "coarse_eps", "time_limit", "scaling", "adaptive_rho_interval",
-                 "check_termination", allow_zero=True)
+        positive(self, "coarse_eps", "coarse_max_iter", "A_refresh_iter", "time_limit",
+                 "scaling", "adaptive_rho_interval", "check_termination", allow_zero=True)
         if self.finish not in ("daqp", "none"):
             raise ValueError(f"osqp: finish must be 'daqp' or 'none', got {self.finish!r}")
 
@@ -106,6 +132,21 @@ def status_map(osqp: Any) -> dict[Any, str]:
             S.OSQP_PRIMAL_INFEASIBLE_INACCURATE: "infeasible",
             S.OSQP_DUAL_INFEASIBLE: "infeasible",
             S.OSQP_DUAL_INFEASIBLE_INACCURATE: "infeasible"}
+
+
+def _check(code: int, what: str) -> None:
+    """Raise on an error code of OSQP's C interface."""
+    if code:
+        raise ValueError(f"osqp: {what} failed (OSQP error {code})")
+
+
+@dataclass
+class _Run:
+    """One OSQP run: its iterate and OSQP's info (iterations, rho updates, times)."""
+
+    x: np.ndarray
+    y: np.ndarray
+    info: Any
 
 
 class OSQPSolver(QPSolver):
@@ -145,10 +186,11 @@ class OSQPSolver(QPSolver):
         if not kw["time_limit"]:
             del kw["time_limit"]
         self._max_iter = st.max_iter
-        self._tight = {"eps_abs": st.eps_abs, "eps_rel": st.eps_rel}
+        self._tight = {"eps_abs": st.eps_abs, "eps_rel": st.eps_rel, "max_iter": st.max_iter}
         self._tight_max = max(st.eps_abs, st.eps_rel)
         self._two_stage = st.finish == "daqp" and st.coarse_eps > self._tight_max
-        self._coarse = {"eps_abs": st.coarse_eps, "eps_rel": st.coarse_eps}
+        cap = min(st.coarse_max_iter or st.max_iter, st.max_iter)
+        self._coarse = {"eps_abs": st.coarse_eps, "eps_rel": st.coarse_eps, "max_iter": cap}
         if self._two_stage:
             kw.update(self._coarse)
         self._pattern = SparsePattern(A != 0 if A_mask is None else A_mask)
@@ -159,14 +201,22 @@ class OSQPSolver(QPSolver):
         self._solver.setup(self._P_pattern.matrix(P), np.asarray(q, float),
                            self._pattern.matrix(A), np.asarray(l, float), np.asarray(u, float),
                            verbose=False, **kw)
+        # the compiled solver itself: the per-step calls skip the Python wrapper, whose
+        # update clips the bounds into new arrays and whose solve copies every info field
+        self._ext = self._solver._solver
         self._status = status_map(osqp)
-        self._l = np.array(l, dtype=float)
-        self._u = np.array(u, dtype=float)
+        self._l = np.clip(np.array(l, dtype=float), -OSQP_INFTY, OSQP_INFTY)
+        self._u = np.clip(np.array(u, dtype=float), -OSQP_INFTY, OSQP_INFTY)
         self.finisher: Any = None
         if st.finish == "daqp":
             self.finisher = DAQPSolver()
             self.finisher.setup(P, q, A, l, u)
         self.info: Any = None
+        self._A_pending = False
+        #: DAQP's iterations in the last finish that succeeded
+        self.last_finish_iterations = 0
+        # (one stage: OSQP's answer is the answer, so its A is always the latest)
+        self._lazy = st.A_refresh_iter if self._two_stage else 0
 
     @property
     def constraint_pattern(self) -> SparsePattern:
@@ -177,7 +227,8 @@ class OSQPSolver(QPSolver):
     @property
     def native(self) -> Any:
         """The ``osqp.OSQP`` object behind this solver (for code generation; a change of its
-        settings through it is undone by nothing here)."""
+        settings through it is undone by nothing here). With the finish, its ``A`` may lag
+        the latest update (``A_refresh_iter``) until :meth:`tight_settings`."""
         return self._solver
 
     @property
@@ -199,34 +250,39 @@ class OSQPSolver(QPSolver):
     def update(self, q: np.ndarray | None = None, l: np.ndarray | None = None,
                u: np.ndarray | None = None, A: np.ndarray | None = None,
                P: np.ndarray | None = None) -> None:
-        kw: dict[str, Any] = {}
-        if q is not None:
-            kw["q"] = q
+        ext = self._ext
+        # (the ufuncs: np.clip's wrapper costs more than the clipping)
         if l is not None:
-            kw["l"] = l
-            np.copyto(self._l, l)
+            np.maximum(l, -OSQP_INFTY, out=self._l)
         if u is not None:
-            kw["u"] = u
-            np.copyto(self._u, u)
+            np.minimum(u, OSQP_INFTY, out=self._u)
+        if q is not None or l is not None or u is not None:
+            _check(ext.update_data_vec(None if q is None else np.asarray(q, float),
+                                       None if l is None else self._l,
+                                       None if u is None else self._u), "update_data_vec")
         if A is not None:
-            kw["Ax"] = self._pattern.values(A, out=self._Ax)
-        if P is not None:
-            kw["Px"] = self._P_pattern.values(P, out=self._Px)
-        if kw:
-            self._solver.update(**kw)
+            self._pattern.values(A, out=self._Ax)
+            self._A_pending = True
+        if P is not None or (self._A_pending and not self._lazy):
+            self._push(P)
         if self.finisher is not None:
             self.finisher.update(q=q, l=l, u=u, A=A, P=P)
 
+    def _push(self, P: np.ndarray | None = None) -> None:
+        """Hand OSQP the new ``P`` (if given) and ``A`` (if one is pending): a refactorisation."""
+        Ax, self._A_pending = (self._Ax if self._A_pending else None), False
+        Px = None if P is None else self._P_pattern.values(P, out=self._Px)
+        _check(self._ext.update_data_mat(Px, None, Ax, None), "update_data_mat")
+
     def warm_start(self, x: np.ndarray, y: np.ndarray | None = None) -> None:
-        if y is None:
-            self._solver.warm_start(x=x)
-        else:
-            self._solver.warm_start(x=x, y=y)
+        self._ext.warm_start(np.asarray(x, float), None if y is None else np.asarray(y, float))
 
     def reset(self) -> None:
         n, m = self._P_pattern.shape[0], self._pattern.shape[0]
-        self._solver.warm_start(x=np.zeros(n), y=np.zeros(m))
-        self._solver.update_settings(rho=self._st.rho)
+        if self._A_pending:
+            self._push()
+        self._ext.warm_start(np.zeros(n), np.zeros(m))
+        self._ext.update_rho(self._st.rho)
         if self.finisher is not None:
             self.finisher.reset()
 
@@ -240,6 +296,8 @@ class OSQPSolver(QPSolver):
         """
         if not self._two_stage:
             return {}
+        if self._A_pending:
+            self._push()
         self._solver.update_settings(**self._tight)
         return dict(self._coarse)
 
@@ -255,8 +313,12 @@ class OSQPSolver(QPSolver):
             self._solver.update_settings(**saved)
 
     def _one(self) -> tuple[Any, str]:
-        r = self._solver.solve(raise_error=False)
-        return r, self._status.get(r.info.status_val, "failed")
+        ext = self._ext
+        ext.solve()
+        info = ext.info
+        sol = ext.solution
+        r = _Run(sol.x, sol.y, info)
+        return r, self._status.get(info.status_val, "failed")
 
     def _finish(self, r: Any) -> QPResult | None:
         """DAQP from OSQP's active set (row ``i`` at its lower bound when ``A_i x - l_i <
@@ -265,10 +327,12 @@ class OSQPSolver(QPSolver):
         if x is None or y is None or not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
             return None
         x, y = np.asarray(x), np.asarray(y)
-        z = self.finisher.A @ x
-        guess = np.where(z - self._l < -y, -1.0, np.where(self._u - z < y, 1.0, 0.0))
-        self.finisher.warm_start(x, guess)
+        # ADMM's multiplier is nonzero exactly on the rows its projection put at a bound: its
+        # signs are OSQP's active set (the zeros up to rounding, hence the tolerance)
+        tol = Y_ZERO * max(1.0, float(np.max(np.abs(y))))
+        self.finisher.warm_start(x, np.where(np.abs(y) > tol, y, 0.0))
         fr = self.finisher.solve()
+        self.last_finish_iterations = fr.iterations
         if fr.status != "solved" or fr.x is None:
             return None
         return fr
@@ -281,6 +345,8 @@ class OSQPSolver(QPSolver):
         return "max_iter" if status in ("solved", "solved_inaccurate") else status
 
     def solve(self) -> QPResult:
+        if self._A_pending and self.last_finish_iterations > self._lazy:
+            self._push()
         r, status = self._one()
         iters, t = int(r.info.iter), float(r.info.solve_time)
         self.stages, self.finished = 1, False
@@ -292,11 +358,13 @@ class OSQPSolver(QPSolver):
             if done is None and not go_on:
                 status = self._short(status)
             elif done is None:
-                self._solver.update_settings(**self._tight, max_iter=left)
+                if self._A_pending:
+                    self._push()
+                self._solver.update_settings(**{**self._tight, "max_iter": left})
                 try:
                     r, status = self._one()
                 finally:
-                    self._solver.update_settings(**self._coarse, max_iter=self._max_iter)
+                    self._solver.update_settings(**self._coarse)
                 iters += int(r.info.iter)
                 t += float(r.info.solve_time)
                 self.stages = 2
@@ -308,7 +376,7 @@ class OSQPSolver(QPSolver):
             self.finished = True
             assert done.x is not None
             # the next solve starts from the exact pair, not from the coarse iterate
-            self._solver.warm_start(x=done.x, y=done.y)
+            self._ext.warm_start(done.x, done.y)
             return QPResult(np.array(done.x), "solved", iters, t + done.solve_time, done.y)
         x = None
         if r.x is not None and np.all(np.isfinite(r.x)):
