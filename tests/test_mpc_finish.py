@@ -135,7 +135,7 @@ def test_export_settings_are_the_tight_ones_and_come_back():
     saved = inner.tight_settings()
     assert inner.native.settings.eps_abs == pytest.approx(1e-4)
     inner.restore_settings(saved)
-    assert inner.native.settings.eps_abs == pytest.approx(0.2)
+    assert inner.native.settings.eps_abs == pytest.approx(0.5)
 
 
 @pytest.mark.parametrize(("table", "name"), [({"osqp": {"coarse_eps": -1e-3}}, "coarse_eps"),

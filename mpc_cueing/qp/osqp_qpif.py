@@ -38,7 +38,8 @@ Y_ZERO = 1e-9
 __all__ = ["OSQPSolver", "OSQPSettings", "OSQP_DEFAULTS", "status_map", "osqp_inside"]
 
 #: the settings that are this interface's, not OSQP's
-_OWN = ("coarse_eps", "coarse_max_iter", "A_refresh_iter", "finish")
+_OWN = ("coarse_eps", "coarse_max_iter", "coarse_check_termination",
+        "coarse_adaptive_rho_interval", "A_refresh_iter", "finish")
 
 
 @dataclass
@@ -55,6 +56,13 @@ class OSQPSettings(BackendSettings):
         Iterations of the first stage at most (0: ``max_iter``). DAQP finishes from wherever
         the first stage stopped, so a cap bounds the worst step's ADMM work without losing
         exactness; the second stage, if DAQP fails, has the rest of ``max_iter``.
+    coarse_check_termination : int
+        The first stage's ``check_termination`` (the tight solves keep ``check_termination``):
+        a warm first stage meets ``coarse_eps`` within a few iterations.
+    coarse_adaptive_rho_interval : int
+        ``adaptive_rho_interval`` of a two-stage solver (OSQP fixes it at setup, so it holds
+        for a second stage and an export too): a first stage that does not stop at its first
+        check gets a rho of its own soon.
     A_refresh_iter : int
         With the finish: a change of ``A`` goes to DAQP at once but to OSQP (a refactorisation
         of its KKT matrix) only when a finish took more than this many DAQP iterations, a sign
@@ -85,8 +93,10 @@ class OSQPSettings(BackendSettings):
     eps_rel: float = 1e-4
     max_iter: int = 100
     coarse_max_iter: int = 20
+    coarse_check_termination: int = 3
+    coarse_adaptive_rho_interval: int = 5
     A_refresh_iter: int = 3
-    coarse_eps: float = 0.2
+    coarse_eps: float = 0.5
     finish: str = "daqp"
     time_limit: float = 0.0
     rho: float = 0.1
@@ -102,7 +112,8 @@ class OSQPSettings(BackendSettings):
     def check(self) -> None:
         positive(self, "eps_abs", "eps_rel", "max_iter", "rho", "sigma", "alpha")
         positive(self, "coarse_eps", "coarse_max_iter", "A_refresh_iter", "time_limit",
-                 "scaling", "adaptive_rho_interval", "check_termination", allow_zero=True)
+                 "scaling", "adaptive_rho_interval", "check_termination",
+                 "coarse_check_termination", "coarse_adaptive_rho_interval", allow_zero=True)
         if self.finish not in ("daqp", "none"):
             raise ValueError(f"osqp: finish must be 'daqp' or 'none', got {self.finish!r}")
 
@@ -186,13 +197,15 @@ class OSQPSolver(QPSolver):
         if not kw["time_limit"]:
             del kw["time_limit"]
         self._max_iter = st.max_iter
-        self._tight = {"eps_abs": st.eps_abs, "eps_rel": st.eps_rel, "max_iter": st.max_iter}
+        self._tight = {"eps_abs": st.eps_abs, "eps_rel": st.eps_rel, "max_iter": st.max_iter,
+                       "check_termination": st.check_termination}
         self._tight_max = max(st.eps_abs, st.eps_rel)
         self._two_stage = st.finish == "daqp" and st.coarse_eps > self._tight_max
         cap = min(st.coarse_max_iter or st.max_iter, st.max_iter)
-        self._coarse = {"eps_abs": st.coarse_eps, "eps_rel": st.coarse_eps, "max_iter": cap}
+        self._coarse = {"eps_abs": st.coarse_eps, "eps_rel": st.coarse_eps, "max_iter": cap,
+                        "check_termination": st.coarse_check_termination}
         if self._two_stage:
-            kw.update(self._coarse)
+            kw.update(self._coarse, adaptive_rho_interval=st.coarse_adaptive_rho_interval)
         self._pattern = SparsePattern(A != 0 if A_mask is None else A_mask)
         self._P_pattern = upper_pattern(P, P_mask)
         self._Ax = self._pattern.values(np.asarray(A, float))
