@@ -95,7 +95,7 @@ def test_stage_settings_reach_osqp():
     two.setup(P, q, A, lo, hi)
     st2 = two.native._solver.get_settings()
     assert (st2.eps_abs, st2.check_termination, st2.adaptive_rho_interval, st2.max_iter) == (
-        0.5, 3, 5, 20)
+        0.5, 1, 5, 20)
     saved = two.tight_settings()
     st2 = two.native._solver.get_settings()
     assert (st2.eps_abs, st2.check_termination, st2.max_iter) == (1e-4, 5, 100)

@@ -11,8 +11,8 @@ DAQP fails does OSQP go on, warm, to ``eps_abs`` / ``eps_rel`` within the same `
 and DAQP is tried once more.
 
 The first stage is there for its active set, not its accuracy, and its cost is what the
-settings trim: a tolerance loose enough to stop at the first termination check on a warm
-receding-horizon solve, a cap that bounds the worst step (DAQP finishes from wherever OSQP
+settings trim: a tolerance loose enough, checked every iteration, to stop after one or two
+iterations of a warm receding-horizon solve, a cap that bounds the worst step (DAQP finishes from wherever OSQP
 stopped), and the constraint matrix's changes handed to OSQP only when its guesses show that
 its copy has drifted (``A_refresh_iter``), since each one refactors OSQP's KKT matrix while
 DAQP takes it for the price of a copy. The per-step calls go to OSQP's compiled solver
@@ -39,7 +39,7 @@ __all__ = ["OSQPSolver", "OSQPSettings", "OSQP_DEFAULTS", "status_map", "osqp_in
 
 #: the settings that are this interface's, not OSQP's
 _OWN = ("coarse_eps", "coarse_max_iter", "coarse_check_termination",
-        "coarse_adaptive_rho_interval", "A_refresh_iter", "finish")
+        "coarse_adaptive_rho_interval", "A_refresh_iter", "finish", "finish_soft_slacks")
 
 
 @dataclass
@@ -58,7 +58,8 @@ class OSQPSettings(BackendSettings):
         exactness; the second stage, if DAQP fails, has the rest of ``max_iter``.
     coarse_check_termination : int
         The first stage's ``check_termination`` (the tight solves keep ``check_termination``):
-        a warm first stage meets ``coarse_eps`` within a few iterations.
+        a warm first stage often meets ``coarse_eps`` after its first iteration, and a check
+        costs less than the iterations it saves.
     coarse_adaptive_rho_interval : int
         ``adaptive_rho_interval`` of a two-stage solver (OSQP fixes it at setup, so it holds
         for a second stage and an export too): a first stage that does not stop at its first
@@ -75,6 +76,10 @@ class OSQPSettings(BackendSettings):
     finish : str
         ``"daqp"``: finish each solve exactly from OSQP's active set (two stages);
         ``"none"``: OSQP's answer as it is.
+    finish_soft_slacks : bool
+        The finish's DAQP takes the problem's pure slack variables as its soft rows
+        (:class:`~mpc_cueing.qp.daqp_qpif.DAQPSolver`'s ``soft_slacks``): the same optimum
+        with fewer variables.
     time_limit : float
         Wall-clock limit of a solve, s (0: none): OSQP's own, checked every iteration.
     rho, sigma, alpha : float
@@ -93,11 +98,12 @@ class OSQPSettings(BackendSettings):
     eps_rel: float = 1e-4
     max_iter: int = 100
     coarse_max_iter: int = 20
-    coarse_check_termination: int = 3
+    coarse_check_termination: int = 1
     coarse_adaptive_rho_interval: int = 5
     A_refresh_iter: int = 3
     coarse_eps: float = 0.5
     finish: str = "daqp"
+    finish_soft_slacks: bool = False
     time_limit: float = 0.0
     rho: float = 0.1
     sigma: float = 1e-6
@@ -222,7 +228,7 @@ class OSQPSolver(QPSolver):
         self._u = np.clip(np.array(u, dtype=float), -OSQP_INFTY, OSQP_INFTY)
         self.finisher: Any = None
         if st.finish == "daqp":
-            self.finisher = DAQPSolver()
+            self.finisher = DAQPSolver({"soft_slacks": st.finish_soft_slacks})
             self.finisher.setup(P, q, A, l, u)
         self.info: Any = None
         self._A_pending = False
@@ -334,16 +340,18 @@ class OSQPSolver(QPSolver):
         return r, self._status.get(info.status_val, "failed")
 
     def _finish(self, r: Any) -> QPResult | None:
-        """DAQP from OSQP's active set (row ``i`` at its lower bound when ``A_i x - l_i <
-        -y_i``, at its upper when ``u_i - A_i x < y_i``), or None when it fails."""
+        """DAQP from OSQP's active set (row ``i`` at its upper bound when ``y_i > 0``, at its
+        lower when ``y_i < 0``), or None when it fails."""
         x, y = r.x, r.y
-        if x is None or y is None or not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+        if x is None or y is None:
             return None
-        x, y = np.asarray(x), np.asarray(y)
+        ay = np.abs(y)
+        top = ay.max()
+        if not (top < np.inf and np.isfinite(x).all()):  # (a NaN fails the comparison)
+            return None
         # ADMM's multiplier is nonzero exactly on the rows its projection put at a bound: its
         # signs are OSQP's active set (the zeros up to rounding, hence the tolerance)
-        tol = Y_ZERO * max(1.0, float(np.max(np.abs(y))))
-        self.finisher.warm_start(x, np.where(np.abs(y) > tol, y, 0.0))
+        self.finisher.warm_start(x, np.where(ay > Y_ZERO * max(1.0, top), y, 0.0))
         fr = self.finisher.solve()
         self.last_finish_iterations = fr.iterations
         if fr.status != "solved" or fr.x is None:
