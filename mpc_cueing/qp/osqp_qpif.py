@@ -12,11 +12,11 @@ and DAQP is tried once more.
 
 The first stage is there for its active set, not its accuracy, and its cost is what the
 settings trim: a tolerance loose enough, checked every iteration, to stop after one or two
-iterations of a warm receding-horizon solve, a cap that bounds the worst step (DAQP finishes from wherever OSQP
-stopped), and the constraint matrix's changes handed to OSQP only when its guesses show that
-its copy has drifted (``A_refresh_iter``), since each one refactors OSQP's KKT matrix while
-DAQP takes it for the price of a copy. The per-step calls go to OSQP's compiled solver
-directly (the Python wrapper's update and solve copy more than a step needs).
+iterations of a warm receding-horizon solve; a cap that bounds the worst step (DAQP finishes
+from wherever OSQP stopped); and the constraint matrix's changes handed to OSQP only when its
+guesses show that its copy has drifted (``A_refresh_iter``), since each one refactors OSQP's
+KKT matrix while DAQP takes it for the price of a copy. The per-step calls go to OSQP's
+compiled solver directly (the Python wrapper's update and solve copy more than a step needs).
 """
 
 from __future__ import annotations
