@@ -1,9 +1,10 @@
 """OSQP 1.x (ADMM) behind :class:`~mpc_cueing.qp.base.QPSolver`, optionally finished exactly
 by DAQP from the active set OSQP has found.
 
-OSQP is cheap per iteration and sparse (its factorisation follows the problem's structure:
-long horizons, many blocks), but at the tolerances a control step can afford its first move
-is a few tenths of a per cent of its limit off the exact one. With ``finish = "daqp"`` a solve
+OSQP is cheap per iteration where its KKT factorisation is sparse (it follows the problem's
+structure; the condensed MPC's rows fill their causal triangle, so there it is not), but at
+the tolerances a control step can afford its first move is a few tenths of a per cent of its
+limit off the exact one. With ``finish = "daqp"`` a solve
 has two stages: OSQP runs to the coarse tolerance ``coarse_eps`` (at most
 ``coarse_max_iter`` iterations), then DAQP (:mod:`~mpc_cueing.qp.daqp_qpif`) starts from
 OSQP's active set and ends on the exact solution, usually in a few active-set steps. Only when
