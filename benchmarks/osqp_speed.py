@@ -7,7 +7,8 @@ sequence is then replayed on fresh solvers, one per variant, interleaved step by
 process (the order alternating), each step's ``update`` + ``solve`` timed in CPU time
 (``time.thread_time_ns``); a variant's solver is reset after an unusable answer, as the
 controller does. Per variant: the median, p99, p99.9 and max CPU ms per QP step and the count
-over 5 ms; OSQP's iterations, rho updates and refactorisations (``A`` handed to OSQP); DAQP's
+over 5 ms; OSQP's iterations, rho updates and matrix updates (``A`` or ``P`` handed to OSQP,
+each a refactorisation of its KKT matrix); DAQP's
 finishing iterations; and the first move's largest distance, in units of the acceleration
 limit, from the exact solution (the DAQP backend's answer to the same QP, ``primal_tol``
 1e-8).
@@ -159,18 +160,15 @@ def replay(rec: dict[str, Any], names: list[str]) -> dict[str, Any]:
     unfinished = np.zeros(V, int)
     failures = np.zeros(V, int)
     cores = [osqp_inside(s) for s in solvers]
-    if any(c is not None for c in cores):
-        pushes_before = [0] * V
-        for i, c in enumerate(cores):
-            if c is not None:
-                push = c._push  # noqa: SLF001 - counted, not changed
+    for i, c in enumerate(cores):
+        if c is not None:
+            push = c._push  # (counted, not changed)
 
-                def counted(P: Any = None, i: int = i, push: Any = push) -> None:
-                    pushes[i] += 1
-                    push(P)
+            def counted(P: Any = None, i: int = i, push: Any = push) -> None:
+                pushes[i] += 1
+                push(P)
 
-                c._push = counted  # type: ignore[method-assign]  # noqa: SLF001
-        del pushes_before
+            c._push = counted  # type: ignore[method-assign]
     clock = time.thread_time_ns
     for k, kw in enumerate(ups):
         for i in (range(V) if k % 2 == 0 else reversed(range(V))):
@@ -201,7 +199,7 @@ def replay(rec: dict[str, Any], names: list[str]) -> dict[str, Any]:
                                "failures": int(failures[i])}
         if cores[i] is not None:
             done = fin_it[i][fin_it[i] >= 0]
-            row.update({"rho_updates": int(rho[i].sum()), "A_to_osqp": int(pushes[i]),
+            row.update({"rho_updates": int(rho[i].sum()), "matrix_updates": int(pushes[i]),
                         "unfinished": int(unfinished[i]),
                         "finish_iterations_mean": float(done.mean()) if done.size else 0.0,
                         "finish_iterations_max": int(done.max()) if done.size else 0})
@@ -221,7 +219,7 @@ def _markdown(res: dict[str, Any]) -> str:
         r = res[key]
         lines += [f"## {title}: {r['problem']} ({r['steps']} QPs, {r['scenario']})", "",
                   "| variant | median | p99 | p99.9 | max | >5 ms | OSQP it. median/max | "
-                  "rho upd. | A to OSQP | finish it. mean/max | first move max err. |",
+                  "rho upd. | matrix upd. | finish it. mean/max | first move max err. |",
                   "|---|---|---|---|---|---|---|---|---|---|---|"]
         for name, v in r["variants"].items():
             c = v["cpu_ms"]
@@ -229,7 +227,7 @@ def _markdown(res: dict[str, Any]) -> str:
                 f"| {name} | {c['median']:.3f} | {c['p99']:.3f} | {c['p99.9']:.3f} | "
                 f"{c['max']:.3f} | {c['over_5ms']} | {v['iterations_median']:.0f}/"
                 f"{v['iterations_max']} | {v.get('rho_updates', '-')} | "
-                f"{v.get('A_to_osqp', '-')} | "
+                f"{v.get('matrix_updates', '-')} | "
                 + (f"{v['finish_iterations_mean']:.2f}/{v['finish_iterations_max']}"
                    if "finish_iterations_mean" in v else "-")
                 + f" | {v.get('first_move_error_max', 0.0):.1e} |")
