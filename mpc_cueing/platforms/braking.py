@@ -6,11 +6,13 @@ the closed-form samples of that braking to the stop (:func:`braking_samples`).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .types import PlatformInterface
 
-__all__ = ["braking_limits", "braking_acceleration", "braking_samples"]
+__all__ = ["braking_limits", "braking_acceleration", "braking_samples", "braking_path"]
 
 
 def _stop_time(v: np.ndarray, amax: np.ndarray) -> float:
@@ -96,6 +98,8 @@ def braking_samples(p: np.ndarray, v: np.ndarray, amax: np.ndarray,
     """
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(np.isfinite(amax) & (amax > 0), np.abs(v) / amax, 0.0)
+    if p.shape[0] == 1:
+        return _braking_one(p[0], v[0], float(ratio.max()), dt)
     T = ratio.max(axis=1)
     m = np.floor(T / dt).astype(int)
     M = int(m.max(initial=0)) + 1
@@ -115,3 +119,51 @@ def braking_samples(p: np.ndarray, v: np.ndarray, amax: np.ndarray,
     vels = np.where(on, par_v, 0.0)
     accs = np.where(on, ab[:, None, :], np.where(final, (-vm / dt)[:, None, :], 0.0))
     return poses, vels, accs
+
+
+def _braking_one(p: np.ndarray, v: np.ndarray, T: float, dt: float,
+                 first: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`braking_samples` of one state (``p``, ``v`` (6,), stopping time ``T``): the
+    same operations in the same order on the rows that are not padding (one state has
+    none), so the same numbers, without the batch's masks. With ``first`` (a pose, velocity
+    and acceleration), that sample is put before them (the safety layer's step)."""
+    m = int(math.floor(T / dt))
+    ab = -v / T if T > 0 else np.zeros(6)
+    t = (np.arange(1, m + 1) * dt)[:, None]
+    o = 0 if first is None else 1
+    poses = np.empty((1, m + 1 + o, 6))
+    vels = np.empty((1, m + 1 + o, 6))
+    accs = np.empty((1, m + 1 + o, 6))
+    if first is not None:
+        poses[0, 0], vels[0, 0], accs[0, 0] = first
+    poses[0, o:m + o] = p + t * v + 0.5 * t * t * ab
+    vels[0, o:m + o] = v + t * ab
+    accs[0, o:m + o] = ab
+    tm = m * dt
+    vm = v + tm * ab
+    pm = p + tm * v + 0.5 * tm * tm * ab
+    poses[0, m + o] = pm + 0.5 * dt * vm
+    vels[0, m + o] = 0.0
+    accs[0, m + o] = -vm / dt
+    return poses, vels, accs
+
+
+def braking_path(p: np.ndarray, v: np.ndarray, a: np.ndarray, amax: np.ndarray,
+                 dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The samples of one state's braking (:func:`braking_samples` from ``(p, v)``, each
+    (6,)) after the sample ``(p, v, a)`` itself: poses, velocities and accelerations, each
+    (1, M + 1, 6), the same numbers as that sample stacked before the braking samples.
+
+    Parameters
+    ----------
+    p, v, a : ndarray, shape (6,)
+        The state braking starts from and the acceleration that led to it (SI).
+    amax : ndarray, shape (6,)
+        Deceleration limits (:func:`braking_limits`).
+    dt : float
+        Step, s.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(np.isfinite(amax) & (amax > 0), np.abs(v) / amax, 0.0)
+    return _braking_one(p, v, float(ratio.max()), dt, (p, v, a))

@@ -308,6 +308,40 @@ class HexapodPlatform(Platform):
         jac[..., 4] = cyy * cy[:, None] - cx * sy[:, None]
         return ln, jac
 
+    def lengths_with_jacobians(self, poses: np.ndarray,
+                               n_jac: int) -> tuple[np.ndarray, np.ndarray]:
+        """Leg lengths (N, 6) at (N, 6) poses and the Jacobians (n_jac, 6, 6) at the first
+        ``n_jac`` of them, in one pass: the same operations as :meth:`inverse_kinematics`
+        and :meth:`jacobian` (the same numbers to the last bit), the rotations and leg
+        vectors formed once. The safety layer's viability check needs both at its braking
+        samples and the lengths at more poses (:mod:`~mpc_cueing.platforms.safety`).
+
+        Parameters
+        ----------
+        poses : ndarray, shape (N, 6)
+            Poses relative to neutral, m and rad.
+        n_jac : int
+            How many of the first poses need their Jacobian.
+        """
+        p = np.asarray(poses, dtype=float)
+        r = _rotations(p[:, 3:])
+        rp = self._plat @ r.transpose(0, 2, 1)
+        d = rp + (self._offset[None] + p[:, None, :3])
+        ln = np.sqrt(np.einsum("...i,...i->...", d, d))
+        # jacobian()'s formula on the first n_jac poses
+        pj, rp, d = p[:n_jac], rp[:n_jac], d[:n_jac]
+        ct, cy, sy, st = np.cos(pj[:, 4]), np.cos(pj[:, 5]), np.sin(pj[:, 5]), np.sin(pj[:, 4])
+        u = d / np.sqrt((d * d).sum(axis=-1))[..., None]
+        cross = rp[..., _I1] * u[..., _I2] - rp[..., _I2] * u[..., _I1]
+        axes = np.zeros((n_jac, 3, 3))
+        axes[:, 0, 0], axes[:, 0, 1] = cy * ct, -sy
+        axes[:, 1, 0], axes[:, 1, 1] = sy * ct, cy
+        axes[:, 2, 0], axes[:, 2, 2] = -st, 1.0
+        jac = np.empty((n_jac, 6, 6))
+        jac[..., :3] = u
+        jac[..., 3:] = cross @ axes
+        return ln, jac
+
     def forward_kinematics(self, lengths: np.ndarray, guess: np.ndarray | None = None,
                            tol: float = 1e-13, max_iter: int = 50) -> np.ndarray:
         """The pose (6,) with leg lengths ``lengths`` (6,), by damped Newton iteration from

@@ -249,17 +249,17 @@ class SafetyLayer:
         acc = (None if command.acceleration is None
                else np.array(command.acceleration, dtype=float))
         for name, arr in (("position", pose), ("velocity", vel), ("acceleration", acc)):
-            if arr is None:
+            if arr is None or np.isfinite(arr).all():
                 continue
-            bad = ~np.isfinite(arr)
-            for j in np.flatnonzero(bad):
+            for j in np.flatnonzero(~np.isfinite(arr)):
                 clamps.append(Clamp(POSE_NAMES[j], name, float(arr[j]), math.nan, math.nan))
         if clamps:
             # a command with a non-finite entry says nothing reliable: hold the pose
             pose, vel, acc = p0.copy(), np.zeros(6), None
         lacks = ~self._mask
-        for j in np.flatnonzero(lacks & (pose != 0.0)):
-            clamps.append(Clamp(POSE_NAMES[j], "position", float(pose[j]), 0.0, 0.0))
+        if lacks.any():
+            for j in np.flatnonzero(lacks & (pose != 0.0)):
+                clamps.append(Clamp(POSE_NAMES[j], "position", float(pose[j]), 0.0, 0.0))
         if vel is None:
             # a pose to go to: one outside the position limits is approached at the limit
             lo, hi = self.limits.position[:, 0], self.limits.position[:, 1]
@@ -274,8 +274,8 @@ class SafetyLayer:
         box, fraction, binding = res.box[0], float(res.fraction[0]), res.binding[0]
         changed = np.abs(a - requested) > 1e-9 * (1.0 + np.abs(requested))
         changed &= self._mask
-        if (consistent and not clamps and not changed.any() and vel is not None
-                and acc is not None):
+        if (consistent and not clamps and vel is not None and acc is not None
+                and not changed.any()):
             return PlatformCommand(pose, vel, acc), []
         lim = self.limits
         for j in np.flatnonzero(changed):

@@ -41,11 +41,12 @@ The tracking is :mod:`~mpc_cueing.platforms.tracking`, the braking
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from .braking import braking_acceleration, braking_limits, braking_samples
+from .braking import braking_acceleration, braking_limits, braking_path, braking_samples
 from .tracking import (
     TRACKING_BANDWIDTH,
     approach_acceleration,
@@ -53,7 +54,7 @@ from .tracking import (
     tracking_acceleration,
     tracking_gains,
 )
-from .types import PlatformInterface
+from .types import ActuatorLimits, PlatformInterface
 
 __all__ = ["TRACKING_BANDWIDTH", "tracking_gains", "tracking_acceleration", "random_steps",
            "approach_acceleration", "braking_acceleration", "braking_limits",
@@ -97,14 +98,49 @@ def _box(platform: PlatformInterface, p0: np.ndarray, v0: np.ndarray, dt: float)
     acceleration limit, the velocity limit and the position limits at the step's end."""
     lim = platform.limits
     amax, vmax = lim.acceleration, lim.velocity
+    box = np.empty(p0.shape + (2,))
+    vdt = v0 * dt
     with np.errstate(invalid="ignore"):
-        lo = np.maximum(np.maximum(-amax, (-vmax - v0) / dt),
-                        2.0 * (lim.position[:, 0] - p0 - v0 * dt) / (dt * dt))
-        hi = np.minimum(np.minimum(amax, (vmax - v0) / dt),
-                        2.0 * (lim.position[:, 1] - p0 - v0 * dt) / (dt * dt))
-    box = np.stack([np.nan_to_num(lo, nan=0.0), np.nan_to_num(hi, nan=0.0)], axis=-1)
-    box[:, ~platform.dof_mask] = 0.0
+        np.maximum(np.maximum(-amax, (-vmax - v0) / dt),
+                   2.0 * (lim.position[:, 0] - p0 - vdt) / (dt * dt), out=box[..., 0])
+        np.minimum(np.minimum(amax, (vmax - v0) / dt),
+                   2.0 * (lim.position[:, 1] - p0 - vdt) / (dt * dt), out=box[..., 1])
+    # np.nan_to_num(nan=0.0) in three ufuncs: NaN -> 0, an infinite bound -> the largest float
+    np.copyto(box, 0.0, where=box != box)
+    np.minimum(box, _FMAX, out=box)
+    np.maximum(box, -_FMAX, out=box)
+    lacks = _lacking(platform)
+    if lacks is not None:
+        box[:, lacks] = 0.0
     return box
+
+
+_FMAX = float(np.finfo(float).max)
+
+
+def _lacking(platform: PlatformInterface) -> np.ndarray | None:
+    """The pose coordinates the platform lacks (a bool mask), None when it has all six."""
+    return _constants(platform)[3]
+
+
+def _constants(platform: PlatformInterface
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+    """What every step reads of the platform's fixed limits, formed once per platform
+    (cached on it, as :func:`braking_limits` is): the braking limits, where they bound the
+    stopping time (finite and positive), those limits with 1 elsewhere (a divisor that needs
+    no floating-point error state) and the mask of the lacking coordinates (None: none)."""
+    cached = getattr(platform, "_safety_constants", None)
+    amax = braking_limits(platform)
+    if cached is not None and cached[0] is amax:
+        return cached
+    ok = np.isfinite(amax) & (amax > 0)
+    lacks = ~platform.dof_mask
+    out = (amax, ok, np.where(ok, amax, 1.0), lacks if lacks.any() else None)
+    try:
+        object.__setattr__(platform, "_safety_constants", out)
+    except AttributeError:
+        pass
+    return out
 
 
 _FAILURES = ("", "position", "actuator length", "actuator velocity", "actuator acceleration")
@@ -120,7 +156,7 @@ def _failure(platform: PlatformInterface, start: np.ndarray, poses: np.ndarray, 
     B, M = poses.shape[:2]
     lim = platform.limits.position
     out = np.zeros(B, dtype=int)
-    bad = np.any((poses < lim[:, 0]) | (poses > lim[:, 1]), axis=(1, 2))
+    bad = ((poses < lim[:, 0]) | (poses > lim[:, 1])).any(axis=(1, 2))
     out[bad] = 1
     act = platform.actuator_limits
     if act is None:
@@ -129,6 +165,79 @@ def _failure(platform: PlatformInterface, start: np.ndarray, poses: np.ndarray, 
     live = np.flatnonzero(out == 0)
     if not live.size:
         return out
+    fused = getattr(platform, "lengths_with_jacobians", None)
+    if fused is None:
+        return _failure_actuators(platform, start, poses, vels, accs, dt, out, live)
+    return _failure_fused(fused, act, start, poses, vels, accs, dt, out, live)
+
+
+def _failure_fused(fused: Callable[[np.ndarray, int], tuple[np.ndarray, np.ndarray]],
+                   act: ActuatorLimits, start: np.ndarray, poses: np.ndarray,
+                   vels: np.ndarray, accs: np.ndarray, dt: float, out: np.ndarray,
+                   live: np.ndarray) -> np.ndarray:
+    """The actuator part of :func:`_failure` on a platform with a fused kinematics pass
+    (``lengths_with_jacobians``: the lengths and Jacobians its own kinematics give, to the
+    bit): every pose the checks read (the samples, the starts and the curvature's difference
+    poses of :meth:`~mpc_cueing.platforms.limits.SafetyLayer.actuator_accelerations`) in one
+    call, then the same tests in the same order as :func:`_failure_actuators`, with the same
+    numbers."""
+    M = poses.shape[1]
+    L = live.size
+    LM = L * M
+    if L == out.size:
+        flat_p, flat_v, flat_a = (x.reshape(LM, 6) for x in (poses, vels, accs))
+        st = start
+    else:
+        flat_p, flat_v, flat_a = (x[live].reshape(LM, 6) for x in (poses, vels, accs))
+        st = start[live]
+    amax_act = act.max_acceleration
+    accel = not np.isinf(amax_act).all()
+    parts = [flat_p, st]
+    if accel:
+        # the curvature's central difference along v (actuator_accelerations' step) at
+        # every sample: the samples at rest take a step of 1 and their curvature is dropped
+        # (actuator_accelerations adds none there)
+        speed_max = np.abs(flat_v).max(axis=1)
+        moving = speed_max > 1e-9
+        h = (1e-4 / np.where(moving, speed_max, 1e-4))[:, None]
+        hv = h * flat_v
+        parts += [flat_p + hv, flat_p - hv]
+    ln_all, jac = fused(np.concatenate(parts), LM)
+    lengths = ln_all[:LM]
+    bad = ((lengths < act.min_length) | (lengths > act.max_length)).reshape(L, -1).any(axis=1)
+    # the chord speeds from the start through the samples (np.diff's subtraction)
+    seq = np.concatenate([ln_all[LM:LM + L].reshape(L, 1, -1), lengths.reshape(L, M, -1)],
+                         axis=1)
+    vtop = act.max_velocity * (1 + _REL)
+    chord = (seq[:, 1:] - seq[:, :-1]) / dt
+    bad2 = (np.abs(chord) > vtop).reshape(L, -1).any(axis=1)
+    # the first failing test names the sequence (lengths, chord speeds, speeds, accelerations)
+    codes = np.where(bad, 2, np.where(bad2, 3, 0))
+    if (bad | bad2).all():
+        out[live] = codes
+        return out
+    speed = np.einsum("kij,kj->ki", jac, flat_v)
+    bad3 = (np.abs(speed) > vtop).reshape(L, -1).any(axis=1)
+    if accel:
+        lacc = np.einsum("kij,kj->ki", jac, flat_a)
+        plus, minus = ln_all[LM + L:LM + L + LM], ln_all[LM + L + LM:]
+        curv = (plus - 2.0 * lengths + minus) / (h * h)
+        lacc += np.where(moving[:, None], curv, 0.0)
+        bad4 = (np.abs(lacc) > amax_act * (1 + _REL)).reshape(L, -1).any(axis=1)
+        codes = np.where(codes != 0, codes, np.where(bad3, 3, np.where(bad4, 4, 0)))
+    else:
+        codes = np.where(codes != 0, codes, np.where(bad3, 3, 0))
+    out[live] = codes
+    return out
+
+
+def _failure_actuators(platform: PlatformInterface, start: np.ndarray, poses: np.ndarray,
+                       vels: np.ndarray, accs: np.ndarray, dt: float, out: np.ndarray,
+                       live: np.ndarray) -> np.ndarray:
+    """The actuator part of :func:`_failure` through the platform's kinematics calls."""
+    act = platform.actuator_limits
+    assert act is not None
+    M = poses.shape[1]
     L = live.size
     flat_p, flat_v, flat_a = (x[live].reshape(L * M, 6) for x in (poses, vels, accs))
     lengths = np.asarray(platform.inverse_kinematics(flat_p)).reshape(L * M, -1)
@@ -163,6 +272,9 @@ def _viable(platform: PlatformInterface, p0: np.ndarray, v0: np.ndarray, a: np.n
     """Per state of the batch (B, 6), the first limit (index in :data:`_FAILURES`, 0: none)
     that the step of ``a`` from ``(p0, v0)`` or the braking after it exceeds."""
     p1, v1 = integrate(p0, v0, a, dt)
+    if p1.shape[0] == 1:
+        poses, vels, accs = braking_path(p1[0], v1[0], a[0], braking_limits(platform), dt)
+        return _failure(platform, p0, poses, vels, accs, dt)
     bp, bv, ba = braking_samples(p1, v1, braking_limits(platform), dt)
     return _failure(platform, p0, np.concatenate([p1[:, None], bp], axis=1),
                     np.concatenate([v1[:, None], bv], axis=1),
@@ -185,23 +297,33 @@ def safe_acceleration(platform: PlatformInterface, p0: np.ndarray, v0: np.ndarra
         Step, s.
     """
     p0, v0 = np.atleast_2d(p0), np.atleast_2d(v0)
-    mask = platform.dof_mask
-    amax = braking_limits(platform)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(np.isfinite(amax) & (amax > 0), np.abs(v0) / amax, 0.0)
+    _, limited, divisor, lacks = _constants(platform)
+    # (|v| / a_brake where the limit is finite and positive, 0 elsewhere)
+    ratio = np.where(limited, np.abs(v0) / divisor, 0.0)
     brake = -v0 / np.maximum(ratio.max(axis=1), dt)[:, None]
-    brake[:, ~mask] = 0.0
+    if lacks is not None:
+        brake[:, lacks] = 0.0
     req = np.atleast_2d(requested)
-    req = np.where(np.isfinite(req), req, brake)
-    req[:, ~mask] = 0.0
+    if not np.isfinite(req).all():
+        req = np.where(np.isfinite(req), req, brake)
+    elif lacks is not None:
+        req = req.copy()
+    if lacks is not None:
+        req[:, lacks] = 0.0
     box = _box(platform, p0, v0, dt)
+    lo, hi = box[..., 0], box[..., 1]
     # a state outside its own limits (given from outside) brakes
-    outside = np.any(box[..., 0] > box[..., 1], axis=1)
-    cand = np.where(outside[:, None], brake, np.clip(req, box[..., 0], box[..., 1]))
+    outside = (lo > hi).any(axis=1)
+    # (np.clip's order of the two ufuncs, without its wrapper)
+    cand = np.minimum(np.maximum(req, lo), hi)
+    if outside.any():
+        cand[outside] = brake[outside]
     why = _viable(platform, p0, v0, cand, dt)
-    why[outside] = 1
-    acc = cand.copy()
+    any_outside = bool(outside.any())
+    if any_outside:
+        why[outside] = 1
     frac = np.where(why == 0, 1.0, 0.0)
+    acc = cand
     todo = np.flatnonzero((why != 0) & ~outside)
     if todo.size:
         pt, vt, bt, dt_ = p0[todo], v0[todo], brake[todo], cand[todo] - brake[todo]
@@ -218,7 +340,8 @@ def safe_acceleration(platform: PlatformInterface, p0: np.ndarray, v0: np.ndarra
             hi = np.where(live & ~okk, s, hi)
         acc[todo] = bt + lo[:, None] * dt_
         frac[todo] = lo
-    acc[outside] = brake[outside]
+    if any_outside:
+        acc[outside] = brake[outside]
     return SafetyResult(acc, box, frac, [_FAILURES[w] for w in why])
 
 

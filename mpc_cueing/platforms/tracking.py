@@ -103,7 +103,7 @@ def tracking_acceleration(p0: np.ndarray, v0: np.ndarray, pose: np.ndarray,
     e_v = vel - (v0 + dt * acc)
     scale_p = 1e-10 * (1.0 + np.abs(pose))
     scale_v = 1e-10 * (1.0 + np.abs(vel)) + 1e-12 / dt
-    if np.all(np.abs(e_p) <= scale_p) and np.all(np.abs(e_v) <= scale_v):
+    if (np.abs(e_p) <= scale_p).all() and (np.abs(e_v) <= scale_v).all():
         return np.array(acc, dtype=float), True
     kp, kv = tracking_gains(float(dt))
     return acc + kp * e_p + kv * e_v, False
