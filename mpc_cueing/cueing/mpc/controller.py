@@ -39,6 +39,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
+from scipy.sparse import csr_matrix
 
 from ..._threads import pin_blas_threads
 from ...perception.base import REST, PerceptionModel
@@ -52,6 +53,11 @@ from .qp import make_solver
 from .relinearise import StateLinearisation
 from .safety import MotionSafety
 from .settings import MPCSettings
+
+try:  # the kernel of scipy's CSR product, which writes into a given vector
+    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
+except ImportError:  # pragma: no cover - a scipy that moved it: the public product
+    _csr_matvec = None
 
 __all__ = ["MPCCueing"]
 
@@ -186,6 +192,18 @@ class MPCCueing(CueingAlgorithm):
         cores = {"preview": osqp_inside(self._solver), "hold": osqp_inside(self._solver_hold)}
         self._cores = {k: c for k, c in cores.items() if c is not None and c.two_stage}
         self._z_buf = np.empty(self.qp.m)
+        self._ex_buf = (np.empty(self.qp.m), np.empty(self.qp.m))
+        # the answer check's product in A's structural pattern (about a twentieth of the
+        # dense product's terms); its values follow A's actuator rows when they change
+        self._A_sparse = None
+        if self.qp.A_mask is not None:
+            rows, cols = np.nonzero(self.qp.A_mask)
+            indptr = np.zeros(self.qp.m + 1, dtype=np.int32)
+            np.cumsum(np.bincount(rows, minlength=self.qp.m), out=indptr[1:])
+            self._A_pattern = (rows, cols)
+            self._A_sparse = csr_matrix((self._A[rows, cols], cols.astype(np.int32), indptr),
+                                        shape=self._A.shape)
+        self._A_dirty = False
         #: the admissibility checks and the safe washout
         self.safety = MotionSafety(self.platform, dt, self.model.dofs,
                                    float(st.fallback.washout_frequency))
@@ -223,6 +241,7 @@ class MPCCueing(CueingAlgorithm):
         self._since_relin = -1
         self._x: np.ndarray | None = None  # last accepted solution
         self._A_version = 0  # actuator-row slopes: the version each solver has
+        self._A_dirty = True  # (the answer check's copy of A: refreshed when A moved)
         self._A_seen = {"preview": 0, "hold": 0}
         self._active = "preview"
         self._plan: np.ndarray | None = None  # (H, nd) fine accelerations of the last plan
@@ -346,6 +365,7 @@ class MPCCueing(CueingAlgorithm):
             qp.false_cue_bounds(s0, self._z_sim, self._z_veh, r, l, u)
         if qp.na and self._actuator_linearisation(s0, l, u):
             self._A_version += 1
+            self._A_dirty = True
         A = None
         if self._A_seen[active] != self._A_version:
             A = self._A
@@ -436,9 +456,23 @@ class MPCCueing(CueingAlgorithm):
         linearisations."""
         if x is None or x.shape != (self.qp.n,) or not np.isfinite(x).all():
             return False
-        z = np.dot(self._A, x, out=self._z_buf)
-        lo = l - z  # the largest excursion below l or above u
-        np.maximum(lo, z - u, out=lo)
+        sp = self._A_sparse
+        if sp is None:
+            z = np.dot(self._A, x, out=self._z_buf)
+        else:
+            if self._A_dirty:
+                sp.data[:] = self._A[self._A_pattern]
+                self._A_dirty = False
+            z = self._z_buf
+            if _csr_matvec is None:
+                z[:] = sp @ x
+            else:  # (scipy's kernel behind sp @ x, into the buffer: y += A x)
+                z.fill(0.0)
+                _csr_matvec(sp.shape[0], sp.shape[1], sp.indptr, sp.indices, sp.data, x, z)
+        lo, hi = self._ex_buf  # the largest excursion below l or above u
+        np.subtract(l, z, out=lo)
+        np.subtract(z, u, out=hi)
+        np.maximum(lo, hi, out=lo)
         return bool(lo.max() <= self.ANSWER_TOL)
 
     def _reset_solver(self, solver: QPSolver) -> None:
