@@ -208,6 +208,7 @@ class MPCCueing(CueingAlgorithm):
         self.safety = MotionSafety(self.platform, dt, self.model.dofs,
                                    float(st.fallback.washout_frequency))
         self._amax = self.safety.amax
+        self._neg_amax = -self._amax
         self._predictor = pb.predictor
         self._hold_blend = pb.hold_blend
         self._decay = pb.decay
@@ -305,7 +306,7 @@ class MPCCueing(CueingAlgorithm):
             if preview is None:
                 preview = np.repeat(sample.reference[None, :], self.H, axis=0)
             preview = np.asarray(preview, dtype=float)[:self.H]
-            held = self._hold_detect and bool(np.all(preview == preview[0]))
+            held = self._hold_detect and bool((preview == preview[0]).all())
             if held and self._hold_blend:
                 kind = "blend"
                 self._stats["hold_predictions"] += 1
@@ -417,7 +418,8 @@ class MPCCueing(CueingAlgorithm):
         elif usable:
             assert res.x is not None
             # the input box is hard: clip the solver's tolerance-sized excursions beyond it
-            acc = np.clip(qp.accelerations(res.x), -self._amax, self._amax)
+            # (np.clip's two ufuncs in its order, without its wrapper)
+            acc = np.minimum(np.maximum(qp.accelerations(res.x), self._neg_amax), self._amax)
             cmd = self._command(state, acc[0])
             # near the strokes the first move may ask more than the safety layer allows (the
             # QP holds the strokes through a linearisation and does not model the braking

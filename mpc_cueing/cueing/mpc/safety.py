@@ -218,7 +218,7 @@ class MotionSafety:
         # one pose at a time (a pose's own kinematics cost a third of a batch of two, with the
         # same numbers); the start is usually the pose of the last command tested
         ik = self.platform.inverse_kinematics
-        if self._last_pose is not None and np.array_equal(state.pose, self._last_pose):
+        if self._last_pose is not None and (state.pose == self._last_pose).all():
             l0 = self._last_lengths
         else:
             l0 = ik(state.pose)
@@ -283,10 +283,12 @@ class MotionSafety:
         """
         dofs = self.dofs
         lo, hi = self._pos_lo, self._pos_hi
-        p, v = cmd.pose[dofs], cmd.velocity[dofs] if cmd.velocity is not None else None
-        if self._bound is not None and v is not None:
+        if self._bound is not None and cmd.velocity is not None:
+            # (all six DOFs: the command's own vectors, no gather)
+            p, v = cmd.pose, cmd.velocity
             ok = self._dofs_ok(p.tolist(), v.tolist(), state.pose.tolist())
         else:
+            p, v = cmd.pose[dofs], cmd.velocity[dofs] if cmd.velocity is not None else None
             ok = bool(np.all((p >= lo) & (p <= hi)))
         if ok and v is not None and self._bound is None:
             brake = np.abs(v) * self.dt + v * v * self._half_inv_brake
