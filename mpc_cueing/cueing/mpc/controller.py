@@ -193,6 +193,7 @@ class MPCCueing(CueingAlgorithm):
         self._cores = {k: c for k, c in cores.items() if c is not None and c.two_stage}
         self._z_buf = np.empty(self.qp.m)
         self._ex_buf = (np.empty(self.qp.m), np.empty(self.qp.m))
+        self._plan_buf = np.empty((self.lifted.block_of_sample.size, self.model.nd))
         # the answer check's product in A's structural pattern (about a twentieth of the
         # dense product's terms); its values follow A's actuator rows when they change
         self._A_sparse = None
@@ -429,7 +430,8 @@ class MPCCueing(CueingAlgorithm):
                 self._stats["projected_moves"] += 1
             cmd = safe
             self._x = res.x
-            self._plan = acc[self.lifted.block_of_sample]
+            # (the fine-grid plan in its kept buffer: nothing holds the last one past a step)
+            self._plan = np.take(acc, self.lifted.block_of_sample, axis=0, out=self._plan_buf)
             self._plan_pos = 1
         if not usable:
             # whatever the solver holds (an iterate, a working set) must not seed the next
