@@ -140,9 +140,13 @@ def _braking_one(p: np.ndarray, v: np.ndarray, T: float, dt: float,
     poses[0, o:m + o] = p + t * v + 0.5 * t * t * ab
     vels[0, o:m + o] = v + t * ab
     accs[0, o:m + o] = ab
-    tm = m * dt
-    vm = v + tm * ab
-    pm = p + tm * v + 0.5 * tm * tm * ab
+    if m:
+        # (the parabola's last sample is at t = m dt: the same expression, the same numbers)
+        vm, pm = vels[0, m + o - 1], poses[0, m + o - 1]
+    else:
+        tm = m * dt
+        vm = v + tm * ab
+        pm = p + tm * v + 0.5 * tm * tm * ab
     poses[0, m + o] = pm + 0.5 * dt * vm
     vels[0, m + o] = 0.0
     accs[0, m + o] = -vm / dt
@@ -154,6 +158,7 @@ def braking_path(p: np.ndarray, v: np.ndarray, a: np.ndarray, amax: np.ndarray,
     """The samples of one state's braking (:func:`braking_samples` from ``(p, v)``, each
     (6,)) after the sample ``(p, v, a)`` itself: poses, velocities and accelerations, each
     (1, M + 1, 6), the same numbers as that sample stacked before the braking samples.
+    Called inside the safety layer's ``np.errstate`` (a zero or infinite limit divides).
 
     Parameters
     ----------
@@ -164,6 +169,6 @@ def braking_path(p: np.ndarray, v: np.ndarray, a: np.ndarray, amax: np.ndarray,
     dt : float
         Step, s.
     """
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(np.isfinite(amax) & (amax > 0), np.abs(v) / amax, 0.0)
+    # (the caller's np.errstate: |v| / amax where amax is 0 or infinite is dropped here)
+    ratio = np.where(np.isfinite(amax) & (amax > 0), np.abs(v) / amax, 0.0)
     return _braking_one(p, v, float(ratio.max()), dt, (p, v, a))

@@ -308,36 +308,39 @@ class HexapodPlatform(Platform):
         jac[..., 4] = cyy * cy[:, None] - cx * sy[:, None]
         return ln, jac
 
-    def lengths_with_jacobians(self, poses: np.ndarray,
-                               n_jac: int) -> tuple[np.ndarray, np.ndarray]:
-        """Leg lengths (N, 6) at (N, 6) poses and the Jacobians (n_jac, 6, 6) at the first
-        ``n_jac`` of them, in one pass: the same operations as :meth:`inverse_kinematics`
-        and :meth:`jacobian` (the same numbers to the last bit), the rotations and leg
-        vectors formed once. The safety layer's viability check needs both at its braking
-        samples and the lengths at more poses (:mod:`~mpc_cueing.platforms.safety`).
+    def lengths_with_jacobians(self, poses: np.ndarray, first: int,
+                               count: int) -> tuple[np.ndarray, np.ndarray]:
+        """Leg lengths (N, 6) at (N, 6) poses and the Jacobians (count, 6, 6) at
+        ``poses[first:first + count]``, in one pass: the same operations as
+        :meth:`inverse_kinematics` and :meth:`jacobian` (the same numbers to the last bit),
+        the rotations and leg vectors formed once. The safety layer's viability check needs
+        both at its braking samples and the lengths at more poses
+        (:mod:`~mpc_cueing.platforms.safety`).
 
         Parameters
         ----------
         poses : ndarray, shape (N, 6)
             Poses relative to neutral, m and rad.
-        n_jac : int
-            How many of the first poses need their Jacobian.
+        first, count : int
+            The poses that need their Jacobian: ``count`` of them from index ``first``.
         """
         p = np.asarray(poses, dtype=float)
-        r = _rotations(p[:, 3:])
+        r, (ct, st, cy, sy) = _rotations_trig(p[:, 3:])
         rp = self._plat @ r.transpose(0, 2, 1)
         d = rp + (self._offset[None] + p[:, None, :3])
         ln = np.sqrt(np.einsum("...i,...i->...", d, d))
-        # jacobian()'s formula on the first n_jac poses
-        pj, rp, d = p[:n_jac], rp[:n_jac], d[:n_jac]
-        ct, cy, sy, st = np.cos(pj[:, 4]), np.cos(pj[:, 5]), np.sin(pj[:, 5]), np.sin(pj[:, 4])
+        # jacobian()'s formula on the poses that need it (its cosines and sines are the
+        # rotations' own: the same functions of the same angles)
+        rows = slice(first, first + count)
+        rp, d = rp[rows], d[rows]
+        ct, st, cy, sy = ct[rows], st[rows], cy[rows], sy[rows]
         u = d / np.sqrt((d * d).sum(axis=-1))[..., None]
         cross = rp[..., _I1] * u[..., _I2] - rp[..., _I2] * u[..., _I1]
-        axes = np.zeros((n_jac, 3, 3))
+        axes = np.zeros((count, 3, 3))
         axes[:, 0, 0], axes[:, 0, 1] = cy * ct, -sy
         axes[:, 1, 0], axes[:, 1, 1] = sy * ct, cy
         axes[:, 2, 0], axes[:, 2, 2] = -st, 1.0
-        jac = np.empty((n_jac, 6, 6))
+        jac = np.empty((count, 6, 6))
         jac[..., :3] = u
         jac[..., 3:] = cross @ axes
         return ln, jac
@@ -544,6 +547,13 @@ def _rotations(euler: np.ndarray) -> np.ndarray:
     """``Rz(yaw) Ry(pitch) Rx(roll)`` for (N, 3) angles as (N, 3, 3), entry by entry (the
     kinematics module's composition of elementary rotations costs several times more for
     the handful of poses a controller step needs)."""
+    return _rotations_trig(euler)[0]
+
+
+def _rotations_trig(euler: np.ndarray
+                    ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """:func:`_rotations` and the cosines and sines of pitch and yaw it formed
+    ``(cos pitch, sin pitch, cos yaw, sin yaw)``, each (N,)."""
     cp, sp = np.cos(euler[:, 0]), np.sin(euler[:, 0])
     ct, st = np.cos(euler[:, 1]), np.sin(euler[:, 1])
     cy, sy = np.cos(euler[:, 2]), np.sin(euler[:, 2])
@@ -551,4 +561,4 @@ def _rotations(euler: np.ndarray) -> np.ndarray:
     r[:, 0, 0], r[:, 0, 1], r[:, 0, 2] = cy * ct, cy * st * sp - sy * cp, cy * st * cp + sy * sp
     r[:, 1, 0], r[:, 1, 1], r[:, 1, 2] = sy * ct, sy * st * sp + cy * cp, sy * st * cp - cy * sp
     r[:, 2, 0], r[:, 2, 1], r[:, 2, 2] = -st, ct * sp, ct * cp
-    return r
+    return r, (ct, st, cy, sy)

@@ -100,11 +100,11 @@ def _box(platform: PlatformInterface, p0: np.ndarray, v0: np.ndarray, dt: float)
     amax, vmax = lim.acceleration, lim.velocity
     box = np.empty(p0.shape + (2,))
     vdt = v0 * dt
-    with np.errstate(invalid="ignore"):
-        np.maximum(np.maximum(-amax, (-vmax - v0) / dt),
-                   2.0 * (lim.position[:, 0] - p0 - vdt) / (dt * dt), out=box[..., 0])
-        np.minimum(np.minimum(amax, (vmax - v0) / dt),
-                   2.0 * (lim.position[:, 1] - p0 - vdt) / (dt * dt), out=box[..., 1])
+    # (inside safe_acceleration's np.errstate: a state given from outside may be infinite)
+    np.maximum(np.maximum(-amax, (-vmax - v0) / dt),
+               2.0 * (lim.position[:, 0] - p0 - vdt) / (dt * dt), out=box[..., 0])
+    np.minimum(np.minimum(amax, (vmax - v0) / dt),
+               2.0 * (lim.position[:, 1] - p0 - vdt) / (dt * dt), out=box[..., 1])
     # np.nan_to_num(nan=0.0) in three ufuncs: NaN -> 0, an infinite bound -> the largest float
     np.copyto(box, 0.0, where=box != box)
     np.minimum(box, _FMAX, out=box)
@@ -143,6 +143,9 @@ def _constants(platform: PlatformInterface
     return out
 
 
+#: the batch index of a single state
+_ONE = np.zeros(1, dtype=np.intp)
+
 _FAILURES = ("", "position", "actuator length", "actuator velocity", "actuator acceleration")
 
 
@@ -155,29 +158,33 @@ def _failure(platform: PlatformInterface, start: np.ndarray, poses: np.ndarray, 
     checked at every sample."""
     B, M = poses.shape[:2]
     lim = platform.limits.position
-    out = np.zeros(B, dtype=int)
     bad = ((poses < lim[:, 0]) | (poses > lim[:, 1])).any(axis=(1, 2))
-    out[bad] = 1
+    out = bad.astype(int)
     act = platform.actuator_limits
     if act is None:
         return out
     # the actuator checks only for the sequences still passing (the costly part)
-    live = np.flatnonzero(out == 0)
-    if not live.size:
-        return out
+    if B == 1:
+        if bad[0]:
+            return out
+        live = _ONE
+    else:
+        live = np.flatnonzero(~bad)
+        if not live.size:
+            return out
     fused = getattr(platform, "lengths_with_jacobians", None)
     if fused is None:
         return _failure_actuators(platform, start, poses, vels, accs, dt, out, live)
     return _failure_fused(fused, act, start, poses, vels, accs, dt, out, live)
 
 
-def _failure_fused(fused: Callable[[np.ndarray, int], tuple[np.ndarray, np.ndarray]],
+def _failure_fused(fused: Callable[[np.ndarray, int, int], tuple[np.ndarray, np.ndarray]],
                    act: ActuatorLimits, start: np.ndarray, poses: np.ndarray,
                    vels: np.ndarray, accs: np.ndarray, dt: float, out: np.ndarray,
                    live: np.ndarray) -> np.ndarray:
     """The actuator part of :func:`_failure` on a platform with a fused kinematics pass
     (``lengths_with_jacobians``: the lengths and Jacobians its own kinematics give, to the
-    bit): every pose the checks read (the samples, the starts and the curvature's difference
+    bit): every pose the checks read (the starts, the samples and the curvature's difference
     poses of :meth:`~mpc_cueing.platforms.limits.SafetyLayer.actuator_accelerations`) in one
     call, then the same tests in the same order as :func:`_failure_actuators`, with the same
     numbers."""
@@ -190,10 +197,9 @@ def _failure_fused(fused: Callable[[np.ndarray, int], tuple[np.ndarray, np.ndarr
     else:
         flat_p, flat_v, flat_a = (x[live].reshape(LM, 6) for x in (poses, vels, accs))
         st = start[live]
-    amax_act = act.max_acceleration
-    accel = not np.isinf(amax_act).all()
-    parts = [flat_p, st]
-    if accel:
+    vtop, atop = _actuator_tops(act)
+    parts = [st, flat_p]
+    if atop is not None:
         # the curvature's central difference along v (actuator_accelerations' step) at
         # every sample: the samples at rest take a step of 1 and their curvature is dropped
         # (actuator_accelerations adds none there)
@@ -202,13 +208,27 @@ def _failure_fused(fused: Callable[[np.ndarray, int], tuple[np.ndarray, np.ndarr
         h = (1e-4 / np.where(moving, speed_max, 1e-4))[:, None]
         hv = h * flat_v
         parts += [flat_p + hv, flat_p - hv]
-    ln_all, jac = fused(np.concatenate(parts), LM)
-    lengths = ln_all[:LM]
+    ln_all, jac = fused(np.concatenate(parts), L, LM)
+    lengths = ln_all[L:L + LM]
+    if L == 1:
+        # one sequence: the start's lengths and the samples' are consecutive rows (the chord
+        # speeds are their differences), and the first failing test answers
+        if ((lengths < act.min_length) | (lengths > act.max_length)).any():
+            out[live] = 2
+        elif (np.abs((ln_all[1:LM + 1] - ln_all[:LM]) / dt) > vtop).any():
+            out[live] = 3
+        elif (np.abs(np.einsum("kij,kj->ki", jac, flat_v)) > vtop).any():
+            out[live] = 3
+        elif atop is not None:
+            lacc = np.einsum("kij,kj->ki", jac, flat_a)
+            curv = (ln_all[L + LM:L + 2 * LM] - 2.0 * lengths + ln_all[L + 2 * LM:]) / (h * h)
+            lacc += np.where(moving[:, None], curv, 0.0)
+            if (np.abs(lacc) > atop).any():
+                out[live] = 4
+        return out
     bad = ((lengths < act.min_length) | (lengths > act.max_length)).reshape(L, -1).any(axis=1)
     # the chord speeds from the start through the samples (np.diff's subtraction)
-    seq = np.concatenate([ln_all[LM:LM + L].reshape(L, 1, -1), lengths.reshape(L, M, -1)],
-                         axis=1)
-    vtop = act.max_velocity * (1 + _REL)
+    seq = np.concatenate([ln_all[:L].reshape(L, 1, -1), lengths.reshape(L, M, -1)], axis=1)
     chord = (seq[:, 1:] - seq[:, :-1]) / dt
     bad2 = (np.abs(chord) > vtop).reshape(L, -1).any(axis=1)
     # the first failing test names the sequence (lengths, chord speeds, speeds, accelerations)
@@ -218,17 +238,34 @@ def _failure_fused(fused: Callable[[np.ndarray, int], tuple[np.ndarray, np.ndarr
         return out
     speed = np.einsum("kij,kj->ki", jac, flat_v)
     bad3 = (np.abs(speed) > vtop).reshape(L, -1).any(axis=1)
-    if accel:
+    if atop is not None:
         lacc = np.einsum("kij,kj->ki", jac, flat_a)
-        plus, minus = ln_all[LM + L:LM + L + LM], ln_all[LM + L + LM:]
+        plus, minus = ln_all[L + LM:L + 2 * LM], ln_all[L + 2 * LM:]
         curv = (plus - 2.0 * lengths + minus) / (h * h)
         lacc += np.where(moving[:, None], curv, 0.0)
-        bad4 = (np.abs(lacc) > amax_act * (1 + _REL)).reshape(L, -1).any(axis=1)
+        bad4 = (np.abs(lacc) > atop).reshape(L, -1).any(axis=1)
         codes = np.where(codes != 0, codes, np.where(bad3, 3, np.where(bad4, 4, 0)))
     else:
         codes = np.where(codes != 0, codes, np.where(bad3, 3, 0))
     out[live] = codes
     return out
+
+
+def _actuator_tops(act: ActuatorLimits) -> tuple[np.ndarray, np.ndarray | None]:
+    """The actuator speed and acceleration bounds the viability check compares with (the
+    limits and the relative slack :data:`_REL`; None: no acceleration limit), formed once
+    per limits object."""
+    cached = _TOPS.get(id(act))
+    if cached is None or cached[0] is not act:
+        amax = act.max_acceleration
+        cached = _TOPS[id(act)] = (act, act.max_velocity * (1 + _REL),
+                                   None if np.isinf(amax).all() else amax * (1 + _REL))
+        if len(_TOPS) > 64:  # (limits objects of platforms long gone)
+            _TOPS.pop(next(iter(_TOPS)))
+    return cached[1], cached[2]
+
+
+_TOPS: dict[int, tuple[ActuatorLimits, np.ndarray, np.ndarray | None]] = {}
 
 
 def _failure_actuators(platform: PlatformInterface, start: np.ndarray, poses: np.ndarray,
@@ -296,6 +333,15 @@ def safe_acceleration(platform: PlatformInterface, p0: np.ndarray, v0: np.ndarra
     dt : float
         Step, s.
     """
+    # one floating-point error state for the whole decision: a state given from outside may
+    # be infinite (the box and the braking then hold NaNs and infinities, resolved below)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return _safe_acceleration(platform, p0, v0, requested, dt)
+
+
+def _safe_acceleration(platform: PlatformInterface, p0: np.ndarray, v0: np.ndarray,
+                       requested: np.ndarray, dt: float) -> SafetyResult:
+    """:func:`safe_acceleration` inside its error state."""
     p0, v0 = np.atleast_2d(p0), np.atleast_2d(v0)
     _, limited, divisor, lacks = _constants(platform)
     # (|v| / a_brake where the limit is finite and positive, 0 elsewhere)
