@@ -158,7 +158,6 @@ def braking_path(p: np.ndarray, v: np.ndarray, a: np.ndarray, amax: np.ndarray,
     """The samples of one state's braking (:func:`braking_samples` from ``(p, v)``, each
     (6,)) after the sample ``(p, v, a)`` itself: poses, velocities and accelerations, each
     (1, M + 1, 6), the same numbers as that sample stacked before the braking samples.
-    Called inside the safety layer's ``np.errstate`` (a zero or infinite limit divides).
 
     Parameters
     ----------
@@ -169,6 +168,6 @@ def braking_path(p: np.ndarray, v: np.ndarray, a: np.ndarray, amax: np.ndarray,
     dt : float
         Step, s.
     """
-    # (the caller's np.errstate: |v| / amax where amax is 0 or infinite is dropped here)
-    ratio = np.where(np.isfinite(amax) & (amax > 0), np.abs(v) / amax, 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(np.isfinite(amax) & (amax > 0), np.abs(v) / amax, 0.0)
     return _braking_one(p, v, float(ratio.max()), dt, (p, v, a))
