@@ -4,7 +4,9 @@ Runs the default ``mpc`` (hexapod, Reid & Nahon, 100 Hz, preview ``hold``) in th
 the first ``--steps`` samples of a scenario and prints one JSON line: the median, p99,
 p99.9, max and count over 5 ms of each step's CPU time (``time.thread_time_ns`` around
 ``MPCCueing.step``: less disturbed by other processes than wall time), the harness's wall
-time of the step, the QP's (update, solve and answer check) wall time and the run's score.
+time of the step, the QP's (update, solve and answer check) wall time, the CPU time of the
+harness's safety layer (``Platform.project``, which the MPC's own check also calls when it
+rejects a move: those calls are inside the step's time too) and the run's score.
 Compare two trees by alternating runs::
 
     for i in 1 2 3; do
@@ -49,8 +51,21 @@ def main(argv: list[str] | None = None) -> int:
         return cmd
 
     alg.step = timed  # type: ignore[method-assign]
+    # the harness's safety layer on the same run (its CPU time per call)
+    proj: list[int] = []
+    project = platform.project
+
+    def timed_project(*args):
+        c = time.thread_time_ns()
+        out = project(*args)
+        proj.append(time.thread_time_ns() - c)
+        return out
+
+    platform.project = timed_project  # type: ignore[method-assign]
     r = simulate(alg, platform, traj, perception, preview="hold")
+    platform.project = project  # type: ignore[method-assign]
     ms = np.array(cpu) / 1e6
+    pj = np.array(proj) / 1e6
     print(json.dumps({"steps": int(ms.size), "cpu_ms_median": float(np.median(ms)),
                       "cpu_ms_p99": float(np.percentile(ms, 99)),
                       "cpu_ms_p999": float(np.percentile(ms, 99.9)),
@@ -58,6 +73,8 @@ def main(argv: list[str] | None = None) -> int:
                       "cpu_steps_over_5ms": int((ms > 5.0).sum()),
                       "wall_ms_median": float(np.median(r.solve_ms)),
                       "qp_ms_median": float(np.median(alg._solve_ms)),
+                      "project_cpu_ms_median": float(np.median(pj)),
+                      "project_cpu_ms_mean": float(pj.mean()),
                       "score": r.score}))
     return 0
 
