@@ -15,7 +15,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..constants import POSE_NAMES
-from .safety import integrate, safe_acceleration, tracking_acceleration
+from .safety import _lacking, integrate, safe_acceleration, tracking_acceleration
 from .types import ActuatorLimits, Clamp, DofLimits, PlatformCommand, PlatformState, Violation
 
 __all__ = ["SafetyLayer"]
@@ -256,8 +256,8 @@ class SafetyLayer:
         if clamps:
             # a command with a non-finite entry says nothing reliable: hold the pose
             pose, vel, acc = p0.copy(), np.zeros(6), None
-        lacks = ~self._mask
-        if lacks.any():
+        lacks = _lacking(self)
+        if lacks is not None:
             for j in np.flatnonzero(lacks & (pose != 0.0)):
                 clamps.append(Clamp(POSE_NAMES[j], "position", float(pose[j]), 0.0, 0.0))
         if vel is None:
@@ -273,7 +273,8 @@ class SafetyLayer:
         a = res.acceleration[0]
         box, fraction, binding = res.box[0], float(res.fraction[0]), res.binding[0]
         changed = np.abs(a - requested) > 1e-9 * (1.0 + np.abs(requested))
-        changed &= self._mask
+        if lacks is not None:
+            changed &= self._mask
         if (consistent and not clamps and vel is not None and acc is not None
                 and not changed.any()):
             return PlatformCommand(pose, vel, acc), []

@@ -366,10 +366,13 @@ def _safe_acceleration(platform: PlatformInterface, p0: np.ndarray, v0: np.ndarr
         cand[outside] = brake[outside]
     why = _viable(platform, p0, v0, cand, dt)
     any_outside = bool(outside.any())
+    acc = cand
+    if not any_outside and not why.any():
+        # (every request viable, the usual case: nothing to search)
+        return SafetyResult(acc, box, np.ones(why.size), [""] * why.size)
     if any_outside:
         why[outside] = 1
     frac = np.where(why == 0, 1.0, 0.0)
-    acc = cand
     todo = np.flatnonzero((why != 0) & ~outside)
     if todo.size:
         pt, vt, bt, dt_ = p0[todo], v0[todo], brake[todo], cand[todo] - brake[todo]
