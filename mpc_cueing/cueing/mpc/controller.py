@@ -39,6 +39,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
+from scipy.sparse import csr_matrix
 
 from ..._threads import pin_blas_threads
 from ...perception.base import REST, PerceptionModel
@@ -52,6 +53,11 @@ from .qp import make_solver
 from .relinearise import StateLinearisation
 from .safety import MotionSafety
 from .settings import MPCSettings
+
+try:  # the kernel of scipy's CSR product, which writes into a given vector
+    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
+except ImportError:  # pragma: no cover - a scipy that moved it: the public product
+    _csr_matvec = None
 
 __all__ = ["MPCCueing"]
 
@@ -186,10 +192,24 @@ class MPCCueing(CueingAlgorithm):
         cores = {"preview": osqp_inside(self._solver), "hold": osqp_inside(self._solver_hold)}
         self._cores = {k: c for k, c in cores.items() if c is not None and c.two_stage}
         self._z_buf = np.empty(self.qp.m)
+        self._ex_buf = (np.empty(self.qp.m), np.empty(self.qp.m))
+        self._plan_buf = np.empty((self.lifted.block_of_sample.size, self.model.nd))
+        # the answer check's product in A's structural pattern (about a twentieth of the
+        # dense product's terms); its values follow A's actuator rows when they change
+        self._A_sparse = None
+        if self.qp.A_mask is not None:
+            rows, cols = np.nonzero(self.qp.A_mask)
+            indptr = np.zeros(self.qp.m + 1, dtype=np.int32)
+            np.cumsum(np.bincount(rows, minlength=self.qp.m), out=indptr[1:])
+            self._A_pattern = (rows, cols)
+            self._A_sparse = csr_matrix((self._A[rows, cols], cols.astype(np.int32), indptr),
+                                        shape=self._A.shape)
+        self._A_dirty = False
         #: the admissibility checks and the safe washout
         self.safety = MotionSafety(self.platform, dt, self.model.dofs,
                                    float(st.fallback.washout_frequency))
         self._amax = self.safety.amax
+        self._neg_amax = -self._amax
         self._predictor = pb.predictor
         self._hold_blend = pb.hold_blend
         self._decay = pb.decay
@@ -223,6 +243,7 @@ class MPCCueing(CueingAlgorithm):
         self._since_relin = -1
         self._x: np.ndarray | None = None  # last accepted solution
         self._A_version = 0  # actuator-row slopes: the version each solver has
+        self._A_dirty = True  # (the answer check's copy of A: refreshed when A moved)
         self._A_seen = {"preview": 0, "hold": 0}
         self._active = "preview"
         self._plan: np.ndarray | None = None  # (H, nd) fine accelerations of the last plan
@@ -286,7 +307,7 @@ class MPCCueing(CueingAlgorithm):
             if preview is None:
                 preview = np.repeat(sample.reference[None, :], self.H, axis=0)
             preview = np.asarray(preview, dtype=float)[:self.H]
-            held = self._hold_detect and bool(np.all(preview == preview[0]))
+            held = self._hold_detect and bool((preview == preview[0]).all())
             if held and self._hold_blend:
                 kind = "blend"
                 self._stats["hold_predictions"] += 1
@@ -346,6 +367,7 @@ class MPCCueing(CueingAlgorithm):
             qp.false_cue_bounds(s0, self._z_sim, self._z_veh, r, l, u)
         if qp.na and self._actuator_linearisation(s0, l, u):
             self._A_version += 1
+            self._A_dirty = True
         A = None
         if self._A_seen[active] != self._A_version:
             A = self._A
@@ -397,7 +419,8 @@ class MPCCueing(CueingAlgorithm):
         elif usable:
             assert res.x is not None
             # the input box is hard: clip the solver's tolerance-sized excursions beyond it
-            acc = np.clip(qp.accelerations(res.x), -self._amax, self._amax)
+            # (np.clip's two ufuncs in its order, without its wrapper)
+            acc = np.minimum(np.maximum(qp.accelerations(res.x), self._neg_amax), self._amax)
             cmd = self._command(state, acc[0])
             # near the strokes the first move may ask more than the safety layer allows (the
             # QP holds the strokes through a linearisation and does not model the braking
@@ -407,7 +430,8 @@ class MPCCueing(CueingAlgorithm):
                 self._stats["projected_moves"] += 1
             cmd = safe
             self._x = res.x
-            self._plan = acc[self.lifted.block_of_sample]
+            # (the fine-grid plan in its kept buffer: nothing holds the last one past a step)
+            self._plan = np.take(acc, self.lifted.block_of_sample, axis=0, out=self._plan_buf)
             self._plan_pos = 1
         if not usable:
             # whatever the solver holds (an iterate, a working set) must not seed the next
@@ -436,9 +460,23 @@ class MPCCueing(CueingAlgorithm):
         linearisations."""
         if x is None or x.shape != (self.qp.n,) or not np.isfinite(x).all():
             return False
-        z = np.dot(self._A, x, out=self._z_buf)
-        lo = l - z  # the largest excursion below l or above u
-        np.maximum(lo, z - u, out=lo)
+        sp = self._A_sparse
+        if sp is None:
+            z = np.dot(self._A, x, out=self._z_buf)
+        else:
+            if self._A_dirty:
+                sp.data[:] = self._A[self._A_pattern]
+                self._A_dirty = False
+            z = self._z_buf
+            if _csr_matvec is None:
+                z[:] = sp @ x
+            else:  # (scipy's kernel behind sp @ x, into the buffer: y += A x)
+                z.fill(0.0)
+                _csr_matvec(sp.shape[0], sp.shape[1], sp.indptr, sp.indices, sp.data, x, z)
+        lo, hi = self._ex_buf  # the largest excursion below l or above u
+        np.subtract(l, z, out=lo)
+        np.subtract(z, u, out=hi)
+        np.maximum(lo, hi, out=lo)
         return bool(lo.max() <= self.ANSWER_TOL)
 
     def _reset_solver(self, solver: QPSolver) -> None:
