@@ -4,9 +4,11 @@ the same QP (used by ``benchmarks/mpc_speed.py`` and the tests)."""
 from __future__ import annotations
 
 import time
+import warnings
 from typing import Any
 
 import numpy as np
+import scipy.linalg as sla
 
 from ..qp import PIQPSolver
 
@@ -23,7 +25,8 @@ REFERENCE_SETTINGS = {"eps_abs": 1e-11, "eps_rel": 1e-12, "eps_duality_gap_abs":
 class FirstMoveCheck:
     """Every ``every`` solves, solve the MPC's current QP with a tight PIQP, make its answer
     exact on the active set it names where that set certifies itself
-    (:func:`exact_on_active_set`), and record the first-move error in units of the
+    (:func:`exact_on_active_set`; else on the set of the solver's own answer, where that one
+    certifies itself), and record the first-move error in units of the
     acceleration limit. Both of the controller's solvers
     are watched (the base QP and, in ``hold`` mode, the held-preview QP), each against a
     reference of its own that follows the same ``q``, ``l``, ``u``, ``A`` and ``P`` updates.
@@ -89,6 +92,11 @@ class FirstMoveCheck:
                 if r.status == "solved" and r.x is not None:
                     nd = self.alg.model.nd
                     exact = exact_on_active_set(dense, r.x)
+                    if exact is None:
+                        # PIQP's set is blurred by its tolerance where a row is weakly
+                        # active; the solver's own set, if it certifies itself (every
+                        # optimality condition checked), names the same unique optimum
+                        exact = exact_on_active_set(dense, np.asarray(res.x, float))
                     x_ref = r.x if exact is None else exact
                     self.refined += exact is not None
                     self.errors.append(float(np.max(np.abs(res.x[:nd] - x_ref[:nd]))))
@@ -103,6 +111,36 @@ class FirstMoveCheck:
 
         solver.update = update
         solver.solve = solve
+
+
+def _solve_kkt(kkt: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """The solution of an active-set KKT system, symmetrically equilibrated first.
+
+    The soft rows' large penalties next to the inputs' unit weights make the raw system's
+    condition number large enough that an unscaled solve leaves the first move several 1e-8
+    of its limit off; with rows and columns scaled to unit size, an LU solve and one step of
+    iterative refinement are exact to rounding. Dependent active rows (a singular system)
+    fall back to least squares on the scaled system.
+    """
+    d = np.ones(kkt.shape[0])
+    K = kkt
+    for _ in range(10):  # (Ruiz: the scaling converges in a few sweeps)
+        r = np.sqrt(np.abs(K).max(axis=1))
+        r[r == 0] = 1.0
+        d /= r
+        K = kkt * d[:, None] * d[None, :]
+    b = rhs * d
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", sla.LinAlgWarning)
+        try:
+            lu = sla.lu_factor(K, check_finite=False)
+            y = sla.lu_solve(lu, b)
+            y += sla.lu_solve(lu, b - K @ y)
+        except (sla.LinAlgWarning, np.linalg.LinAlgError, ValueError):
+            y = np.full_like(b, np.nan)
+    if not np.all(np.isfinite(y)):
+        y = np.linalg.lstsq(K, b, rcond=None)[0]
+    return y * d
 
 
 def exact_on_active_set(qp: dict[str, np.ndarray], x: np.ndarray,
@@ -142,7 +180,7 @@ def exact_on_active_set(qp: dict[str, np.ndarray], x: np.ndarray,
     kkt = np.zeros((n + k, n + k))
     kkt[:n, :n], kkt[:n, n:], kkt[n:, :n] = P, A[rows].T, A[rows]
     rhs = np.concatenate([-q, np.where(at_u[rows], u[rows], l[rows])])
-    sol = np.linalg.lstsq(kkt, rhs, rcond=None)[0]
+    sol = _solve_kkt(kkt, rhs)
     xe, lam = sol[:n], sol[n:]
     scale = 1.0 + np.abs(q).max(initial=0.0)
     ax = A @ xe
