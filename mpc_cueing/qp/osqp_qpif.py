@@ -19,7 +19,7 @@ import numpy as np
 import osqp
 
 from .base import BackendSettings, QPResult, QPSolver, SparsePattern, positive, upper_pattern
-from .daqp_qpif import DAQPSolver
+from .daqp_qpif import FINISH_SETTINGS, DAQPSolver
 
 __all__ = ["OSQPSolver", "OSQPSettings", "OSQP_DEFAULTS", "status_map", "osqp_inside"]
 
@@ -164,7 +164,7 @@ class OSQPSolver(QPSolver):
         self._u = np.array(u, dtype=float)
         self.finisher: Any = None
         if st.finish == "daqp":
-            self.finisher = DAQPSolver()
+            self.finisher = DAQPSolver(FINISH_SETTINGS)
             self.finisher.setup(P, q, A, l, u)
         self.info: Any = None
 
