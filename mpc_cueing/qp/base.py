@@ -313,6 +313,18 @@ class QPSolver(ABC):
             lower one).
         """
 
+    def rows_changed(self, rows: slice | np.ndarray) -> None:  # noqa: B027
+        """Say that the next update's ``A`` differs from the last one in ``rows`` only.
+
+        A hint: a backend that can use it (DAQP, the whitening) refreshes only those rows; the
+        others ignore it. It holds for the next update that passes ``A``.
+
+        Parameters
+        ----------
+        rows : slice or ndarray of int
+            The rows whose values change.
+        """
+
     def reset(self) -> None:  # noqa: B027
         """Forget every iterate and working set, so that the next solve starts clean (after
         a failure whose iterate must not seed the next solve)."""

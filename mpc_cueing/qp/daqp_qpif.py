@@ -17,8 +17,8 @@ import numpy as np
 
 from .base import BackendSettings, QPResult, QPSolver, positive
 
-__all__ = ["DAQPSolver", "DAQPSettings", "DAQP_DEFAULTS", "STATUS_MAP", "sense_from_duals",
-           "find_slacks"]
+__all__ = ["DAQPSolver", "DAQPSettings", "DAQP_DEFAULTS", "FINISH_SETTINGS", "STATUS_MAP",
+           "sense_from_duals", "find_slacks"]
 
 #: DAQP's exit flags (``include/constants.h``) on the normalised statuses. Soft-optimal (2):
 #: optimal with some soft row's slack in use; it is the exact optimum of the softened problem
@@ -40,8 +40,11 @@ class DAQPSettings(BackendSettings):
     ----------
     primal_tol : float
         Feasibility tolerance of every row, in the row's units (the MPC's rows are scaled to
-        their limits). DAQP's default is 1e-6; 1e-8 keeps the first move within 1e-8 of the
-        acceleration limit of the exact solution at the same cost on the MPC's QPs.
+        their limits). DAQP's default is 1e-6. A soft row that is off its bound by less than
+        the tolerance stays out of the working set, and its slack's large penalty turns that
+        into an error of the first move of about the penalty times the tolerance; 1e-10 makes
+        the soft rows' answer the exact solution of the slack QP to rounding, at the same
+        cost on the MPC's QPs.
     dual_tol : float
         Tolerance on the multipliers' signs.
     iter_limit : int
@@ -54,11 +57,13 @@ class DAQPSettings(BackendSettings):
         Hessian).
     soft_slacks : bool
         Hand the problem's pure slack variables to DAQP as soft rows (not one of DAQP's
-        settings; see :class:`DAQPSolver`): the same optimum with fewer variables.
+        settings; see :class:`DAQPSolver`): the same optimum with fewer variables, on by
+        default (the MPC's 198 slacks leave DAQP a third of the variables, and each update and
+        iteration is cheaper by as much).
     """
 
     backend = "daqp"
-    primal_tol: float = 1e-8
+    primal_tol: float = 1e-10
     dual_tol: float = 1e-12
     iter_limit: int = 1000
     time_limit: float = 0.0
@@ -66,7 +71,7 @@ class DAQPSettings(BackendSettings):
     pivot_tol: float = 1e-6
     zero_tol: float = 1e-11
     eps_prox: float = -1e-6
-    soft_slacks: bool = False
+    soft_slacks: bool = True
 
     def check(self) -> None:
         positive(self, "primal_tol", "dual_tol", "iter_limit", "cycle_tol", "pivot_tol",
@@ -76,6 +81,10 @@ class DAQPSettings(BackendSettings):
 
 #: :class:`DAQPSettings`' defaults as a table (the controller's ``solver.daqp``).
 DAQP_DEFAULTS: dict[str, Any] = DAQPSettings().as_dict()
+#: The settings of OSQP's DAQP finish (:mod:`.osqp_qpif`): the explicit problem it is given,
+#: slacks included (it reads its rows with the caller's variables), at the tolerance it was
+#: validated at.
+FINISH_SETTINGS: dict[str, Any] = {"soft_slacks": False, "primal_tol": 1e-8}
 
 
 def sense_from_duals(y: np.ndarray, eq: np.ndarray) -> np.ndarray:
@@ -156,14 +165,17 @@ class DAQPSolver(QPSolver):
     An initial set with dependent rows (DAQP's exit ``-6``) is retried from the equality
     rows alone, within the same solve.
 
-    With the setting ``soft_slacks``, the problem's pure slack variables (:func:`find_slacks`:
-    the MPC's one slack per soft row) are not given to DAQP as variables: their rows become
-    DAQP's soft rows, with the reciprocal weight ``1 / P_jj`` each, which is the same problem
-    with fewer variables (DAQP's work per row scales with them). The interface still speaks
-    the caller's variables: ``x`` carries the slacks (each row's violation of the softened
-    row, exact at the optimum), ``update`` and ``warm_start`` take full vectors. An update that
-    gives a slack a linear cost or couples it in ``P`` sets the solver up again without the
-    reduction.
+    With the setting ``soft_slacks`` (the default), the problem's pure slack variables
+    (:func:`find_slacks`: the MPC's one slack per soft row) are not given to DAQP as
+    variables: their rows become DAQP's soft rows, with the reciprocal weight ``1 / P_jj``
+    each, which is the same problem with fewer variables (DAQP's work per row scales with
+    them). The interface still speaks the caller's variables: ``x`` carries the slacks (each
+    row's violation of the softened row, exact at the optimum), ``update`` and ``warm_start``
+    take full vectors. An update that gives a slack a linear cost or couples it in ``P`` sets
+    the solver up again without the reduction.
+
+    An update copies only what it is given into the buffers DAQP reads (allocated once, at
+    setup), and with a :meth:`rows_changed` hint only those rows of ``A``.
 
     Parameters
     ----------
@@ -212,7 +224,11 @@ class DAQPSolver(QPSolver):
             self._A = np.array(A[:, keep], order="C")
             self._rho = np.full(self.m, 1e-6)
             self._rho[rows] = rho
-            self._x = np.zeros(self.n)
+            # (the soft rows' values and slacks of each solve, and their rows of A as a view
+            # when they are a range)
+            self._z = np.empty(rows.size)
+            self._delta = np.empty(rows.size)
+            self._A_soft = self._A[self._ir] if isinstance(self._ir, slice) else None
         else:
             self._H = np.array(P, order="C")
             self._f = np.array(q)
@@ -239,6 +255,7 @@ class DAQPSolver(QPSolver):
         if self._soft:
             self._model.soft_weights(rho_l=self._rho, rho_u=self._rho)
         self._pending_sense: np.ndarray | None = None
+        self._changed_rows: slice | np.ndarray | None = None
         self.y = np.zeros(self.m)
 
     @property
@@ -268,6 +285,12 @@ class DAQPSolver(QPSolver):
         return self._bu
 
     @property
+    def soft(self) -> bool:
+        """Whether the problem's slack variables are DAQP's soft rows (``soft_slacks`` and
+        a problem that has pure slacks)."""
+        return self._soft
+
+    @property
     def backend_settings(self) -> DAQPSettings:
         """The DAQP settings in force (the time limit included)."""
         return self._st
@@ -275,6 +298,17 @@ class DAQPSolver(QPSolver):
     def set_time_limit(self, seconds: float) -> None:
         self._st.time_limit = float(seconds)
         self._model.settings = {"time_limit": float(seconds)}
+
+    def rows_changed(self, rows: slice | np.ndarray) -> None:
+        """The next update's ``A`` differs from the last one in ``rows`` only: only those
+        rows are copied into DAQP's matrix (DAQP then forms its own data of the new ``A``).
+
+        Parameters
+        ----------
+        rows : slice or ndarray of int
+            The rows of ``A`` (the caller's numbering) whose values change.
+        """
+        self._changed_rows = rows
 
     def _unreduce(self, q: np.ndarray | None, A: np.ndarray | None,
                   P: np.ndarray | None) -> None:
@@ -292,42 +326,52 @@ class DAQPSolver(QPSolver):
         self.setup(Pf if P is None else P, qf if q is None else q, Af if A is None else A,
                    self._bl, self._bu, *self._masks)
 
+    def _copy_A(self, A: np.ndarray) -> None:
+        """``A`` (the caller's columns) into DAQP's matrix: the hinted rows, or all."""
+        rows, self._changed_rows = self._changed_rows, None
+        if rows is None:
+            np.copyto(self._A, A[:, self._ik] if self._soft else A)
+        elif not self._soft:
+            self._A[rows] = A[rows]
+        elif isinstance(self._ik, slice):
+            self._A[rows] = A[rows, self._ik]
+        else:
+            self._A[rows] = A[rows][:, self._ik]
+
     def update(self, q: np.ndarray | None = None, l: np.ndarray | None = None,
                u: np.ndarray | None = None, A: np.ndarray | None = None,
                P: np.ndarray | None = None) -> None:
         kw: dict[str, Any] = {}
-        if self._soft:
-            keep, cols, rows = self._keep, self._cols, self._rows
+        if self._soft and (A is not None or P is not None
+                           or (q is not None and q[self._ic].any())):
+            cols, rows = self._cols, self._rows
             if ((q is not None and np.any(q[self._ic]))
                     or (A is not None and np.any(A[rows, cols] != self._signs))
                     or (P is not None and np.count_nonzero(np.asarray(P)[:, cols])
                         != cols.size)):
                 self._unreduce(q, A, P)
                 q = A = P = None
-            else:
-                if P is not None:
-                    P = np.asarray(P, dtype=float)
-                    rho = 1.0 / P[cols, cols]
-                    if np.any(~(rho > 0)):
-                        self._unreduce(q, A, P)
-                        q = A = P = None
-                    else:
-                        if not np.array_equal(rho, self._rho[rows]):
-                            self._rho[rows] = rho
-                            self._model.soft_weights(rho_l=self._rho, rho_u=self._rho)
-                        P = P[np.ix_(keep, keep)]
-                if A is not None:
-                    A = np.asarray(A)[:, self._ik]
-                if q is not None:
-                    q = np.asarray(q)[self._ik]
+                self._changed_rows = None
+            elif P is not None:
+                P = np.asarray(P, dtype=float)
+                rho = 1.0 / P[cols, cols]
+                if np.any(~(rho > 0)):
+                    self._unreduce(q, A, P)
+                    q = A = P = None
+                    self._changed_rows = None
+                else:
+                    if not np.array_equal(rho, self._rho[rows]):
+                        self._rho[rows] = rho
+                        self._model.soft_weights(rho_l=self._rho, rho_u=self._rho)
+                    P = P[np.ix_(self._keep, self._keep)]
         if P is not None:
             np.copyto(self._H, P)
             kw["H"] = self._H
         if A is not None:
-            np.copyto(self._A, A)
+            self._copy_A(A)
             kw["A"] = self._A
         if q is not None:
-            np.copyto(self._f, q)
+            np.copyto(self._f, q[self._ik] if self._soft else q)
             kw["f"] = self._f
         if l is not None:
             np.copyto(self._bl, l)
@@ -374,16 +418,19 @@ class DAQPSolver(QPSolver):
             flag = 1  # the caller's slacks carry the softened rows' violation: its optimum
         status = STATUS_MAP.get(int(flag), "failed")
         self.y = np.asarray(info["lam"], dtype=float)
-        if not np.all(np.isfinite(x)):
+        if not np.isfinite(x).all():
             return QPResult(None, "failed", it, t)
         if self._soft:
             xf = np.empty(self.n)
             xf[self._ik] = x
             rows = self._ir
-            z = self._A[rows] @ x
-            # the least slack that puts each soft row inside its bounds
-            delta = np.clip(z, self._bl[rows], self._bu[rows])
+            z = (np.dot(self._A_soft, x, out=self._z) if self._A_soft is not None
+                 else np.dot(self._A[rows], x, out=self._z))
+            # the least slack that puts each soft row inside its bounds (the ufuncs, not
+            # np.clip, whose wrapper costs more than the clipping)
+            delta = np.maximum(z, self._bl[rows], out=self._delta)
+            np.minimum(delta, self._bu[rows], out=delta)
             delta -= z
             xf[self._ic] = delta if self._unit else self._signs * delta
             x = xf
-        return QPResult(np.asarray(x), status, it, t, self.y)
+        return QPResult(x, status, it, t, self.y)

@@ -28,6 +28,8 @@ from ...qp import QPResult, QPSolver
 
 __all__ = ["WhitenedSolver", "lower_whitening"]
 
+_trmm = sla.blas.dtrmm
+
 
 def lower_whitening(P_uu: np.ndarray) -> np.ndarray:
     """The lower-triangular ``T`` with ``T' P_uu T = I``.
@@ -71,6 +73,16 @@ def _causal_mask(A_mask: np.ndarray, n_u: int) -> np.ndarray:
     last = np.where(has, n_u - 1 - np.argmax(head[:, ::-1], axis=1), -1)
     mask[:, :n_u] = np.arange(n_u)[None, :] <= last[:, None]
     return mask
+
+
+def _times_lower(B: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """``B T`` for a lower-triangular ``T``, by BLAS's triangular product (half the work of a
+    general one): ``(B T)' = T' B'``, with ``B'`` of a C-ordered copy of ``B`` in Fortran
+    order, overwritten in place."""
+    out = np.array(B, dtype=float, order="C")
+    if out.size:
+        _trmm(1.0, T, out.T, side=0, lower=1, trans_a=1, overwrite_b=1)
+    return out
 
 
 def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
@@ -119,11 +131,11 @@ class WhitenedSolver(QPSolver):
         n_u = self.n_u
         if rows is None:
             Aw = np.array(A, dtype=float)
-            Aw[:, :n_u] = A[:, :n_u] @ self.T
+            Aw[:, :n_u] = _times_lower(A[:, :n_u], self.T)
         else:
             Aw = self._Aw
             Aw[rows, n_u:] = A[rows, n_u:]
-            Aw[rows, :n_u] = A[rows, :n_u] @ self.T
+            Aw[rows, :n_u] = _times_lower(A[rows, :n_u], self.T)
         return Aw
 
     def _q_white(self, q: np.ndarray) -> np.ndarray:
@@ -163,9 +175,11 @@ class WhitenedSolver(QPSolver):
         ndarray, shape (n,)
             ``x``.
         """
-        x = np.array(v, dtype=float)
+        v = np.asarray(v, dtype=float)
+        x = np.empty_like(v)
         # (np.dot, not @: no floating-point warnings, a non-finite answer stays so)
-        x[:self.n_u] = np.dot(self.T, x[:self.n_u])
+        np.dot(self.T, v[:self.n_u], out=x[:self.n_u])
+        x[self.n_u:] = v[self.n_u:]
         return x
 
     # -------------------------------------------------------------- QPSolver
@@ -176,6 +190,8 @@ class WhitenedSolver(QPSolver):
         self._set_P(P)
         self._A = A.copy()
         self._Aw = self._A_white(A)
+        self._neq = np.empty(A.shape, dtype=bool)  # (update's comparison of A, in place)
+        self._hint: slice | np.ndarray | None = None
         mask = _causal_mask(A != 0 if A_mask is None else A_mask, n_u)
         P_mask_w = (np.asarray(P) != 0) if P_mask is None else np.asarray(P_mask, bool).copy()
         P_mask_w[:n_u, :] = False
@@ -204,11 +220,15 @@ class WhitenedSolver(QPSolver):
                 q = self._q
         elif A is not None:
             A = np.asarray(A, dtype=float)
-            changed = np.flatnonzero(np.any(A != self._A, axis=1))
-            if changed.size:
-                rows = _as_slice(changed)  # (the actuator rows: a range, so views)
+            rows = self._hint
+            if rows is None:
+                changed = np.flatnonzero(np.not_equal(A, self._A, out=self._neq).any(axis=1))
+                rows = _as_slice(changed) if changed.size else None  # (a range: views)
+            if rows is not None:
                 self._A[rows] = A[rows]
                 Aw = self._Aw = self._A_white(self._A, rows)
+                self.inner.rows_changed(rows)
+        self._hint = None
         if q is not None:
             if q is not self._q:
                 np.copyto(self._q, q)
@@ -223,6 +243,12 @@ class WhitenedSolver(QPSolver):
             x = self._last_v.copy()
             x[:self.n_u] = T_old @ x[:self.n_u]
             self.inner.warm_start(self.to_white(x))
+
+    def rows_changed(self, rows: slice | np.ndarray) -> None:
+        """The next update's ``A`` differs from the last one in ``rows`` only: those rows are
+        whitened and passed on without comparing the rest
+        (:meth:`~mpc_cueing.qp.base.QPSolver.rows_changed`)."""
+        self._hint = rows
 
     def warm_start(self, x: np.ndarray, y: np.ndarray | None = None) -> None:
         self.inner.warm_start(self.to_white(x), y)
