@@ -3,6 +3,8 @@ the controller's first moves against the exact solution of the same QP."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -128,6 +130,15 @@ def test_the_controller_setting_is_checked():
         MPCCueing(load_platform("rpz-3dof"), 0.01, None, {"solver": {"whiten": 1}})
 
 
+def _daqp_inside(params) -> Any:
+    """The DAQP solver inside the hexapod controller built with ``params``."""
+    from mpc_cueing.perception import get_perception
+    from mpc_cueing.platforms import load_platform
+
+    alg = MPCCueing(load_platform("hexapod"), 0.01, get_perception("reid-nahon"), params)
+    return alg.solver().inner
+
+
 def _first_move_errors(plat, perc, traj, params) -> tuple[list[float], dict]:
     """Closed loop in ``oracle``: the first-move error (in a_max) of the controller's solver
     against PIQP at 1e-9 on every QP whose move the controller may apply, and the
@@ -143,8 +154,9 @@ def _first_move_errors(plat, perc, traj, params) -> tuple[list[float], dict]:
 
 def test_first_moves_match_the_exact_solution_of_the_same_qp():
     """Hexapod, Reid & Nahon, in closed loop on a lane change: the applied first move of the
-    default DAQP solve is within 1e-6 of a_max of the exact solution, that of OSQP finished by
-    DAQP on the default QP within 5e-6 (PIQP's, made exact on its active set where that set
+    default DAQP solve (the slacks as DAQP's soft rows) is within 1e-9 of a_max of the exact
+    solution of the slack QP, that of OSQP finished by DAQP on the default QP within 1e-6
+    (the exact solution: PIQP's, or the solver's, made exact on its active set where that set
     certifies itself). On the QP of the earlier defaults (2 s of 12 blocks from 0.1
     s), OSQP alone at eps 1e-4 on the whitened inputs is within 1 % of it, and the plain
     formulation several times further off."""
@@ -168,15 +180,15 @@ def test_first_moves_match_the_exact_solution_of_the_same_qp():
         errors, d = _first_move_errors(plat, perc, traj,
                                        {"constraints": {"margin": 0.01}, **params})
         assert len(errors) >= 398  # (PIQP, the reference, solves every one of them)
+        if name == "daqp":
+            assert _daqp_inside(params).soft
         worst[name] = max(errors)
         if name == "two-stage":
             assert d["certified"] >= 0.97 * d["solves"]
         else:
             assert d["certified"] == 0 and d["second_stages"] == 0
-    assert worst["daqp"] < 1e-6
-    # OSQP finished by DAQP: 5e-7 in most runs, up to 3e-6 in others (issue 21's 1e-6 is met
-    # by the default backend, not yet on every run by this one)
-    assert worst["two-stage"] < 5e-6
+    assert worst["daqp"] < 1e-9
+    assert worst["two-stage"] < 1e-6
     assert worst["whitened"] < 0.01
     assert worst["plain"] > 2 * worst["whitened"]
 
@@ -200,3 +212,48 @@ def test_the_exact_reference_is_the_closed_form_solution():
     free = np.flatnonzero(np.abs(exact) < 1)
     wrong[free[0]] = 1.0  # a free coordinate pushed onto its bound: a multiplier of wrong sign
     assert exact_on_active_set(qp, wrong) is None
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(1, 40), st.integers(0, 40), st.integers(0, 2 ** 31 - 1))
+def test_the_triangular_product_is_the_product(n_u, k, seed):
+    """``_times_lower`` (BLAS's triangular product) against numpy's general one."""
+    from mpc_cueing.cueing.mpc.whiten import _times_lower
+
+    rng = np.random.default_rng(seed)
+    T = lower_whitening(_spd(rng, n_u, 1e3))
+    B = rng.standard_normal((k, n_u))
+    np.testing.assert_allclose(_times_lower(B, T), B @ T, rtol=1e-12,
+                               atol=1e-12 * max(1.0, float(np.abs(B @ T).max(initial=0.0))))
+
+
+@pytest.mark.parametrize("hint", [None, "range", "scattered"])
+def test_a_row_update_is_the_same_as_a_fresh_setup(hint):
+    """An update of some rows of ``A`` (found by comparison, or named by a
+    :meth:`rows_changed` hint, a range or scattered rows): the whitened ``A`` and the solution
+    are those of a fresh setup of the changed problem, on DAQP with soft rows."""
+    P, q, A, lo, hi = _random_qp(5)
+    n_u, n_s = 12, 4
+    # slack columns of the last rows: soft rows for DAQP
+    P[n_u:, n_u:] = np.diag(np.full(n_s, 1e3))
+    q[n_u:] = 0.0
+    A = np.hstack([A[:, :n_u], np.zeros((A.shape[0], n_s))])[n_s:]
+    lo, hi = lo[n_s:], hi[n_s:]
+    m = A.shape[0]
+    A[m - n_s + np.arange(n_s), n_u + np.arange(n_s)] = 1.0
+    rows = {"range": slice(m - 5, m), "scattered": np.array([1, 4, m - 2])}.get(hint)
+    changed = np.arange(m)[slice(m - 5, m) if rows is None else rows]
+    A2 = A.copy()
+    A2[changed, :n_u] *= 1.3
+    s = make_solver("daqp", {}, whiten=n_u)
+    s.setup(P, q, A, lo, hi)
+    assert s.inner.soft
+    s.solve()
+    if rows is not None:
+        s.rows_changed(rows)
+    s.update(A=A2)
+    r = s.solve()
+    fresh = make_solver("daqp", {}, whiten=n_u)
+    fresh.setup(P, q, A2, lo, hi)
+    np.testing.assert_allclose(s.whitened_A, fresh.whitened_A, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(r.x, fresh.solve().x, atol=1e-9)

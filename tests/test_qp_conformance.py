@@ -229,21 +229,78 @@ def test_daqp_soft_slacks_solve_the_same_problem(seed):
     and against PIQP at a tight tolerance, and after an update that gives a slack a linear
     cost (the solver falls back to the full problem)."""
     P, q, A, l, u = _with_slacks(seed)
-    soft = make_backend("daqp", {"soft_slacks": True})
+    soft = make_backend("daqp")  # (the default)
     soft.setup(P, q, A, l, u)
+    assert soft.soft
     r = soft.solve()
     _, ref = _solve("piqp", P, q, A, l, u)
-    _, full = _solve("daqp", P, q, A, l, u)
-    assert r.status == "solved" and full.status == "solved"
+    full = make_backend("daqp", {"soft_slacks": False})
+    full.setup(P, q, A, l, u)
+    rf = full.solve()
+    assert not full.soft
+    assert r.status == "solved" and rf.status == "solved"
     scale = max(1.0, float(np.abs(ref.x).max()))
-    np.testing.assert_allclose(r.x, full.x, atol=1e-7 * scale)
+    np.testing.assert_allclose(r.x, rf.x, atol=1e-9 * scale)
     np.testing.assert_allclose(r.x, ref.x, atol=1e-5 * scale)
     q2 = q.copy()
     q2[-1] = 0.5
     soft.update(q=q2)
     r2 = soft.solve()
-    _, full2 = _solve("daqp", P, q2, A, l, u)
-    np.testing.assert_allclose(r2.x, full2.x, atol=1e-7 * scale)
+    assert not soft.soft  # a slack with a linear cost: the full problem
+    full.update(q=q2)
+    np.testing.assert_allclose(r2.x, full.solve().x, atol=1e-9 * scale)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2 ** 31 - 1), soft=st.booleans(), contiguous=st.booleans())
+def test_daqp_rows_changed_hint_is_the_full_update(seed, soft, contiguous):
+    """An update of ``A`` after :meth:`rows_changed` (only those rows copied) leaves DAQP with
+    the same matrix and the same solution as an update that passes ``A`` whole, with the
+    slacks as variables or as soft rows, for a range of rows and for scattered ones."""
+    P, q, A, l, u = _with_slacks(seed)
+    rng = np.random.default_rng(seed)
+    m, n_x = A.shape[0], 8  # (the first 8 variables are the non-slack ones)
+    rows = (slice(m // 3, m) if contiguous
+            else np.sort(rng.choice(m, size=max(1, m // 3), replace=False)))
+    A2 = A.copy()
+    A2[rows, :n_x] += 0.1 * rng.standard_normal(A2[rows, :n_x].shape)
+    whole, hinted = (make_backend("daqp", {"soft_slacks": soft}) for _ in range(2))
+    for s in (whole, hinted):
+        s.setup(P, q, A, l, u)
+        s.solve()
+    whole.update(A=A2)
+    hinted.rows_changed(rows)
+    hinted.update(A=A2)
+    np.testing.assert_array_equal(hinted.A, whole.A)
+    rw, rh = whole.solve(), hinted.solve()
+    assert rw.status == rh.status
+    if rw.x is not None:
+        np.testing.assert_array_equal(rh.x, rw.x)
+    # the hint holds for one update only: the next one copies A whole again
+    A3 = A.copy()
+    hinted.update(A=A3)
+    whole.update(A=A3)
+    np.testing.assert_array_equal(hinted.A, whole.A)
+
+
+def test_the_osqp_finish_keeps_the_explicit_slacks():
+    """OSQP's DAQP finish is set up with :data:`FINISH_SETTINGS`, not DAQP's defaults (soft
+    rows): it reads the rows with the caller's variables, slacks included."""
+    from mpc_cueing.qp import OSQPSolver
+    from mpc_cueing.qp.daqp_qpif import FINISH_SETTINGS
+
+    assert make_backend("daqp").backend_settings.soft_slacks  # the default
+    P, q, A, l, u = _with_slacks(5)
+    s = OSQPSolver()
+    s.setup(P, q, A, l, u)
+    assert not s.finisher.soft and not s.finisher.backend_settings.soft_slacks
+    assert s.finisher.backend_settings.primal_tol == FINISH_SETTINGS["primal_tol"]
+    assert s.finisher.A.shape == A.shape
+    r = s.solve()
+    assert r.status == "solved" and s.finished
+    full = make_backend("daqp", {"soft_slacks": False})
+    full.setup(P, q, A, l, u)
+    np.testing.assert_allclose(r.x, full.solve().x, atol=1e-7)
 
 
 def test_find_slacks_reads_the_structure():
