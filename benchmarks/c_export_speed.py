@@ -12,8 +12,9 @@ largest difference of the first move from Python's, in units of the acceleration
 of the Python run itself its score and its step time (the harness's ``solve_ms``).
 
 On DAQP, ``--soft off,on`` runs the controller with ``solver.daqp.soft_slacks`` off and on (the
-198 slack variables as DAQP's soft rows), Python and C each: the two rows of a scenario are
-the same controller but for that setting, their scores and step times side by side.
+198 slack variables as DAQP's soft rows, the default), Python and C each: the two rows of a
+scenario are the same controller but for that setting, their scores and step times side by
+side.
 
 The library is built with its ``Makefile``'s flags (portable ``-O3``, the reassociating math
 flags that let the compiler vectorise DAQP's products), ``--native`` adds ``-march=native``,
@@ -138,7 +139,7 @@ def run(scenarios: list[str], solvers: list[str], cflags: str | None,
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         # the generated C does not depend on the input: one export and build per case
-        for solver, soft_on in _cases(solvers, soft or [False]):
+        for solver, soft_on in _cases(solvers, soft or [True]):
             p = {**params, "solver": {**(params.get("solver") or {}), "backend": solver},
                  # the generated controller keeps the neutral-yaw linearisation
                  "linearisation": {**(params.get("linearisation") or {}), "yaw_step": 0.0}}
@@ -241,8 +242,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenarios", default="city", help="comma list (default city)")
     ap.add_argument("--solvers", default="daqp,osqp", help="comma list of daqp, osqp")
-    ap.add_argument("--soft", default="off", help="DAQP's solver.daqp.soft_slacks: comma "
-                    "list of off, on (default off, the shipped setting)")
+    ap.add_argument("--soft", default="on", help="DAQP's solver.daqp.soft_slacks: comma "
+                    "list of off, on (default on, the shipped setting)")
     ap.add_argument("--cflags", default=None,
                     help="CFLAGS of the library (default: the generated Makefile's)")
     ap.add_argument("--native", action="store_true",

@@ -13,9 +13,9 @@ dependent is retried from the equality rows, a failed solve resets it, as in Pyt
 generated controller's first moves are the Python controller's on the DAQP backend (its
 default), and its iterations are DAQP's.
 
-With ``solver.daqp.soft_slacks`` the Python solver hands the slack variables of the soft rows
-to DAQP as its soft rows (weight ``1 / P_jj`` each): the same optimum with a third of the
-variables. The generated DAQP does the same (``MC_DAQP_SOFT``, ``MC_DAQP_NX`` variables, the
+With ``solver.daqp.soft_slacks`` (the default) the Python solver hands the slack variables of
+the soft rows to DAQP as its soft rows (weight ``1 / P_jj`` each): the same optimum with a third
+of the variables. The generated DAQP does the same (``MC_DAQP_SOFT``, ``MC_DAQP_NX`` variables, the
 soft bits and weights in ``mc_daqp_data.h``); the slacks' entries of the solution, which
 nothing of the step reads, stay zero.
 

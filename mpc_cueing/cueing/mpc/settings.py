@@ -343,7 +343,9 @@ class SolverSettings(_Group):
     ----------
     backend : {"daqp", "osqp", "piqp"}
         ``"daqp"`` (the default): DAQP, a dual active-set method, exact and warm started from
-        the last working set, the faster real-time backend on the default problem;
+        the last working set, the faster real-time backend on the default problem; the soft
+        rows' slack variables are DAQP's own soft rows (``daqp.soft_slacks``, on by default:
+        the same problem with a third of the variables);
         ``"osqp"``: OSQP, ADMM on the sparse problem, finished exactly by DAQP from its active
         set (``osqp.finish``), the one for long horizons and many blocks, where the dense
         active-set factorisation grows; ``"piqp"``: interior point, the reference.
