@@ -86,14 +86,15 @@ def test_cli_exports_the_mpc_as_c(tmp_path, capsys):
         assert (out / f).exists(), f
     assert "#define MC_MPC_H_SAMPLES 50" in (out / "mc_mpc.h").read_text()
     assert not (out / "osqp").exists()
-    assert "#define MC_DAQP_SOFT 0" in (out / "mc_mpc_daqp_data.h").read_text()
+    # the default: the slacks as DAQP's soft rows, as in Python
+    assert "#define MC_DAQP_SOFT 1" in (out / "mc_mpc_daqp_data.h").read_text()
     assert f"build: make -C {out}" in capsys.readouterr().out
     # the config's solver.daqp.soft_slacks reaches the generated DAQP
-    soft = tmp_path / "soft.toml"
-    soft.write_text(cfg.read_text() + "[solver.daqp]\nsoft_slacks = true\n")
+    slacks = tmp_path / "slacks.toml"
+    slacks.write_text(cfg.read_text() + "[solver.daqp]\nsoft_slacks = false\n")
     assert main(["export", "--algorithm", "mpc", "--platform", "rpz-3dof", "--config",
-                 str(soft), "--format", "c", "--output", str(out)]) == 0
-    assert "#define MC_DAQP_SOFT 1" in (out / "mc_mpc_daqp_data.h").read_text()
+                 str(slacks), "--format", "c", "--output", str(out)]) == 0
+    assert "#define MC_DAQP_SOFT 0" in (out / "mc_mpc_daqp_data.h").read_text()
     assert main(["export", "--algorithm", "mpc", "--platform", "rpz-3dof", "--config",
                  str(cfg), "--format", "c", "--output", str(out), "--solver", "osqp"]) == 0
     assert (out / "osqp/mc_mpc_workspace.c").exists() and not (out / "daqp").exists()
