@@ -247,7 +247,13 @@ class WhitenedSolver(QPSolver):
     def rows_changed(self, rows: slice | np.ndarray) -> None:
         """The next update's ``A`` differs from the last one in ``rows`` only: those rows are
         whitened and passed on without comparing the rest
-        (:meth:`~mpc_cueing.qp.base.QPSolver.rows_changed`)."""
+        (:meth:`~mpc_cueing.qp.base.QPSolver.rows_changed`).
+
+        Parameters
+        ----------
+        rows : slice or ndarray of int
+            The rows of ``A`` whose values change.
+        """
         self._hint = rows
 
     def warm_start(self, x: np.ndarray, y: np.ndarray | None = None) -> None:
