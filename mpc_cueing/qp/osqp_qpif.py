@@ -29,7 +29,7 @@ import numpy as np
 import osqp
 
 from .base import BackendSettings, QPResult, QPSolver, SparsePattern, positive, upper_pattern
-from .daqp_qpif import DAQPSolver
+from .daqp_qpif import FINISH_SETTINGS, DAQPSolver
 
 #: OSQP's infinity: bounds beyond it are no bounds (the C interface takes them as they are)
 OSQP_INFTY = float(osqp.constant("OSQP_INFTY"))
@@ -229,7 +229,8 @@ class OSQPSolver(QPSolver):
         self._u = np.clip(np.array(u, dtype=float), -OSQP_INFTY, OSQP_INFTY)
         self.finisher: Any = None
         if st.finish == "daqp":
-            self.finisher = DAQPSolver({"soft_slacks": st.finish_soft_slacks})
+            # the explicit slack problem at DAQP's former tolerance unless asked otherwise
+            self.finisher = DAQPSolver({**FINISH_SETTINGS, "soft_slacks": st.finish_soft_slacks})
             self.finisher.setup(P, q, A, l, u)
         self.info: Any = None
         self._A_pending = False
