@@ -24,9 +24,9 @@ predictors are not (the caller passes the preview, or NULL to hold).
     * ``mc_mpc_qp_vectors(s0, dz, r, a_prev) -> (q, l, u)``: the QP's linear cost and bounds
       (:meth:`CondensedQP.linear_cost`, :meth:`CondensedQP.bounds`, the infinities clipped to
       1e30 as the controller does);
-    * ``mc_mpc_qp_vectors_blend(s0, dz, lp, dev, a_prev) -> (q, l, u)`` (``hold`` mode with
-      the blend prediction): the same for the blend prediction of a held preview, from the
-      low-passed and the current reference deviation alone;
+    * ``mc_mpc_qp_vectors_blend(s0, dz, lp, band, dev, a_prev) -> (q, l, u)`` (``hold``
+      mode with the blend prediction): the same for the blend prediction of a held preview,
+      from the low-passed, the band-limited and the current reference deviation alone;
     * ``mc_mpc_first_move(x) -> a0``: the first block's DOF accelerations of a solution;
     * ``mc_mpc_command(s0, a0) -> s1``: the DOF pose and velocity one step of ``a0`` reaches;
     * ``mc_mpc_sensed(pose, velocity, acceleration) -> u``: the exact (nonlinear) motion at the

@@ -194,6 +194,7 @@ class MPCCueing(CueingAlgorithm):
         self._hold_blend = pb.hold_blend
         self._decay = pb.decay
         self._lp_gain = pb.lp_gain
+        self._band_gain, self._first = pb.band_gain, pb.first
         self._hold_detect = bool(st.hold.detect)
         self._vector_jac = True
         self._all_dofs = bool(np.array_equal(self.model.dofs, np.arange(6)))
@@ -276,7 +277,12 @@ class MPCCueing(CueingAlgorithm):
             # the low-pass runs on every sample, whichever preview the step gets
             if self._k == 0:
                 self._lp = ref_dev.copy()
+                self._band = ref_dev.copy()
             self._lp = self._lp + self._lp_gain * (ref_dev - self._lp)
+            if self._band_gain is not None:
+                # (a channel without a band limit is the sample itself, exactly)
+                self._band = np.where(self._band_gain == 1.0, ref_dev, self._band
+                                      + self._band_gain * (ref_dev - self._band))
         hold = False
         # the reference prediction r (H * 6) enters the cost only through Q_r r: a held or
         # decaying r (one deviation per channel, held or times a fixed decay) takes it from
@@ -325,9 +331,13 @@ class MPCCueing(CueingAlgorithm):
             qr = qc.reference_sums()[0] @ (preview[0] - REST)
         elif kind == "decay":
             qr = qc.reference_sums(self._decay)[1] @ ref_dev
-        else:  # blend: the low-passed deviation held, the rest decaying
+        else:  # blend: the low-passed deviation held, the band-limited rest decaying
             S, D = qc.reference_sums(self._decay)
-            qr = S @ self._lp + D @ (ref_dev - self._lp)
+            if self._band_gain is None:
+                qr = S @ self._lp + D @ (ref_dev - self._lp)
+            else:
+                qr = (S @ self._lp + D @ (self._band - self._lp)
+                      + qc.reference_sums(self._first)[1] @ (ref_dev - self._band))
         if r is None and (qp.fc is not None or self._state_lin is not None):
             # (only the false-cue rows and the state linearisation read r whole)
             r = (self._blend(ref_dev) if kind == "blend" else
@@ -451,8 +461,12 @@ class MPCCueing(CueingAlgorithm):
             self.last_exception = f"{type(exc).__name__}: {exc}"
 
     def _blend(self, ref_dev: np.ndarray) -> np.ndarray:
-        """The blend prediction (H * 6): the low-passed reference held, the rest decaying."""
-        return (self._lp[None, :] + self._decay * (ref_dev - self._lp)[None, :]).ravel()
+        """The blend prediction (H * 6): the low-passed reference held, the band-limited rest
+        decaying, what the band limit removes in horizon sample 0 only."""
+        if self._band_gain is None:
+            return (self._lp[None, :] + self._decay * (ref_dev - self._lp)[None, :]).ravel()
+        return (self._lp[None, :] + self._decay * (self._band - self._lp)[None, :]
+                + self._first * (ref_dev - self._band)[None, :]).ravel()
 
     def _actuator_linearisation(self, s0: np.ndarray, l: np.ndarray, u: np.ndarray) -> bool:
         """Set the actuator rows' bounds (every step) and, every ``relinearise_every`` steps,
@@ -669,19 +683,22 @@ class MPCCueing(CueingAlgorithm):
         """``predictor.kind``: how the reference over the horizon is predicted."""
         return str(self._predictor)
 
-    def hold_prediction(self) -> tuple[np.ndarray, np.ndarray] | None:
+    def hold_prediction(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """The blend prediction that replaces a held preview, or None when there is none.
 
         Returns
         -------
-        (lp_gain, decay) or None
+        (lp_gain, decay, band_gain) or None
             ``lp_gain`` (6,): the one-step gains of the low-pass of the reference deviation;
-            ``decay`` (H, 6): the weight of the current deviation over the low-passed one at
-            each horizon sample. The prediction is ``lp + decay * (dev - lp)``.
+            ``decay`` (H, 6): the weight of the band-limited deviation over the low-passed
+            one at each horizon sample; ``band_gain`` (6,): the one-step gains of the band
+            limit (1: none, ``band = dev``). The prediction is ``lp + decay * (band - lp)``
+            plus ``dev - band`` on horizon sample 0.
         """
         if not self._hold_blend:
             return None
-        return np.array(self._lp_gain, dtype=float), np.array(self._decay, dtype=float)
+        band = np.ones(6) if self._band_gain is None else np.array(self._band_gain, float)
+        return np.array(self._lp_gain, dtype=float), np.array(self._decay, dtype=float), band
 
     def remaining_plan(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The fine-grid DOF accelerations of the last plan still ahead, and their DOFs (see

@@ -101,6 +101,12 @@ class MPCProblem:
         sample, of the decay or blend prediction (None: the preview is used as given).
     lp_gain : ndarray, shape (6,)
         One-step gains of the low-pass of the reference deviation (of the blend prediction).
+    band_gain : ndarray, shape (6,), or None
+        One-step gains of the band-limiting low-pass of the blend prediction's decaying part
+        (1 on a channel without one; None: no channel has one, the part is the raw sample).
+    first : ndarray, shape (H, 6)
+        1 on horizon sample 0, else 0: the weights of what the band limit removes (it is in
+        the current sample only).
     yaw_step : float
         The yaw change, rad, that relinearises the cost (0: never, or the QP does not depend
         on yaw).
@@ -125,6 +131,8 @@ class MPCProblem:
     decay: np.ndarray | None
     lp_gain: np.ndarray
     yaw_step: float
+    band_gain: np.ndarray | None = None
+    first: np.ndarray | None = None
 
     @classmethod
     def build(cls, platform: Platform, perception: PerceptionModel | None, dt: float,
@@ -184,6 +192,11 @@ class MPCProblem:
         decay = (None if pr.kind == "preview" and not hold_blend else
                  np.exp(-np.arange(H)[:, None] * dt / tau_d[None, :]))
         lp_gain = 1.0 - np.exp(-dt / np.broadcast_to(np.asarray(bt.lowpass_time, float), (6,)))
+        tb = np.broadcast_to(per_channel(bt.band_time, "band_time"), (6,))
+        band_gain = (None if decay is None or not np.any(tb > 0) else
+                     np.where(tb > 0, 1.0 - np.exp(-dt / np.where(tb > 0, tb, 1.0)), 1.0))
+        first = np.zeros((H, 6))
+        first[0] = 1.0
         yaw_step = float(settings.linearisation.yaw_step) if qp.yaw_dependent else 0.0
         return cls(settings=settings, dt=dt, perception=perception, horizon_steps=H,
                    blocks=blocks, model=model, lifted=lifted, thresholds=thr, qp=qp,
@@ -192,7 +205,7 @@ class MPCProblem:
                    upper=_read_only(np.clip(u, -1e30, 1e30)),
                    whiten=qp.nu if settings.solver.whiten else 0, predictor=pr.kind,
                    hold_blend=bool(hold_blend), decay=decay, lp_gain=lp_gain,
-                   yaw_step=yaw_step)
+                   yaw_step=yaw_step, band_gain=band_gain, first=first)
 
     @property
     def n_variables(self) -> int:

@@ -530,11 +530,16 @@ class PredictorSettings(_Group):
         prediction replaces every preview, a true future too.
     decay_time, lowpass_time : float or sequence of 6 floats
         s, positive, a number or one per perceived channel.
+    band_time : float or sequence of 6 floats
+        s, >= 0 (0 = none, the default here): the time constant of the first-order low-pass
+        that band-limits the decaying part of the blend prediction (see
+        :class:`HoldSettings`).
     """
 
     kind: str = "preview"
     decay_time: Any = 1.0
     lowpass_time: Any = 1.0
+    band_time: Any = 0.0
 
     def _validate(self) -> None:
         if self.kind not in ("preview", "decay", "blend"):
@@ -542,6 +547,7 @@ class PredictorSettings(_Group):
                               f"got {self.kind!r}")
         for key in ("decay_time", "lowpass_time"):
             per_channel(getattr(self, key), f"predictor.{key}", positive=True)
+        per_channel(self.band_time, "predictor.band_time")
 
 
 @dataclass(frozen=True)
@@ -571,6 +577,13 @@ class HoldSettings(_Group):
     lowpass_time, decay_time : float or sequence of 6 floats
         s, positive, of the blend prediction. The defaults hold a sustained longitudinal
         force (braking, accelerating) and let the rest decay.
+    band_time : float or sequence of 6 floats
+        s, >= 0 (0 = none): the blend prediction's decaying part is the *band-limited*
+        deviation, a first-order low-pass of this time constant of the current deviation,
+        minus the held low-pass. What is faster than ``band_time`` (road noise, a bump) is in
+        the current sample (horizon sample 0) only and never predicted to persist: a
+        transient that could last is slow; extrapolating a noise sample over ``decay_time``
+        makes the tilt chase it.
     """
 
     detect: bool = True
@@ -579,6 +592,7 @@ class HoldSettings(_Group):
     predictor: str = "blend"
     lowpass_time: Any = (0.5, 10.0, 10.0, 10.0, 10.0, 10.0)
     decay_time: Any = (3.0, 0.5, 0.15, 0.3, 0.7, 0.3)
+    band_time: Any = 0.0
 
     def _validate(self) -> None:
         if not isinstance(self.detect, bool):
@@ -590,6 +604,7 @@ class HoldSettings(_Group):
                               f"{self.predictor!r}")
         for key in ("decay_time", "lowpass_time"):
             per_channel(getattr(self, key), f"hold.{key}", positive=True)
+        per_channel(self.band_time, "hold.band_time")
 
 
 #: parameter-table name -> (field of MPCSettings, its group class), in the table's order
