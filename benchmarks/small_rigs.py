@@ -4,7 +4,7 @@ fidelity suite, full length.
 
 Usage::
 
-    PYTHONPATH=. python benchmarks/small_rigs.py [--platforms rail-yaw-2dof,rpz-3dof]
+    PYTHONPATH=. python benchmarks/small_rigs.py [--platforms rail-yaw-2dof,rpz-3dof | all]
         [--scenarios brake,...] [--previews hold,oracle] [--workers 2] [--max-duration S]
         [--variant TAG='{"linearisation": {"state_every": 10}}' ...] [--output-dir DIR]
 
@@ -12,7 +12,9 @@ Every MPC row runs with the platform's shipped tables (``mpc_cueing/tuned/``); a
 ``--variant`` adds MPC rows with those parameter overrides on top (for the comparisons of the
 report: ``--variant relin='{"linearisation": {"state_every": 10}}'`` is the MPC relinearised
 along its predicted motion on the rail-yaw rig; the default keeps it linearised at rest).
-Writes ``small_rigs.md`` and ``small_rigs.json`` into
+Per platform a second table sums the above-threshold false cues per rotation channel, the
+perceived roll- and pitch-rate RMS errors, clamps and violations of every row. Writes
+``small_rigs.md`` and ``small_rigs.json`` into
 ``--output-dir`` (default ``benchmarks/results``; ``-`` prints the table only).
 """
 
@@ -30,6 +32,8 @@ from mpc_cueing.bench.runner import Case, Variant, run_cases
 
 SCENARIOS = ("brake", "lane-change", "slalom", "step-steer", "city", "lap", "bumpy-road")
 PLATFORMS = ("rail-yaw-2dof", "rpz-3dof")
+#: every platform with a tuned MPC table (``--platforms all``)
+ALL_PLATFORMS = ("rpz-3dof", "rail-yaw-2dof", "vehicle-4post", "hexapod-scale", "hexapod")
 
 
 def _variants(previews: list[str], extra: list[tuple[str, dict[str, Any]]]) -> list[Variant]:
@@ -75,7 +79,28 @@ def tables(records: list[dict[str, Any]]) -> str:
             f"**{_geomean(ratios[lb]):.3f}x** [{max(ratios[lb]):.3f}x]" if ratios[lb] else "—"
             for lb in labels) + " |")
         lines.append("")
+        lines += _summary(rs, labels)
     return "\n".join(lines)
+
+
+def _summary(rs: list[dict[str, Any]], labels: list[str]) -> list[str]:
+    """Per row of one platform, summed over its scenarios: above-threshold false cues (all /
+    omega_x / omega_y / omega_z), the perceived roll- and pitch-rate RMS errors (deg/s, mean
+    over the scenarios), clamps and violations."""
+    out = ["| row | false cues (all / ω_x / ω_y / ω_z) | ω_x / ω_y RMS (deg/s) | clamps | "
+           "violations |", "|:--|--:|--:|--:|--:|"]
+    for lb in ["classical", *labels]:
+        ok = [r for r in rs if r["label"] == lb and r["status"] == "ok"]
+        if not ok:
+            continue
+        fc = [sum(int(r["false_cues_channels"][c]) for r in ok)
+              for c in ("omega_x", "omega_y", "omega_z")]
+        wx, wy = (sum(r["omega_rms_deg_s"][c] for r in ok) / len(ok)
+                  for c in ("omega_x", "omega_y"))
+        out.append(f"| {lb} | {sum(int(r['false_cues']) for r in ok)} / {fc[0]} / {fc[1]} / "
+                   f"{fc[2]} | {wx:.2f} / {wy:.2f} | {sum(int(r['clamps']) for r in ok)} | "
+                   f"{sum(int(r['violations']) for r in ok)} |")
+    return [*out, ""]
 
 
 def step_times(scenario: str = "lane-change", rounds: int = 3,
@@ -141,8 +166,9 @@ def main(argv: list[str] | None = None) -> int:
             ap.error(f"--variant {tag}: expected a JSON object of MPC parameters")
         extra.append((tag, params))
     variants = _variants([p for p in a.previews.split(",") if p], extra)
+    platforms = ALL_PLATFORMS if a.platforms == "all" else a.platforms.split(",")
     cases = [Case(plat, var, s, max_duration=a.max_duration, keep_trace=False)
-             for plat in a.platforms.split(",") for s in a.scenarios.split(",")
+             for plat in platforms for s in a.scenarios.split(",")
              for var in variants]
     t0 = time.perf_counter()
     results = run_cases(cases, jobs=a.workers, progress=False, desc="small rigs")
@@ -156,6 +182,11 @@ def main(argv: list[str] | None = None) -> int:
                         "reason": res.reason, "score": m.get("score"),
                         "violations": m.get("violations"), "clamps": m.get("clamps"),
                         "false_cues": m.get("false_cues_total"),
+                        "false_cues_channels": {c: v["false_cues"] for c, v in
+                                                m.get("channels", {}).items()},
+                        "omega_rms_deg_s": {c: math.degrees(v["rms_error"]) for c, v in
+                                            m.get("channels", {}).items()
+                                            if c.startswith("omega")},
                         "solve_ms": m.get("solve_ms"), "wall_s": res.wall_s})
     md = ("# Small rigs: MPC against the tuned classical\n\n"
           "Score (RMS perceived error in thresholds) and its ratio to the tuned classical on "
