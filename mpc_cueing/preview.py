@@ -142,10 +142,10 @@ class Previewer:
         Time constant of ``decay``, s.
     trust_time : float, optional
         s: a model's prediction (``vehicle``) is trusted near and fades into the blend guess
-        of the MPC's held previews (the low-passed reference held, the rest decaying, with
-        the MPC's default ``hold`` times) as ``exp(-t / trust_time)`` over the horizon: the
-        model knows the car's response to what the driver does now, not what the driver
-        does next. Default :data:`VEHICLE_TRUST_TIME`; 0 or None: the model alone.
+        of the MPC's held previews (the low-passed reference held, the band-limited rest
+        decaying, with the MPC's default ``hold`` times) as ``exp(-t / trust_time)`` over the
+        horizon: the model knows the car's response to what the driver does now, not what
+        the driver does next. Default :data:`VEHICLE_TRUST_TIME`; 0 or None: the model alone.
 
     Attributes
     ----------
@@ -242,7 +242,11 @@ class Previewer:
             self._trust = np.exp(-t / tt)
             self._lp_gain = 1.0 - np.exp(-self.dt / np.asarray(hd["lowpass_time"], float))
             self._decay = np.exp(-t / np.asarray(hd["decay_time"], float)[None, :])
+            tb = np.broadcast_to(np.asarray(hd["band_time"], float), (6,))
+            self._band_gain = np.where(tb > 0, 1.0 - np.exp(-self.dt / np.where(tb > 0, tb, 1.0)),
+                                       1.0)
         self._lp: np.ndarray | None = None
+        self._band: np.ndarray | None = None
 
     def reset(self) -> None:
         """Start a new run: the predictors forget the samples so far (a fresh
@@ -251,7 +255,7 @@ class Previewer:
             self.predictor.reset()
             if self._vehicle is not None and self._vehicle is not self.predictor:
                 self._vehicle.reset()
-        self._lp = None
+        self._lp = self._band = None
 
     def window(self, k: int, sample: Any) -> np.ndarray:
         """Preview rows ``k .. k + n - 1`` at step ``k``, shape (n, 6).
@@ -270,7 +274,13 @@ class Previewer:
             dev = sample.reference - REST
             self._lp = dev.copy() if self._lp is None else self._lp + self._lp_gain * (
                 dev - self._lp)
-            guess = REST + self._lp[None, :] + self._decay * (dev - self._lp)[None, :]
+            # (as MPCCueing's blend: the band-limited rest decays, what it removes is in row
+            # 0 only)
+            rest = dev - self._lp
+            self._band = np.zeros(6) if self._band is None else np.where(
+                self._band_gain == 1.0, rest, self._band + self._band_gain * (rest - self._band))
+            guess = REST + self._lp[None, :] + self._decay * self._band[None, :]
+            guess[0] += rest - self._band
             if getattr(self.predictor, "from_memory", False):
                 return rows
             return guess + self._trust * (rows - guess)

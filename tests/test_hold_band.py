@@ -45,57 +45,71 @@ def _drive(alg, plat, dev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 @settings(max_examples=6, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(tau=st.floats(0.02, 0.5), amp=st.floats(-2.0, 2.0).filter(lambda a: abs(a) > 1e-3),
+@given(tau=st.floats(0.05, 0.5), amp=st.floats(-2.0, 2.0).filter(lambda a: abs(a) > 1e-3),
        ch=st.sampled_from([0, 1, 3]))
 def test_the_band_state_is_the_filters_step_response(rig, tau, amp, ch):
-    """A step of the deviation on one channel: the band state is ``A (1 - exp(-t / T_b))`` at
-    the samples (the continuous first-order step response), the channels without a band
-    limit are the sample itself, exactly."""
+    """A step of the deviation on one channel: the rest over the low-pass (``T_l``) decays as
+    ``a^k``, and its band limit (``T_b``) is the discrete cascade's closed form
+    ``g_b A a (a^k - b^k) / (a - b)``, within ``A dt / T_b`` of the continuous one
+    ``A T_l / (T_l - T_b) (exp(-t / T_l) - exp(-t / T_b))``; a channel without a band limit
+    is the rest itself, exactly."""
     plat, per = rig
     bt = [0.0] * 6
     bt[ch] = tau
-    alg = MPCCueing(plat, DT, per, {**SMALL, "hold": {"band_time": bt}})
-    n = 40
+    tl = 2.0
+    alg = MPCCueing(plat, DT, per, {**SMALL, "hold": {"band_time": bt, "lowpass_time": tl}})
+    n = 60
     dev = np.zeros((n, 6))
     dev[1:, ch] = amp
     dev[1:, 2] = 0.3 * amp  # f_z: no band limit
-    band, _ = _drive(alg, plat, dev)
-    t = np.arange(n) * DT
-    np.testing.assert_allclose(band[:, ch], amp * (1.0 - np.exp(-t / tau)), rtol=1e-12,
-                               atol=1e-14)
-    assert np.array_equal(band[:, 2], ((REST + dev) - REST)[:, 2])
+    band, lp = _drive(alg, plat, dev)
+    k = np.arange(n)
+    a, b = np.exp(-DT / tl), np.exp(-DT / tau)
+    want = (1 - b) * amp * a * (a ** k - b ** k) / (a - b)
+    np.testing.assert_allclose(band[:, ch], want, rtol=1e-9, atol=1e-14)
+    t = k * DT
+    cont = amp * tl / (tl - tau) * (np.exp(-t / tl) - np.exp(-t / tau))
+    assert np.max(np.abs(band[:, ch] - cont)) <= abs(amp) * DT / tau
+    assert np.array_equal(band[:, 2], ((REST + dev) - REST)[:, 2] - lp[:, 2])
 
 
 @pytest.mark.parametrize("freq_over_corner", [0.2, 5.0])
 def test_a_sine_below_and_above_the_corner(rig, freq_over_corner):
     """A sine on f_y: in the steady state the band state's amplitude and phase are the
-    recursion's frequency response (``scipy.signal.freqz``), near the continuous filter's
-    ``1 / sqrt(1 + (w T)^2)``: a sine below the corner is predicted to persist (decaying),
-    one above it almost only in horizon sample 0."""
+    frequency response (``scipy.signal.freqz``) of the low-pass's rest band-limited, near
+    the continuous ``|j w T_l / (1 + j w T_l)| / sqrt(1 + (w T_b)^2)``: a sine below the
+    corner is predicted to persist (decaying), one above it almost only in horizon
+    sample 0."""
     plat, per = rig
-    tau = 0.1
-    alg = MPCCueing(plat, DT, per, {**SMALL, "hold": {"band_time": [0.0, tau, 0, 0, 0, 0]}})
+    tau, tl = 0.1, 10.0
+    alg = MPCCueing(plat, DT, per, {**SMALL, "hold": {"band_time": [0.0, tau, 0, 0, 0, 0],
+                                                       "lowpass_time": tl}})
     w = freq_over_corner / tau  # rad/s
     n = 400
     t = np.arange(n) * DT
     dev = np.zeros((n, 6))
     dev[:, 1] = np.sin(w * t)
     band, lp = _drive(alg, plat, dev)
-    g = 1.0 - np.exp(-DT / tau)
-    _, h = signal.freqz([g], [1.0, -(1.0 - g)], worN=[w * DT])
-    tail = slice(n // 2, n)  # the start's transient has decayed (many tau)
-    want = np.abs(h[0]) * np.sin(w * t[tail] + np.angle(h[0]))
-    np.testing.assert_allclose(band[tail, 1], want, atol=1e-6)
-    assert abs(np.abs(h[0]) - 1 / np.sqrt(1 + (w * tau) ** 2)) < 0.05
+    a, b = np.exp(-DT / tl), np.exp(-DT / tau)
+    # lp_k = a lp_(k-1) + (1 - a) dev_k; rest = a (1 - z^-1) / (1 - a z^-1) dev; band =
+    # (1 - b) / (1 - b z^-1) rest
+    num, den = (1 - b) * a * np.array([1.0, -1.0]), np.convolve([1, -b], [1, -a])
+    np.testing.assert_allclose(band[:, 1], signal.lfilter(num, den, dev[:, 1]), rtol=1e-9,
+                               atol=1e-12)
+    _, h = signal.freqz(num, den, worN=[w * DT])
+    # the steady state's amplitude (plus what is left of the low-pass's slow start, under
+    # 1 / (w T_l))
+    tail = band[n // 2:, 1]
+    assert abs(np.abs(tail).max() - np.abs(h[0])) <= 1.2 / (w * tl) + 1e-3
+    cont = abs(1j * w * tl / (1 + 1j * w * tl)) / np.sqrt(1 + (w * tau) ** 2)
+    assert abs(np.abs(h[0]) - cont) < 0.05
     # the prediction of the last step: horizon sample 0 is the sample, the rest the decaying
-    # band-limited deviation over the held low-pass
+    # band-limited rest over the held low-pass
     r = alg._blend(dev[-1]).reshape(alg.H, 6)
     decay = alg.hold_prediction()[1]
     np.testing.assert_allclose(r[0, 1], dev[-1, 1], atol=1e-12)
-    np.testing.assert_allclose(r[1:, 1], lp[-1, 1] + decay[1:, 1] * (band[-1, 1] - lp[-1, 1]),
-                               atol=1e-12)
-    far = np.abs(r[1:, 1] - lp[-1, 1]).max()
-    assert far <= np.abs(h[0]) * 1.0 + 1e-9  # never more than the filtered amplitude
+    np.testing.assert_allclose(r[1:, 1], lp[-1, 1] + decay[1:, 1] * band[-1, 1], atol=1e-12)
+    assert np.abs(r[1:, 1] - lp[-1, 1]).max() <= np.abs(h[0]) + 1.2 / (w * tl) + 1e-3
 
 
 def test_the_cost_takes_the_prediction_from_the_horizon_sums(rig):
@@ -123,7 +137,7 @@ def test_the_cost_takes_the_prediction_from_the_horizon_sums(rig):
 
 def test_no_band_limit_is_the_old_prediction(rig):
     """``band_time = 0`` everywhere: no band state enters, the prediction is
-    ``lp + decay (dev - lp)``; the accessor reports unit gains."""
+    ``lp + decay (dev - lp)`` (the old blend); the accessor reports unit gains."""
     plat, per = rig
     alg = MPCCueing(plat, DT, per, {**SMALL, "hold": {"band_time": 0.0}})
     assert alg._band_gain is None

@@ -107,17 +107,17 @@ def mpc_functions(alg: Any, mode: str = "preview") -> list[Any]:
     blend = []
     prediction = alg.hold_prediction() if mode == "hold" else None
     if prediction is not None:
-        # the held preview's blend r = lp + decay (band - lp) + first (dev - band) enters q
-        # linearly: Q_r r = (sum_k Q_r,k) lp + (sum_k Q_r,k diag(decay_k)) (band - lp)
-        # + Q_r,0 (dev - band), three (nu, 6) matrices instead of the (nu, 6 H) product with
-        # the horizon's reference (band = dev without a band limit: the last term is 0)
+        # the held preview's blend r = lp + decay band + first (dev - lp - band) enters q
+        # linearly: Q_r r = (sum_k Q_r,k) lp + (sum_k Q_r,k diag(decay_k)) band
+        # + Q_r,0 (dev - lp - band), three (nu, 6) matrices instead of the (nu, 6 H) product
+        # with the horizon's reference (band = dev - lp without a band limit: the last is 0)
         decay = np.asarray(prediction[1], dtype=float)
         Qr = np.asarray(Tq @ qc.Q_r, dtype=float).reshape(nu, H, 6)
         M_lp, M_dev, M_0 = Qr.sum(axis=1), np.einsum("nki,ki->ni", Qr, decay), Qr[:, 0, :]
         lp, band, dev = ca.MX.sym("lp", 6), ca.MX.sym("band", 6), ca.MX.sym("dev", 6)
         qb = (ca.mtimes(ca.DM(Tq @ qc.Q_s), s0) + ca.mtimes(ca.DM(Tq @ qc.Q_z), dz)
-              + ca.mtimes(ca.DM(M_lp), lp) + ca.mtimes(ca.DM(M_dev), band - lp)
-              + ca.mtimes(ca.DM(M_0), dev - band) + ca.mtimes(ca.DM(Tq @ qc.Q_a), ap))
+              + ca.mtimes(ca.DM(M_lp), lp) + ca.mtimes(ca.DM(M_dev), band)
+              + ca.mtimes(ca.DM(M_0), dev - lp - band) + ca.mtimes(ca.DM(Tq @ qc.Q_a), ap))
         if n > nu:
             qb = ca.vertcat(qb, ca.DM.zeros(n - nu, 1))
         blend = [ca.Function("mc_mpc_qp_vectors_blend", [s0, dz, lp, band, dev, ap],

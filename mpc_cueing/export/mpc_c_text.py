@@ -82,7 +82,7 @@ static const int MC_MPC_DOFS[MC_MPC_ND] = {{{dofs}}};  /* indices into x, y, z, 
 {band_defs}typedef struct {{
     double z_sim[MC_MPC_NZ], z_veh[MC_MPC_NZ];
     double lp[6];  /* the low-passed reference deviation of the blend prediction */
-    double band[6];  /* and its band-limited deviation (the decaying part's) */
+    double band[6];  /* and the band-limited rest (dev - lp), the decaying part */
     long k;
     long iterations;  /* the last solve's OSQP iterations (both stages) */
     int stages, certified;  /* 1 and 0: one OSQP stage, no exact finish */
@@ -184,7 +184,7 @@ void mc_mpc_reset(mc_mpc_t *s, const double ref0[6])
     s->iterations = 0; s->stages = 0; s->certified = 0;
     double dev[6], zero[6] = {0, 0, 0, 0, 0, 0}, u[6];
     for (int i = 0; i < 6; ++i) dev[i] = ref0[i] - MC_REST[i];
-    for (int i = 0; i < 6; ++i) s->lp[i] = s->band[i] = dev[i];
+    for (int i = 0; i < 6; ++i) { s->lp[i] = dev[i]; s->band[i] = 0.0; }
     const double *a1[1] = {dev};
     double *r1[1] = {s->z_veh};
     call(mc_mpc_steady, a1, r1);
@@ -236,11 +236,12 @@ int mc_mpc_step(mc_mpc_t *s, const double ref[6], const double *preview,
                 if (preview[6 * k + i] != preview[i]) { held = 0; break; }
 #if MC_MPC_HOLD_BLEND
     for (int i = 0; i < 6; ++i) {
-        if (s->k == 0) s->lp[i] = s->band[i] = dev[i];
+        if (s->k == 0) { s->lp[i] = dev[i]; s->band[i] = 0.0; }
         s->lp[i] = s->lp[i] + MC_MPC_LP_GAIN[i] * (dev[i] - s->lp[i]);
-        /* (a channel without a band limit is the sample itself, exactly) */
-        s->band[i] = MC_MPC_BAND_GAIN[i] == 1.0 ? dev[i]
-                     : s->band[i] + MC_MPC_BAND_GAIN[i] * (dev[i] - s->band[i]);
+        /* the band limit of the rest (a channel without one: the rest, exactly) */
+        double rest = dev[i] - s->lp[i];
+        s->band[i] = MC_MPC_BAND_GAIN[i] == 1.0 ? rest
+                     : s->band[i] + MC_MPC_BAND_GAIN[i] * (rest - s->band[i]);
     }
 #endif
     (void)held;

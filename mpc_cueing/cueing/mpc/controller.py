@@ -277,12 +277,13 @@ class MPCCueing(CueingAlgorithm):
             # the low-pass runs on every sample, whichever preview the step gets
             if self._k == 0:
                 self._lp = ref_dev.copy()
-                self._band = ref_dev.copy()
+                self._band = np.zeros(6)
             self._lp = self._lp + self._lp_gain * (ref_dev - self._lp)
             if self._band_gain is not None:
-                # (a channel without a band limit is the sample itself, exactly)
-                self._band = np.where(self._band_gain == 1.0, ref_dev, self._band
-                                      + self._band_gain * (ref_dev - self._band))
+                # the band limit of the rest (a channel without one: the rest, exactly)
+                rest = ref_dev - self._lp
+                self._band = np.where(self._band_gain == 1.0, rest, self._band
+                                      + self._band_gain * (rest - self._band))
         hold = False
         # the reference prediction r (H * 6) enters the cost only through Q_r r: a held or
         # decaying r (one deviation per channel, held or times a fixed decay) takes it from
@@ -336,8 +337,8 @@ class MPCCueing(CueingAlgorithm):
             if self._band_gain is None:
                 qr = S @ self._lp + D @ (ref_dev - self._lp)
             else:
-                qr = (S @ self._lp + D @ (self._band - self._lp)
-                      + qc.reference_sums(self._first)[1] @ (ref_dev - self._band))
+                qr = (S @ self._lp + D @ self._band
+                      + qc.reference_sums(self._first)[1] @ (ref_dev - self._lp - self._band))
         if r is None and (qp.fc is not None or self._state_lin is not None):
             # (only the false-cue rows and the state linearisation read r whole)
             r = (self._blend(ref_dev) if kind == "blend" else
@@ -465,8 +466,8 @@ class MPCCueing(CueingAlgorithm):
         decaying, what the band limit removes in horizon sample 0 only."""
         if self._band_gain is None:
             return (self._lp[None, :] + self._decay * (ref_dev - self._lp)[None, :]).ravel()
-        return (self._lp[None, :] + self._decay * (self._band - self._lp)[None, :]
-                + self._first * (ref_dev - self._band)[None, :]).ravel()
+        return (self._lp[None, :] + self._decay * self._band[None, :]
+                + self._first * (ref_dev - self._lp - self._band)[None, :]).ravel()
 
     def _actuator_linearisation(self, s0: np.ndarray, l: np.ndarray, u: np.ndarray) -> bool:
         """Set the actuator rows' bounds (every step) and, every ``relinearise_every`` steps,
@@ -690,10 +691,10 @@ class MPCCueing(CueingAlgorithm):
         -------
         (lp_gain, decay, band_gain) or None
             ``lp_gain`` (6,): the one-step gains of the low-pass of the reference deviation;
-            ``decay`` (H, 6): the weight of the band-limited deviation over the low-passed
-            one at each horizon sample; ``band_gain`` (6,): the one-step gains of the band
-            limit (1: none, ``band = dev``). The prediction is ``lp + decay * (band - lp)``
-            plus ``dev - band`` on horizon sample 0.
+            ``decay`` (H, 6): the weight of the band-limited rest at each horizon sample;
+            ``band_gain`` (6,): the one-step gains of the band limit of the rest ``dev - lp``
+            (1: none, ``band = dev - lp``). The prediction is ``lp + decay * band`` plus
+            ``dev - lp - band`` on horizon sample 0.
         """
         if not self._hold_blend:
             return None

@@ -102,8 +102,9 @@ class MPCProblem:
     lp_gain : ndarray, shape (6,)
         One-step gains of the low-pass of the reference deviation (of the blend prediction).
     band_gain : ndarray, shape (6,), or None
-        One-step gains of the band-limiting low-pass of the blend prediction's decaying part
-        (1 on a channel without one; None: no channel has one, the part is the raw sample).
+        One-step gains of the band-limiting low-pass of the blend prediction's decaying part,
+        the rest ``dev - lp`` (1 on a channel without one; None: no channel has one, the part
+        is the rest itself).
     first : ndarray, shape (H, 6)
         1 on horizon sample 0, else 0: the weights of what the band limit removes (it is in
         the current sample only).

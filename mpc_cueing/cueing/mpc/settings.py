@@ -531,15 +531,15 @@ class PredictorSettings(_Group):
     decay_time, lowpass_time : float or sequence of 6 floats
         s, positive, a number or one per perceived channel.
     band_time : float or sequence of 6 floats
-        s, >= 0 (0 = none, the default here): the time constant of the first-order low-pass
-        that band-limits the decaying part of the blend prediction (see
-        :class:`HoldSettings`).
+        s, >= 0 (0 = none): the time constant of the first-order low-pass that band-limits
+        the decaying part of the blend prediction (see :class:`HoldSettings`); the default
+        is that of ``hold.band_time``.
     """
 
     kind: str = "preview"
     decay_time: Any = 1.0
     lowpass_time: Any = 1.0
-    band_time: Any = 0.0
+    band_time: Any = (0.3, 0.05, 0.015, 0.03, 0.07, 0.03)
 
     def _validate(self) -> None:
         if self.kind not in ("preview", "decay", "blend"):
@@ -578,12 +578,14 @@ class HoldSettings(_Group):
         s, positive, of the blend prediction. The defaults hold a sustained longitudinal
         force (braking, accelerating) and let the rest decay.
     band_time : float or sequence of 6 floats
-        s, >= 0 (0 = none): the blend prediction's decaying part is the *band-limited*
-        deviation, a first-order low-pass of this time constant of the current deviation,
-        minus the held low-pass. What is faster than ``band_time`` (road noise, a bump) is in
-        the current sample (horizon sample 0) only and never predicted to persist: a
-        transient that could last is slow; extrapolating a noise sample over ``decay_time``
-        makes the tilt chase it.
+        s, >= 0 (0 = none): the blend prediction's decaying part is the *band-limited* rest,
+        a first-order low-pass of this time constant of the current deviation minus the held
+        low-pass. What is faster than ``band_time`` (road noise, a bump) is in the current
+        sample (horizon sample 0) only and never predicted to persist: a transient that could
+        last is slow; extrapolating a noise sample over ``decay_time`` makes the tilt chase
+        it. The defaults are a tenth of the default ``decay_time``: a
+        transient predicted to last ``T_d`` is band-limited to ten times its decay rate (the
+        sustained f_x of braking passes, road noise does not).
     """
 
     detect: bool = True
@@ -592,7 +594,7 @@ class HoldSettings(_Group):
     predictor: str = "blend"
     lowpass_time: Any = (0.5, 10.0, 10.0, 10.0, 10.0, 10.0)
     decay_time: Any = (3.0, 0.5, 0.15, 0.3, 0.7, 0.3)
-    band_time: Any = 0.0
+    band_time: Any = (0.3, 0.05, 0.015, 0.03, 0.07, 0.03)
 
     def _validate(self) -> None:
         if not isinstance(self.detect, bool):
