@@ -295,7 +295,9 @@ def test_the_blend_predictor_takes_one_time_per_channel():
     perc = get_perception("reid-nahon")
     params = {"horizon": 0.5, "n_blocks": 5,
               "predictor": {"kind": "blend", "lowpass_time": [1e-3, 1e3, 1.0, 1.0, 1.0, 1.0],
-                            "decay_time": [1e3, 0.1, 1.0, 1.0, 1.0, 1.0]}}
+                            "decay_time": [1e3, 0.1, 1.0, 1.0, 1.0, 1.0],
+                            # (the rest unlimited: the sample's own decay is the point)
+                            "band_time": 0.0}}
     alg = MPCCueing(plat, DT, perc, params)
     seen = {}
     orig = alg.qp.linear_cost
