@@ -383,7 +383,8 @@ def test_the_hold_predictor_replaces_only_held_previews():
     perc = get_perception("reid-nahon")
     traj = _busy_reference(150)
     times = {"lowpass_time": [0.5, 10, 10, 10, 10, 10], "decay_time": [3, 0.4, 0.15, 0.3, 0.7,
-                                                                      0.3]}
+                                                                      0.3],
+             "band_time": [0.3, 0.05, 0.0, 0.03, 0.07, 0.0]}
     base = {"horizon": 1.0, "n_blocks": 5}
     # without a hold QP (hold weights = base weights), so both solve the base QP
     in_hold = {**base, "hold": {"predictor": "blend", "perceived_decay_time": 0.0, **times}}
@@ -391,7 +392,9 @@ def test_the_hold_predictor_replaces_only_held_previews():
     a = simulate(MPCCueing(plat, DT, perc, in_hold), plat, traj, perc, preview="hold")
     b = simulate(MPCCueing(plat, DT, perc, everywhere), plat, traj, perc, preview="hold")
     assert a.diagnostics["hold_predictions"] == traj.n
-    assert np.array_equal(a.pose, b.pose)
+    # (to rounding: the band-limited blend sums three small products, whose BLAS summation
+    # order can depend on where each controller's arrays sit in memory)
+    np.testing.assert_allclose(a.pose, b.pose, rtol=0, atol=1e-12)
     plain = {**base, "hold": {"predictor": "held", "perceived_decay_time": 0.0}}
     c = simulate(MPCCueing(plat, DT, perc, plain), plat, traj, perc, preview="hold")
     assert not np.allclose(a.pose, c.pose)
