@@ -1,6 +1,7 @@
 """The MPC's fast admissibility test against the exact one it short-cuts: the conservative
 test of the braking segment (:meth:`MotionSafety._surely_stoppable`) never passes a move the
-exact test (the braking poses' leg kinematics, :meth:`MotionSafety.stoppable`) rejects, and
+exact test (the braking poses' leg kinematics, :meth:`MotionSafety.stoppable`) rejects, nor
+does the sampled test of that segment (:meth:`MotionSafety._sampled_stoppable`), and
 :meth:`MotionSafety.admissible` decides as ``check and stoppable`` do."""
 
 from __future__ import annotations
@@ -45,6 +46,33 @@ def test_fast_stopping_test_is_conservative(hexapod_safety, pose, vel, acc, scal
     length = platform.inverse_kinematics(cmd.pose)
     if safety._surely_stoppable(cmd, length):
         assert safety.stoppable(cmd)
+
+
+@settings(max_examples=300, deadline=None)
+@given(pose=vec6, vel=vec6, acc=vec6, scale=st.sampled_from([0.3, 0.6, 0.8, 1.0]))
+def test_sampled_stopping_test_is_conservative(hexapod_safety, pose, vel, acc, scale):
+    platform, safety = hexapod_safety
+    state, cmd = _move(platform, scale * pose, scale * vel, acc)
+    length = platform.inverse_kinematics(cmd.pose)
+    if safety._sampled_stoppable(cmd, length):
+        assert safety.stoppable(cmd)
+
+
+def test_sampled_test_decides_most_moves_the_segment_bound_cannot(hexapod_safety):
+    """Near the strokes the segment's bound is too loose to pass a move the exact test
+    passes; the sampled test is meant for those: most of them pass it."""
+    platform, safety = hexapod_safety
+    rng = np.random.default_rng(2)
+    undecided = passed = 0
+    while undecided < 100:
+        state, cmd = _move(platform, 0.5 * rng.uniform(-1, 1, 6), 0.3 * rng.uniform(-1, 1, 6),
+                           rng.uniform(-1, 1, 6))
+        length = platform.inverse_kinematics(cmd.pose)
+        if safety._surely_stoppable(cmd, length) or not safety.stoppable(cmd):
+            continue
+        undecided += 1
+        passed += safety._sampled_stoppable(cmd, length)
+    assert passed >= 60, passed
 
 
 @settings(max_examples=300, deadline=None)

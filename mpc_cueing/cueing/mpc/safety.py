@@ -14,6 +14,9 @@ The braking these checks assume is the layer's
 (:func:`~mpc_cueing.platforms.braking.braking_limits`,
 :func:`~mpc_cueing.platforms.braking.braking_samples`): a braking faster than the layer's lets
 moves through that the layer then has to change.
+
+One file over 500 lines: :class:`MotionSafety`'s exact tests and the three conservative tiers
+that short-cut them (checked against them in ``tests/test_mpc_safety_fast.py``) are one unit.
 """
 
 from __future__ import annotations
@@ -86,6 +89,13 @@ class MotionSafety:
             x.tolist() for x in (self._len_lo_tol, self._len_hi_tol, self._chord_max,
                                  act.min_length, act.max_length, amx)))
         self._last_pose: np.ndarray | None = None  # (admissible's last command and its legs)
+        # the sampled stopping test's points (fractions of the segment, after its start), its
+        # lengths' buffer and the strokes doubled (it compares sums of two lengths)
+        k = self.SEGMENT_POINTS
+        self._segment_steps = (np.arange(1, k + 1, dtype=float) / k)[:, None]
+        if act is not None:
+            self._segment_lengths = np.empty((k + 1, act.min_length.size))
+            self._twice_len_lo, self._twice_len_hi = 2.0 * act.min_length, 2.0 * act.max_length
         self._last_lengths: np.ndarray | None = None
         #: the last projection check made: (command, state, safe move)
         self._projected: tuple[PlatformCommand, PlatformState, PlatformCommand] | None = None
@@ -157,16 +167,15 @@ class MotionSafety:
     #: kinematics: far above it, far below any stroke.
     FAST_MARGIN = 1e-9
 
-    def _surely_stoppable(self, cmd: PlatformCommand, length: np.ndarray) -> bool:
-        """A conservative :meth:`stoppable` without the braking poses' kinematics: True only
-        when the exact test passes too. The braking poses lie on the segment from the
-        command's pose ``p`` to ``p + v (T / 2 + dt / 8)`` (:meth:`braking_poses`: the
-        layer's last step, shorter than ``dt``, ends at most ``v dt^2 / (8 T)`` beyond the
-        continuous stop ``p + v T / 2``), so the DOF limits hold at all of them when they hold
-        at both ends, and every leg stays within the platform's bound of its length change
-        along the segment of its length ``length`` at ``p``."""
+    def _braking_reach(self, cmd: PlatformCommand) -> float | None:
+        """``h`` (s) such that the braking poses lie on the segment from ``cmd.pose`` to
+        ``cmd.pose + h v`` and both ends are within the DOF limits, else None (the segment
+        tests cannot decide). The braking poses lie on that segment for ``h = T / 2 + dt / 8``
+        (:meth:`braking_poses`: the layer's last step, shorter than ``dt``, ends at most
+        ``v dt^2 / (8 T)`` beyond the continuous stop ``p + v T / 2``), and the DOF limits
+        hold at all of them when they hold at both ends."""
         if self._bound is None or cmd.velocity is None:
-            return False
+            return None
         # in plain floats: six numbers each, where numpy's per-call cost is most of the work
         v = cmd.velocity.tolist()
         p = cmd.pose.tolist()
@@ -178,7 +187,19 @@ class MotionSafety:
         for pj, vj, lo, hi in zip(p, v, self._lim_lo_f, self._lim_hi_f, strict=True):
             e = pj + h * vj
             if not (lo <= pj <= hi and lo <= e <= hi):
-                return False
+                return None
+        return h
+
+    def _surely_stoppable(self, cmd: PlatformCommand, length: np.ndarray,
+                          h: float | None = None) -> bool:
+        """A conservative :meth:`stoppable` without the braking poses' kinematics: True only
+        when the exact test passes too. The braking poses lie on a segment within the DOF
+        limits (:meth:`_braking_reach`), and every leg stays within the platform's bound of
+        its length change along the segment of its length ``length`` at ``p``."""
+        if h is None:
+            h = self._braking_reach(cmd)
+        if h is None:
+            return False
         if self._act is None:
             return True
         d = (self._bound(cmd.velocity * h) + self.FAST_MARGIN).tolist()
@@ -187,6 +208,31 @@ class MotionSafety:
             if not (lj - dj >= lo and lj + dj <= hi):
                 return False
         return True
+
+    #: Points of the braking segment (after its start) whose leg lengths the sampled
+    #: stopping test computes: the bound between two of them is this many times tighter.
+    SEGMENT_POINTS = 4
+
+    def _sampled_stoppable(self, cmd: PlatformCommand, length: np.ndarray,
+                           h: float | None = None) -> bool:
+        """A conservative :meth:`stoppable` for where :meth:`_surely_stoppable` cannot decide
+        (near a stroke end): the legs' lengths at :attr:`SEGMENT_POINTS` evenly spaced points
+        of the braking segment instead of at every braking pose. Between two neighbouring
+        points ``a``, ``b`` a leg moves by at most the bound ``d`` of their sub-segment from
+        either, so it stays within ``(l_a + l_b -+ d) / 2``: True only when the exact test
+        passes too, at a few poses' kinematics instead of the braking samples and theirs."""
+        if h is None:
+            h = self._braking_reach(cmd)
+        if h is None or self._act is None:
+            return h is not None
+        v = cmd.velocity
+        buf = self._segment_lengths
+        buf[0] = length
+        buf[1:] = self.platform.inverse_kinematics(cmd.pose + self._segment_steps * (h * v))
+        twice_mid = buf[:-1] + buf[1:]
+        d = self._bound(v * (h / self.SEGMENT_POINTS)) + self.FAST_MARGIN
+        return bool((twice_mid.min(axis=0) - d >= self._twice_len_lo).all()
+                    and (twice_mid.max(axis=0) + d <= self._twice_len_hi).all())
 
     def admissible(self, cmd: PlatformCommand, state: PlatformState) -> bool:
         """Whether ``cmd`` may be applied from ``state``: the safety projection leaves it
@@ -226,7 +272,9 @@ class MotionSafety:
         self._last_pose, self._last_lengths = cmd.pose.copy(), l1
         if not self.check(cmd, state, (l0, l1)):
             return False
-        return self._surely_stoppable(cmd, l1) or self.stoppable(cmd)
+        h = self._braking_reach(cmd)
+        return (self._surely_stoppable(cmd, l1, h) or self._sampled_stoppable(cmd, l1, h)
+                or self.stoppable(cmd))
 
     def made_safe(self, cmd: PlatformCommand, state: PlatformState) -> PlatformCommand:
         """``cmd`` itself when it is admissible (:meth:`admissible`), else the move the
