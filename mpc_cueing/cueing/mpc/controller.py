@@ -39,7 +39,6 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
-from scipy.sparse import csr_matrix
 
 from ..._threads import pin_blas_threads
 from ...perception.base import REST, PerceptionModel
@@ -48,16 +47,12 @@ from ...qp import QPResult, QPSolver, osqp_inside
 from ...signals import Sample
 from ..base import ConfigError, CueingAlgorithm, find_tuned, merge_parameters
 from .model import sensed_deviation
+from .pattern_product import PatternProduct
 from .problem import MPCProblem
 from .qp import make_solver
 from .relinearise import StateLinearisation
 from .safety import MotionSafety
 from .settings import MPCSettings
-
-try:  # the kernel of scipy's CSR product, which writes into a given vector
-    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
-except ImportError:  # pragma: no cover - a scipy that moved it: the public product
-    _csr_matvec = None
 
 __all__ = ["MPCCueing"]
 
@@ -196,14 +191,8 @@ class MPCCueing(CueingAlgorithm):
         self._plan_buf = np.empty((self.lifted.block_of_sample.size, self.model.nd))
         # the answer check's product in A's structural pattern (about a twentieth of the
         # dense product's terms); its values follow A's actuator rows when they change
-        self._A_sparse = None
-        if self.qp.A_mask is not None:
-            rows, cols = np.nonzero(self.qp.A_mask)
-            indptr = np.zeros(self.qp.m + 1, dtype=np.int32)
-            np.cumsum(np.bincount(rows, minlength=self.qp.m), out=indptr[1:])
-            self._A_pattern = (rows, cols)
-            self._A_sparse = csr_matrix((self._A[rows, cols], cols.astype(np.int32), indptr),
-                                        shape=self._A.shape)
+        self._A_sparse = (None if self.qp.A_mask is None else
+                          PatternProduct(self._A, self.qp.A_mask))
         self._A_dirty = False
         #: the admissibility checks and the safe washout
         self.safety = MotionSafety(self.platform, dt, self.model.dofs,
@@ -476,14 +465,9 @@ class MPCCueing(CueingAlgorithm):
             z = np.dot(self._A, x, out=self._z_buf)
         else:
             if self._A_dirty:
-                sp.data[:] = self._A[self._A_pattern]
+                sp.refresh(self._A)
                 self._A_dirty = False
-            z = self._z_buf
-            if _csr_matvec is None:
-                z[:] = sp @ x
-            else:  # (scipy's kernel behind sp @ x, into the buffer: y += A x)
-                z.fill(0.0)
-                _csr_matvec(sp.shape[0], sp.shape[1], sp.indptr, sp.indices, sp.data, x, z)
+            z = sp(x)
         lo, hi = self._ex_buf  # the largest excursion below l or above u
         np.subtract(l, z, out=lo)
         np.subtract(z, u, out=hi)
