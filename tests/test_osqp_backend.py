@@ -129,3 +129,37 @@ def test_infinite_bounds_are_no_bounds():
 def test_bad_stage_settings_are_named(bad):
     with pytest.raises(ValueError, match=next(iter(bad))):
         OSQPSolver(bad)
+
+
+def test_a_due_refresh_waits_one_solve_after_a_new_matrix():
+    """A refresh of OSQP's ``A`` that falls due in a solve whose update brought new rows is
+    done in the next solve instead (one solve at most, even when every update brings rows),
+    and the answers stay exact."""
+    P, q, A, lo, hi = _qp(11)
+    s = OSQPSolver({"A_refresh_iter": 0})  # (0: at once, in the update: the reference count)
+    lazy = OSQPSolver({"A_refresh_iter": 1})
+    s.setup(P, q, A, lo, hi)
+    lazy.setup(P, q, A, lo, hi)
+    rng = np.random.default_rng(5)
+    mask = A != 0
+    mask[:10], mask[:, 10:] = False, False
+    waited = waits = 0
+    for _ in range(12):
+        q = q + rng.standard_normal(q.size)
+        A = A.copy()
+        A[mask] *= 1.0 + 0.3 * rng.standard_normal(int(mask.sum()))
+        before = lazy.refactorisations
+        due = lazy.last_finish_iterations > 1
+        lazy.update(q=q, A=A)  # (rows every step: the worst case for the waiting)
+        r = lazy.solve()
+        pushed = lazy.refactorisations - before
+        if lazy.stages == 1:
+            # never in the solve of the update that brought rows, unless it waited already
+            assert pushed == 0 or waited
+        waited = int(due and pushed == 0)
+        waits += waited
+        assert r.status == "solved"
+        np.testing.assert_allclose(r.x, _exact(P, q, A, lo, hi), atol=1e-6)
+    s.update(A=A)
+    assert s.refactorisations == 1  # (at once: one per update)
+    assert waits > 0 and lazy.refactorisations > 0  # (both branches ran)

@@ -16,7 +16,10 @@ settings trim: a tolerance loose enough, checked every iteration, to stop after 
 iterations of a warm receding-horizon solve; a cap that bounds the worst step (DAQP finishes
 from wherever OSQP stopped); and the constraint matrix's changes handed to OSQP only when its
 guesses show that its copy has drifted (``A_refresh_iter``), since each one refactors OSQP's
-KKT matrix while DAQP takes it for the price of a copy. The per-step calls go to OSQP's
+KKT matrix while DAQP takes it for the price of a copy. A refresh that falls due in a solve
+whose update brought a new ``A`` or ``P`` waits for the next solve (one at most): the step
+that pays for the new rows (their whitening, DAQP's update) does not also pay for the
+refactorisation, the sum of the two being what made the worst steps. The per-step calls go to OSQP's
 compiled solver directly (the Python wrapper's update and solve copy more than a step needs).
 """
 
@@ -234,6 +237,10 @@ class OSQPSolver(QPSolver):
             self.finisher.setup(P, q, A, l, u)
         self.info: Any = None
         self._A_pending = False
+        # whether the update since the last solve brought a matrix (a due refresh then waits)
+        self._fresh = self._deferred = False
+        #: OSQP refactorisations since :meth:`setup` (each hand-over of ``A`` or ``P``)
+        self.refactorisations = 0
         #: DAQP's iterations in the last finish that succeeded
         self.last_finish_iterations = 0
         # (one stage: OSQP's answer is the answer, so its A is always the latest)
@@ -284,6 +291,7 @@ class OSQPSolver(QPSolver):
         if A is not None:
             self._pattern.values(A, out=self._Ax)
             self._A_pending = True
+        self._fresh = self._fresh or A is not None or P is not None
         if P is not None or (self._A_pending and not self._lazy):
             self._push(P)
         if self.finisher is not None:
@@ -294,6 +302,7 @@ class OSQPSolver(QPSolver):
         Ax, self._A_pending = (self._Ax if self._A_pending else None), False
         Px = None if P is None else self._P_pattern.values(P, out=self._Px)
         _check(self._ext.update_data_mat(Px, None, Ax, None), "update_data_mat")
+        self.refactorisations += 1
 
     def warm_start(self, x: np.ndarray, y: np.ndarray | None = None) -> None:
         self._ext.warm_start(np.asarray(x, float), None if y is None else np.asarray(y, float))
@@ -368,8 +377,11 @@ class OSQPSolver(QPSolver):
         return "max_iter" if status in ("solved", "solved_inaccurate") else status
 
     def solve(self) -> QPResult:
-        if self._A_pending and self.last_finish_iterations > self._lazy:
+        due = self._A_pending and self.last_finish_iterations > self._lazy
+        # (a refresh waits one solve at most: updates with a matrix every step cannot starve it)
+        if due and (not self._fresh or self._deferred):
             self._push()
+        self._deferred, self._fresh = due and self._A_pending, False
         r, status = self._one()
         iters, t = int(r.info.iter), float(r.info.solve_time)
         self.stages, self.finished = 1, False
