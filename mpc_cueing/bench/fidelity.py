@@ -83,7 +83,7 @@ class FidelitySuite:
     platforms: list[str] | None = None
     algorithms: list[str] | None = None
     scenarios: list[str] | None = None
-    previews: list[str] = field(default_factory=lambda: ["hold", "decay", "oracle"])
+    previews: list[str] = field(default_factory=lambda: ["hold", "decay", "vehicle", "oracle"])
     perception: str = "reid-nahon"
     dt: float = 0.01
     max_duration: float | None = None
@@ -96,7 +96,9 @@ class FidelitySuite:
 QUICK = FidelitySuite(name="quick", platforms=["hexapod", "rpz-3dof"],
                       algorithms=["neutral", "classical", "mpc", OFFLINE],
                       scenarios=["brake", "lane-change", "city"],
-                      previews=["hold", "oracle"],
+                      # hold: the current sample only; vehicle: the real-time default on
+                      # inputs with the driver's inputs (the scenarios have them)
+                      previews=["hold", "vehicle", "oracle"],
                       # brake: from the end of the run-up (quiet) through the stop; city: the
                       # first 45 s (from standstill)
                       windows={"brake": (60.0, 95.0), "city": (0.0, 45.0)})

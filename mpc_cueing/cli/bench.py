@@ -143,8 +143,8 @@ def add_cli(sub: Any) -> None:
     size = p.add_mutually_exclusive_group()
     size.add_argument("--quick", action="store_true",
                       help="representative subset (default): hexapod + rpz-3dof; brake, "
-                           "lane-change, city (shortened); neutral, classical, mpc hold/oracle, "
-                           "mpc-offline")
+                           "lane-change, city (shortened); neutral, classical, "
+                           "mpc hold/vehicle/oracle, mpc-offline")
     size.add_argument("--full", action="store_true",
                       help="every algorithm x scenario x platform; with no suite option also "
                            "the OMCT and the speed suite at full size")
@@ -166,8 +166,8 @@ def add_cli(sub: Any) -> None:
                    help="longest gap in --input bridged by interpolation, s (default 1)")
     p.add_argument("--preview", action="append", metavar="MODE[,MODE]",
                    help="preview modes for algorithms that use one: oracle, hold, decay, "
-                        "vehicle, lap "
-                        "(repeatable; default: quick hold,oracle; full hold,decay,oracle)")
+                        "vehicle, lap (repeatable; default: quick hold,vehicle,oracle; full "
+                        "hold,decay,vehicle,oracle)")
     p.add_argument("--perception", default="reid-nahon", help="perception model "
                    "(default reid-nahon)")
     p.add_argument("--baseline", default="classical",
