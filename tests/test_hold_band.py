@@ -38,8 +38,8 @@ def _drive(alg, plat, dev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     for k, d in enumerate(dev):
         ref = REST + d
         alg.step(Sample(k=k, t=k * DT, f=ref[:3], omega=ref[3:]), None, state)
-        band.append(alg._band.copy())
-        lp.append(alg._lp.copy())
+        band.append(alg._blend.band.copy())
+        lp.append(alg._blend.lp.copy())
     return np.array(band), np.array(lp)
 
 
@@ -132,7 +132,7 @@ def test_the_cost_takes_the_prediction_from_the_horizon_sums(rig):
     r = alg._blend(dev[-1])
     np.testing.assert_allclose(seen["qr"], qc.Q_r @ r, rtol=0,
                                atol=1e-12 * np.abs(qc.Q_r).sum(axis=1).max())
-    assert not np.allclose(alg._band, dev[-1])  # the band limit did something
+    assert not np.allclose(alg._blend.band, dev[-1])  # the band limit did something
 
 
 def test_no_band_limit_is_the_old_prediction(rig):
@@ -140,7 +140,7 @@ def test_no_band_limit_is_the_old_prediction(rig):
     ``lp + decay (dev - lp)`` (the old blend); the accessor reports unit gains."""
     plat, per = rig
     alg = MPCCueing(plat, DT, per, {**SMALL, "hold": {"band_time": 0.0}})
-    assert alg._band_gain is None
+    assert alg._blend.band_gain is None
     lp_gain, decay, band_gain = alg.hold_prediction()
     assert np.array_equal(band_gain, np.ones(6))
     dev = np.zeros((3, 6))
@@ -195,4 +195,4 @@ def test_the_generated_c_band_limits_as_python(tmp_path, rig):
     assert [int(r[1]) for r in rows] == py.iterations[:n]
     scale = max(1.0, float(np.max(np.abs(py.moves[:n]))))
     assert np.max(np.abs(c_moves - np.array(py.moves[:n]))) <= 1e-9 * scale
-    assert not np.allclose(alg._band, alg._lp)  # the band state is not the low-pass
+    assert not np.allclose(alg._blend.band, alg._blend.lp)  # the band state is not the low-pass

@@ -46,6 +46,7 @@ from ...platforms.base import Platform, PlatformCommand, PlatformState
 from ...qp import QPResult, QPSolver, osqp_inside
 from ...signals import Sample
 from ..base import ConfigError, CueingAlgorithm, find_tuned, merge_parameters
+from .blend import BlendPrediction
 from .model import sensed_deviation
 from .pattern_product import PatternProduct
 from .problem import MPCProblem
@@ -202,8 +203,10 @@ class MPCCueing(CueingAlgorithm):
         self._predictor = pb.predictor
         self._hold_blend = pb.hold_blend
         self._decay = pb.decay
-        self._lp_gain = pb.lp_gain
-        self._band_gain, self._first = pb.band_gain, pb.first
+        # the blend prediction's filters, for every step or only for held previews
+        self._blend = (BlendPrediction(pb.lp_gain, pb.decay, pb.band_gain, pb.first)
+                       if pb.decay is not None and (pb.predictor == "blend" or pb.hold_blend)
+                       else None)
         self._hold_detect = bool(st.hold.detect)
         self._vector_jac = True
         self._all_dofs = bool(np.array_equal(self.model.dofs, np.arange(6)))
@@ -283,17 +286,9 @@ class MPCCueing(CueingAlgorithm):
         ref_dev = sample.reference - REST
         if self._k == 0:
             self._z_veh = m.steady_state(ref_dev)
-        if self._predictor == "blend" or self._hold_blend:
+        if self._blend is not None:
             # the low-pass runs on every sample, whichever preview the step gets
-            if self._k == 0:
-                self._lp = ref_dev.copy()
-                self._band = np.zeros(6)
-            self._lp = self._lp + self._lp_gain * (ref_dev - self._lp)
-            if self._band_gain is not None:
-                # the band limit of the rest (a channel without one: the rest, exactly)
-                rest = ref_dev - self._lp
-                self._band = np.where(self._band_gain == 1.0, rest, self._band
-                                      + self._band_gain * (rest - self._band))
+            self._blend.update(ref_dev, self._k == 0)
         hold = False
         # the reference prediction r (H * 6) enters the cost only through Q_r r: a held or
         # decaying r (one deviation per channel, held or times a fixed decay) takes it from
@@ -343,12 +338,8 @@ class MPCCueing(CueingAlgorithm):
         elif kind == "decay":
             qr = qc.reference_sums(self._decay)[1] @ ref_dev
         else:  # blend: the low-passed deviation held, the band-limited rest decaying
-            S, D = qc.reference_sums(self._decay)
-            if self._band_gain is None:
-                qr = S @ self._lp + D @ (ref_dev - self._lp)
-            else:
-                qr = (S @ self._lp + D @ self._band
-                      + qc.reference_sums(self._first)[1] @ (ref_dev - self._lp - self._band))
+            assert self._blend is not None
+            qr = self._blend.linear_term(qc, ref_dev)
         if r is None and (qp.fc is not None or self._state_lin is not None):
             # (only the false-cue rows and the state linearisation read r whole)
             r = (self._blend(ref_dev) if kind == "blend" else
@@ -482,14 +473,6 @@ class MPCCueing(CueingAlgorithm):
         except Exception as exc:  # noqa: BLE001 - counted; the fallback is already applied
             self._stats["solver_exceptions"] += 1
             self.last_exception = f"{type(exc).__name__}: {exc}"
-
-    def _blend(self, ref_dev: np.ndarray) -> np.ndarray:
-        """The blend prediction (H * 6): the low-passed reference held, the band-limited rest
-        decaying, what the band limit removes in horizon sample 0 only."""
-        if self._band_gain is None:
-            return (self._lp[None, :] + self._decay * (ref_dev - self._lp)[None, :]).ravel()
-        return (self._lp[None, :] + self._decay * self._band[None, :]
-                + self._first * (ref_dev - self._lp - self._band)[None, :]).ravel()
 
     def _actuator_linearisation(self, s0: np.ndarray, l: np.ndarray, u: np.ndarray) -> bool:
         """Set the actuator rows' bounds (every step) and, every ``relinearise_every`` steps,
@@ -718,10 +701,9 @@ class MPCCueing(CueingAlgorithm):
             (1: none, ``band = dev - lp``). The prediction is ``lp + decay * band`` plus
             ``dev - lp - band`` on horizon sample 0.
         """
-        if not self._hold_blend:
+        if not self._hold_blend or self._blend is None:
             return None
-        band = np.ones(6) if self._band_gain is None else np.array(self._band_gain, float)
-        return np.array(self._lp_gain, dtype=float), np.array(self._decay, dtype=float), band
+        return self._blend.gains()
 
     def remaining_plan(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The fine-grid DOF accelerations of the last plan still ahead, and their DOFs (see
