@@ -102,4 +102,4 @@ def test_answer_check_is_the_full_product(hexapod_qp, seed, tol):
     z = alg.constraint_matrix @ x
     l, u = z - rng.uniform(-2 * tol, tol, z.size), z + rng.uniform(-2 * tol, tol, z.size)
     want = bool(max((l - z).max(), (z - u).max()) <= alg.ANSWER_TOL)
-    assert alg._valid_answer(x, l, u) == want
+    assert alg._answer_check(x, l, u) == want

@@ -133,4 +133,4 @@ def test_answer_check_follows_the_relinearised_rows():
         l = z - rng.uniform(-2e-2, 1e-2, z.size)
         u = z + rng.uniform(-2e-2, 1e-2, z.size)
         want = bool(max((l - z).max(), (z - u).max()) <= alg.ANSWER_TOL)
-        assert alg._valid_answer(x, l, u) == want
+        assert alg._answer_check(x, l, u) == want

@@ -46,9 +46,9 @@ from ...platforms.base import Platform, PlatformCommand, PlatformState
 from ...qp import QPResult, QPSolver, osqp_inside
 from ...signals import Sample
 from ..base import ConfigError, CueingAlgorithm, find_tuned, merge_parameters
+from .answer_check import AnswerCheck
 from .blend import BlendPrediction
 from .model import sensed_deviation
-from .pattern_product import PatternProduct
 from .problem import MPCProblem
 from .qp import make_solver
 from .relinearise import StateLinearisation
@@ -187,14 +187,9 @@ class MPCCueing(CueingAlgorithm):
         # the two-stage OSQP inside each solver's wrappers, for the diagnostics' counts
         cores = {"preview": osqp_inside(self._solver), "hold": osqp_inside(self._solver_hold)}
         self._cores = {k: c for k, c in cores.items() if c is not None and c.two_stage}
-        self._z_buf = np.empty(self.qp.m)
-        self._ex_buf = (np.empty(self.qp.m), np.empty(self.qp.m))
         self._plan_buf = np.empty((self.lifted.block_of_sample.size, self.model.nd))
-        # the answer check's product in A's structural pattern (about a twentieth of the
-        # dense product's terms); its values follow A's actuator rows when they change
-        self._A_sparse = (None if self.qp.A_mask is None else
-                          PatternProduct(self._A, self.qp.A_mask))
-        self._A_dirty = False
+        #: every answer passes it before anything keeps it (it reads A as relinearised)
+        self._answer_check = AnswerCheck(self._A, self.qp.A_mask)
         #: the admissibility checks and the safe washout
         self.safety = MotionSafety(self.platform, dt, self.model.dofs,
                                    float(st.fallback.washout_frequency))
@@ -236,7 +231,7 @@ class MPCCueing(CueingAlgorithm):
         self._since_relin = -1
         self._x: np.ndarray | None = None  # last accepted solution
         self._A_version = 0  # actuator-row slopes: the version each solver has
-        self._A_dirty = True  # (the answer check's copy of A: refreshed when A moved)
+        self._answer_check.stale()  # (its copy of A: refreshed when A moved)
         self._A_seen = {"preview": 0, "hold": 0}
         self._active = "preview"
         self._plan: np.ndarray | None = None  # (H, nd) fine accelerations of the last plan
@@ -358,7 +353,7 @@ class MPCCueing(CueingAlgorithm):
             qp.false_cue_bounds(s0, self._z_sim, self._z_veh, r, l, u)
         if qp.na and self._actuator_linearisation(s0, l, u):
             self._A_version += 1
-            self._A_dirty = True
+            self._answer_check.stale()
         A = None
         if self._A_seen[active] != self._A_version:
             A = self._A
@@ -386,7 +381,7 @@ class MPCCueing(CueingAlgorithm):
         if self.fail_next > 0:
             self.fail_next -= 1
             res = QPResult(None, "failed", res.iterations, res.solve_time)
-        if res.ok and not self._valid_answer(res.x, l, u):
+        if res.ok and not self._answer_check(res.x, l, u):
             self._stats["rejected_answers"] += 1
             res = QPResult(None, "failed", res.iterations, res.solve_time)
         elapsed = time.perf_counter() - t0
@@ -439,31 +434,8 @@ class MPCCueing(CueingAlgorithm):
         self._stats["steps"] += 1
         return cmd
 
-    #: Tolerance of :meth:`_valid_answer`, in row units (the rows are scaled to their limits):
-    #: far above any backend's own (OSQP's inaccurate answers are within 1e-3), far below
-    #: what a wrong answer does.
-    ANSWER_TOL = 1e-2
-
-    def _valid_answer(self, x: np.ndarray | None, l: np.ndarray, u: np.ndarray) -> bool:
-        """Whether a solver's answer may be kept: the right size, finite and inside every row
-        to :attr:`ANSWER_TOL` (the input box included). Cheap next to a solve (one product
-        with ``A``), and it runs before the answer reaches the move, the warm start or the
-        linearisations."""
-        if x is None or x.shape != (self.qp.n,) or not np.isfinite(x).all():
-            return False
-        sp = self._A_sparse
-        if sp is None:
-            z = np.dot(self._A, x, out=self._z_buf)
-        else:
-            if self._A_dirty:
-                sp.refresh(self._A)
-                self._A_dirty = False
-            z = sp(x)
-        lo, hi = self._ex_buf  # the largest excursion below l or above u
-        np.subtract(l, z, out=lo)
-        np.subtract(z, u, out=hi)
-        np.maximum(lo, hi, out=lo)
-        return bool(lo.max() <= self.ANSWER_TOL)
+    #: Tolerance of the answer check, in row units (:attr:`.answer_check.AnswerCheck.TOL`).
+    ANSWER_TOL = AnswerCheck.TOL
 
     def _reset_solver(self, solver: QPSolver) -> None:
         """Reset ``solver`` after a failure (an exception in the reset is counted, the solver
