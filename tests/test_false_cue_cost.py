@@ -138,7 +138,7 @@ def test_backends_solve_the_hinge_qp_alike(backend):
     q = qp.linear_cost(s0, z_sim - z_veh, r, np.zeros(nd))
     l, u = qp.bounds(s0)
     qp.false_cue_bounds(s0, z_sim, z_veh, r, l, u)
-    alg._actuator_linearisation(s0, l, u)
+    alg._actuators.update(s0, alg.last_solution, l, u)
     l, u = np.clip(l, -1e30, 1e30), np.clip(u, -1e30, 1e30)
     out = {}
     for name in ("piqp", backend):

@@ -177,7 +177,7 @@ def test_speed_rows_are_exact_at_the_prediction():
     dofs = alg.model.dofs
     s0 = np.concatenate([state.pose[dofs], state.velocity[dofs]])
     l, u = qp.bounds(s0)
-    alg._actuator_linearisation(s0, l, u)
+    alg._actuators.update(s0, alg.last_solution, l, u)
     x = alg.last_solution
     g = qp.groups["actuator_speed"]
     row = alg.constraint_matrix[g.start:g.stop, :qp.nu] @ x[:qp.nu]

@@ -46,6 +46,7 @@ from ...platforms.base import Platform, PlatformCommand, PlatformState
 from ...qp import QPResult, QPSolver, osqp_inside
 from ...signals import Sample
 from ..base import ConfigError, CueingAlgorithm, find_tuned, merge_parameters
+from .actuator_rows import ActuatorRows
 from .answer_check import AnswerCheck
 from .blend import BlendPrediction
 from .model import sensed_deviation
@@ -203,10 +204,10 @@ class MPCCueing(CueingAlgorithm):
                        if pb.decay is not None and (pb.predictor == "blend" or pb.hold_blend)
                        else None)
         self._hold_detect = bool(st.hold.detect)
-        self._vector_jac = True
         self._all_dofs = bool(np.array_equal(self.model.dofs, np.arange(6)))
-        self._lengths_and_jacobians = getattr(self.platform, "lengths_and_jacobians", None)
         self._relin_every = int(st.constraints.relinearise_every)
+        #: the actuator rows about the predicted plan (their slopes: in place in A)
+        self._actuators = ActuatorRows(self.qp, self.platform, self._A, self._relin_every)
         self._yaw_step = pb.yaw_step
         # the generic kinematics: the model's compiled CasADi expression of the same
         self._generic_head = type(self.platform).head_motion is Platform.head_motion
@@ -228,11 +229,9 @@ class MPCCueing(CueingAlgorithm):
                                                           ("hold", self.qp_hold))
                                      if qc is not None and qc.yaw != 0.0}
         self._k = 0
-        self._since_relin = -1
         self._x: np.ndarray | None = None  # last accepted solution
-        self._A_version = 0  # actuator-row slopes: the version each solver has
+        self._actuators.reset()
         self._answer_check.stale()  # (its copy of A: refreshed when A moved)
-        self._A_seen = {"preview": 0, "hold": 0}
         self._active = "preview"
         self._plan: np.ndarray | None = None  # (H, nd) fine accelerations of the last plan
         self._plan_pos = 0
@@ -351,13 +350,9 @@ class MPCCueing(CueingAlgorithm):
         if qp.fc is not None:
             assert r is not None
             qp.false_cue_bounds(s0, self._z_sim, self._z_veh, r, l, u)
-        if qp.na and self._actuator_linearisation(s0, l, u):
-            self._A_version += 1
+        if qp.na and self._actuators.update(s0, self._x, l, u):
             self._answer_check.stale()
-        A = None
-        if self._A_seen[active] != self._A_version:
-            A = self._A
-            self._A_seen[active] = self._A_version
+        A = self._actuators.new_matrix(active)
         if active != self._active and self._x is not None:
             solver.warm_start(self._x)
         self._active = active
@@ -445,50 +440,6 @@ class MPCCueing(CueingAlgorithm):
         except Exception as exc:  # noqa: BLE001 - counted; the fallback is already applied
             self._stats["solver_exceptions"] += 1
             self.last_exception = f"{type(exc).__name__}: {exc}"
-
-    def _actuator_linearisation(self, s0: np.ndarray, l: np.ndarray, u: np.ndarray) -> bool:
-        """Set the actuator rows' bounds (every step) and, every ``relinearise_every`` steps,
-        their Jacobians, about the plan predicted from ``s0``. Returns whether ``A`` changed."""
-        qp = self.qp
-        dofs = self.model.dofs
-        nd = self.model.nd
-        if self._x is not None:
-            pd, px, vd = qp.predicted(s0, self._x)
-        else:
-            pd = px = np.repeat(s0[None, :nd], qp.points.size, axis=0)
-            vd = np.repeat(s0[None, nd:], qp.points.size, axis=0)
-        relin = self._since_relin >= self._relin_every or self._since_relin < 0
-        # the speed rows' Jacobians at the predicted poses every step (cheap, for the bounds);
-        # the rows' slopes only every relinearise_every steps (a new A is a refactorisation)
-        if self._all_dofs and self._lengths_and_jacobians is not None:
-            # one pass over both sets of poses: the lengths at the look-ahead ones, the
-            # Jacobians at both (those at the look-ahead poses serve a relinearisation)
-            npt = pd.shape[0]
-            ln, jj = self._lengths_and_jacobians(np.concatenate([pd, px]))
-            lengths, jac_v = ln[:npt], jj[npt:]
-            jac = jj[:npt] if relin else None
-        else:
-            full = np.zeros((pd.shape[0], 6))
-            full[:, dofs] = pd
-            lengths = np.atleast_2d(self.platform.inverse_kinematics(full))
-            full_x = np.zeros((px.shape[0], 6))
-            full_x[:, dofs] = px
-            jac_v = self._jacobians(full_x)
-            jac = self._jacobians(full) if relin else None
-        if relin:
-            self._since_relin = 0
-        self._since_relin += 1
-        qp.actuator_rows(s0, pd, lengths, jac, self._A if relin else None, l, u,
-                         jac_speed=jac_v, v_bar=vd)
-        return relin
-
-    def _jacobians(self, poses: np.ndarray) -> np.ndarray:
-        """Actuator Jacobians (n, na, nd) on the MPC's DOFs at full 6-vector ``poses``."""
-        jac = self.platform.jacobian(poses) if self._vector_jac else None
-        if jac is None or np.ndim(jac) != 3:
-            jac = np.stack([self.platform.jacobian(p) for p in poses])
-            self._vector_jac = False
-        return jac[:, :, self.model.dofs]
 
     def _sensed(self, state: PlatformState) -> np.ndarray:
         """The exact deviation from rest ``(f - (0, 0, g), omega)`` (6,) at the head for the
