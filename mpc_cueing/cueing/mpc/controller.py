@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import time
 import warnings
-from array import array
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -55,6 +54,7 @@ from .qp import make_solver
 from .relinearise import StateLinearisation
 from .safety import MotionSafety
 from .settings import MPCSettings
+from .solve_log import SolveLog
 
 __all__ = ["MPCCueing"]
 
@@ -235,18 +235,8 @@ class MPCCueing(CueingAlgorithm):
         self._active = "preview"
         self._plan: np.ndarray | None = None  # (H, nd) fine accelerations of the last plan
         self._plan_pos = 0
-        self._stats: dict[str, Any] = {"steps": 0, "solves": 0, "hold_solves": 0,
-                                       "hold_predictions": 0, "status": {},
-                                       "fallback_shifted_plan": 0, "fallback_washout": 0,
-                                       "projected_moves": 0, "yaw_relinearisations": 0,
-                                       "certified": 0, "second_stages": 0,
-                                       "solver_failures": 0, "solver_exceptions": 0,
-                                       "rejected_answers": 0, "time_limit_hits": 0}
+        self._log = SolveLog()  # the counters and per-solve records of diagnostics()
         self.last_exception: str | None = None
-        # the per-solve records of diagnostics(): typed arrays, no object kept per step
-        self._iters = array("l")
-        self._solve_ms = array("d")
-        self._cpu_ms = array("d")
         self.last_result: QPResult | None = None
 
     def reset(self, initial: Sample, state: PlatformState) -> None:
@@ -295,7 +285,7 @@ class MPCCueing(CueingAlgorithm):
             held = self._hold_detect and bool((preview == preview[0]).all())
             if held and self._hold_blend:
                 kind = "blend"
-                self._stats["hold_predictions"] += 1
+                self._log.counts["hold_predictions"] += 1
             elif held:
                 kind = "held"
             # a preview that is the current sample held (no prediction) is solved with the
@@ -317,7 +307,7 @@ class MPCCueing(CueingAlgorithm):
             self._yaw_lin = float(state.pose[5])
             self._since_yaw = 0
             self._P_pending = {"preview", "hold"}
-            self._stats["yaw_relinearisations"] += 1
+            self._log.counts["yaw_relinearisations"] += 1
         Pnew = None
         if active in self._P_pending:
             qc.set_yaw(self._yaw_lin)
@@ -364,30 +354,24 @@ class MPCCueing(CueingAlgorithm):
             solver.update(q=q, l=l, u=u, A=A, P=Pnew)
             res = solver.solve()
         except Exception as exc:  # noqa: BLE001 - a backend's failure must not end the run
-            self._stats["solver_exceptions"] += 1
+            self._log.counts["solver_exceptions"] += 1
             self.last_exception = f"{type(exc).__name__}: {exc}"
             res = QPResult(None, "failed", 0, 0.0)
         if hold:
-            self._stats["hold_solves"] += 1
+            self._log.counts["hold_solves"] += 1
         core = self._cores.get(active)
         if core is not None:
-            self._stats["certified"] += core.finished
-            self._stats["second_stages"] += core.stages >= 2
+            self._log.counts["certified"] += core.finished
+            self._log.counts["second_stages"] += core.stages >= 2
         if self.fail_next > 0:
             self.fail_next -= 1
             res = QPResult(None, "failed", res.iterations, res.solve_time)
         if res.ok and not self._answer_check(res.x, l, u):
-            self._stats["rejected_answers"] += 1
+            self._log.counts["rejected_answers"] += 1
             res = QPResult(None, "failed", res.iterations, res.solve_time)
         elapsed = time.perf_counter() - t0
-        self._cpu_ms.append((time.thread_time() - c0) * 1e3)
-        self._stats["solves"] += 1
-        self._stats["time_limit_hits"] += res.status == "time_limit"
+        self._log.record(res, elapsed * 1e3, (time.thread_time() - c0) * 1e3)
         self.last_result = res
-        st = self._stats["status"]
-        st[res.status] = st.get(res.status, 0) + 1
-        self._iters.append(res.iterations)
-        self._solve_ms.append(elapsed * 1e3)
         cmd = None
         # a solve stopped at the iteration cap short of the tolerance may be far off in its
         # first move (OSQP's "solved inaccurate"): solver.accept_inaccurate decides
@@ -408,7 +392,7 @@ class MPCCueing(CueingAlgorithm):
             # that must stay possible): the move applied is the layer's, the plan is kept
             safe = self.safety.made_safe(cmd, state)
             if safe is not cmd:
-                self._stats["projected_moves"] += 1
+                self._log.counts["projected_moves"] += 1
             cmd = safe
             self._x = res.x
             # (the fine-grid plan in its kept buffer: nothing holds the last one past a step)
@@ -416,7 +400,7 @@ class MPCCueing(CueingAlgorithm):
             self._plan_pos = 1
         if not usable:
             # whatever the solver holds (an iterate, a working set) must not seed the next
-            self._stats["solver_failures"] += 1
+            self._log.counts["solver_failures"] += 1
             self._reset_solver(solver)
         if cmd is None:
             cmd = self._fallback(state)
@@ -426,7 +410,7 @@ class MPCCueing(CueingAlgorithm):
         # advance the vehicle's perception state by the actual sample
         self._z_veh = m.Az @ self._z_veh + m.Bz @ ref_dev
         self._k += 1
-        self._stats["steps"] += 1
+        self._log.counts["steps"] += 1
         return cmd
 
     #: Tolerance of the answer check, in row units (:attr:`.answer_check.AnswerCheck.TOL`).
@@ -438,7 +422,7 @@ class MPCCueing(CueingAlgorithm):
         try:
             solver.reset()
         except Exception as exc:  # noqa: BLE001 - counted; the fallback is already applied
-            self._stats["solver_exceptions"] += 1
+            self._log.counts["solver_exceptions"] += 1
             self.last_exception = f"{type(exc).__name__}: {exc}"
 
     def _sensed(self, state: PlatformState) -> np.ndarray:
@@ -471,18 +455,16 @@ class MPCCueing(CueingAlgorithm):
         cmd, shifted = self.safety.fallback(state, plan, self._plan_pos, self._command)
         if shifted:
             self._plan_pos += 1
-            self._stats["fallback_shifted_plan"] += 1
+            self._log.counts["fallback_shifted_plan"] += 1
             return cmd
         self._plan = None
         self._x = None
-        self._stats["fallback_washout"] += 1
+        self._log.counts["fallback_washout"] += 1
         return cmd
 
     # ------------------------------------------------------------------ diagnostics
     def diagnostics(self) -> dict[str, Any]:
-        d = {k: (dict(v) if isinstance(v, dict) else v) for k, v in self._stats.items()}
-        it = np.asarray(self._iters, dtype=float)
-        ms = np.asarray(self._solve_ms, dtype=float)
+        d = self._log.counters()
         d["backend"] = self._backend
         d["fallbacks"] = d["fallback_shifted_plan"] + d["fallback_washout"]
         solvers = [x for x in (self._solver, self._solver_hold) if x is not None]
@@ -490,14 +472,7 @@ class MPCCueing(CueingAlgorithm):
         d["rescue_failures"] = sum(getattr(x, "rescue_failures", 0) for x in solvers)
         d["n_variables"] = int(self.qp.n)
         d["n_constraints"] = int(self.qp.m)
-        if it.size:
-            d["iterations"] = {"median": float(np.median(it)), "p99": float(np.percentile(it, 99)),
-                               "max": float(it.max()), "mean": float(it.mean())}
-            d["qp_ms"] = {"median": float(np.median(ms)), "p99": float(np.percentile(ms, 99)),
-                          "max": float(ms.max())}
-            cpu = np.asarray(self._cpu_ms, dtype=float)
-            d["qp_cpu_ms"] = {"median": float(np.median(cpu)),
-                              "p99": float(np.percentile(cpu, 99)), "max": float(cpu.max())}
+        d.update(self._log.timings())
         return d
 
     # ------------------------------------------------------------------ for tools
