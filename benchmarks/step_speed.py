@@ -72,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
                       "cpu_ms_max": float(ms.max()),
                       "cpu_steps_over_5ms": int((ms > 5.0).sum()),
                       "wall_ms_median": float(np.median(r.solve_ms)),
-                      "qp_ms_median": float(np.median(alg._solve_ms)),
+                      "qp_ms_median": float(np.median(alg._log.solve_ms)),
                       "project_cpu_ms_median": float(np.median(pj)),
                       "project_cpu_ms_mean": float(pj.mean()),
                       "score": r.score}))

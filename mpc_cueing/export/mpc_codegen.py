@@ -49,8 +49,8 @@ For the other platforms with actuators they are not generated: ``mc_mpc_step`` t
 the rows' ``A`` values (CSC data of the whole ``A`` of the generated problem: ``A T`` when
 the solver whitens, see below) and bounds from the caller (``Ax``,
 ``l_act``, ``u_act``, NaN for rows to keep; NULL to keep all), which the Python side can
-compute (:meth:`MPCCueing._actuator_linearisation`); that path is compiled but not tested
-against Python.
+compute (:meth:`~mpc_cueing.cueing.mpc.actuator_rows.ActuatorRows.update`); that path is
+compiled but not tested against Python.
 
 Whitened inputs (``solver.whiten = true``, the default): the generated OSQP solves the same
 problem as the Python solver, in the inputs ``v`` with ``x[:nu] = T v``
