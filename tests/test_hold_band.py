@@ -38,8 +38,8 @@ def _drive(alg, plat, dev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     for k, d in enumerate(dev):
         ref = REST + d
         alg.step(Sample(k=k, t=k * DT, f=ref[:3], omega=ref[3:]), None, state)
-        band.append(alg._blend.band.copy())
-        lp.append(alg._blend.lp.copy())
+        band.append(alg._reference.blend.band.copy())
+        lp.append(alg._reference.blend.lp.copy())
     return np.array(band), np.array(lp)
 
 
@@ -105,7 +105,7 @@ def test_a_sine_below_and_above_the_corner(rig, freq_over_corner):
     assert abs(np.abs(h[0]) - cont) < 0.05
     # the prediction of the last step: horizon sample 0 is the sample, the rest the decaying
     # band-limited rest over the held low-pass
-    r = alg._blend(dev[-1]).reshape(alg.H, 6)
+    r = alg._reference.blend(dev[-1]).reshape(alg.H, 6)
     decay = alg.hold_prediction()[1]
     np.testing.assert_allclose(r[0, 1], dev[-1, 1], atol=1e-12)
     np.testing.assert_allclose(r[1:, 1], lp[-1, 1] + decay[1:, 1] * band[-1, 1], atol=1e-12)
@@ -129,10 +129,10 @@ def test_the_cost_takes_the_prediction_from_the_horizon_sums(rig):
     rng = np.random.default_rng(3)
     dev = 0.5 * rng.standard_normal((30, 6))
     _drive(alg, plat, dev)
-    r = alg._blend(dev[-1])
+    r = alg._reference.blend(dev[-1])
     np.testing.assert_allclose(seen["qr"], qc.Q_r @ r, rtol=0,
                                atol=1e-12 * np.abs(qc.Q_r).sum(axis=1).max())
-    assert not np.allclose(alg._blend.band, dev[-1])  # the band limit did something
+    assert not np.allclose(alg._reference.blend.band, dev[-1])  # the band limit did something
 
 
 def test_no_band_limit_is_the_old_prediction(rig):
@@ -140,13 +140,13 @@ def test_no_band_limit_is_the_old_prediction(rig):
     ``lp + decay (dev - lp)`` (the old blend); the accessor reports unit gains."""
     plat, per = rig
     alg = MPCCueing(plat, DT, per, {**SMALL, "hold": {"band_time": 0.0}})
-    assert alg._blend.band_gain is None
+    assert alg._reference.blend.band_gain is None
     lp_gain, decay, band_gain = alg.hold_prediction()
     assert np.array_equal(band_gain, np.ones(6))
     dev = np.zeros((3, 6))
     dev[1:, 0] = 1.0
     _, lp = _drive(alg, plat, dev)
-    np.testing.assert_array_equal(alg._blend(dev[-1]),
+    np.testing.assert_array_equal(alg._reference.blend(dev[-1]),
                                   (lp[-1] + decay * (dev[-1] - lp[-1])).ravel())
 
 
@@ -165,7 +165,7 @@ def test_a_rest_sample_stays_at_rest(rig):
     alg = MPCCueing(plat, DT, per, {**SMALL, "hold": {"band_time": 0.2}})
     band, lp = _drive(alg, plat, np.zeros((5, 6)))
     assert not band.any() and not lp.any()
-    assert not alg._blend(np.zeros(6)).any()
+    assert not alg._reference.blend(np.zeros(6)).any()
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("make") is None,
@@ -195,4 +195,4 @@ def test_the_generated_c_band_limits_as_python(tmp_path, rig):
     assert [int(r[1]) for r in rows] == py.iterations[:n]
     scale = max(1.0, float(np.max(np.abs(py.moves[:n]))))
     assert np.max(np.abs(c_moves - np.array(py.moves[:n]))) <= 1e-9 * scale
-    assert not np.allclose(alg._blend.band, alg._blend.lp)  # the band state is not the low-pass
+    assert not np.allclose(alg._reference.blend.band, alg._reference.blend.lp)  # the band state is not the low-pass

@@ -56,7 +56,7 @@ def hexapod_qp():
 def test_reference_sums_are_the_full_product(hexapod_qp, c, lp, yaw):
     alg, qp = hexapod_qp
     qp.set_yaw(yaw)
-    decay = alg._decay
+    decay = alg._reference.decay
     S, D = qp.reference_sums(decay)
     scale = np.abs(qp.Q_r).sum(axis=1) * 3.0 + 1e-300
     held = qp.Q_r @ np.tile(c, qp.H)

@@ -315,7 +315,7 @@ def test_the_blend_predictor_takes_one_time_per_channel():
     cmd = alg.step(rest, None, plat.neutral_state())
     sample = Sample(k=1, t=DT, f=np.array([1.0, 1.0, G]), omega=np.zeros(3))
     alg.step(sample, None, dataclasses.replace(plat.neutral_state(), pose=cmd.pose))
-    r = alg._blend(sample.reference - REST)
+    r = alg._reference.blend(sample.reference - REST)
     Q_r = alg.qp.Q_r
     np.testing.assert_allclose(seen["qr"], Q_r @ r, rtol=0,
                                atol=1e-12 * np.abs(Q_r).sum(axis=1).max())

@@ -47,10 +47,10 @@ from ...signals import Sample
 from ..base import ConfigError, CueingAlgorithm, find_tuned, merge_parameters
 from .actuator_rows import ActuatorRows
 from .answer_check import AnswerCheck
-from .blend import BlendPrediction
 from .model import sensed_deviation
 from .problem import MPCProblem
 from .qp import make_solver
+from .reference import ReferencePrediction
 from .relinearise import StateLinearisation
 from .safety import MotionSafety
 from .settings import MPCSettings
@@ -196,14 +196,8 @@ class MPCCueing(CueingAlgorithm):
                                    float(st.fallback.washout_frequency))
         self._amax = self.safety.amax
         self._neg_amax = -self._amax
-        self._predictor = pb.predictor
-        self._hold_blend = pb.hold_blend
-        self._decay = pb.decay
-        # the blend prediction's filters, for every step or only for held previews
-        self._blend = (BlendPrediction(pb.lp_gain, pb.decay, pb.band_gain, pb.first)
-                       if pb.decay is not None and (pb.predictor == "blend" or pb.hold_blend)
-                       else None)
-        self._hold_detect = bool(st.hold.detect)
+        #: the reference over the horizon (the preview or a prediction) and its filters
+        self._reference = ReferencePrediction(pb, st.hold.detect)
         self._all_dofs = bool(np.array_equal(self.model.dofs, np.arange(6)))
         self._relin_every = int(st.constraints.relinearise_every)
         #: the actuator rows about the predicted plan (their slopes: in place in A)
@@ -270,27 +264,13 @@ class MPCCueing(CueingAlgorithm):
         ref_dev = sample.reference - REST
         if self._k == 0:
             self._z_veh = m.steady_state(ref_dev)
-        if self._blend is not None:
-            # the low-pass runs on every sample, whichever preview the step gets
-            self._blend.update(ref_dev, self._k == 0)
-        hold = False
-        # the reference prediction r (H * 6) enters the cost only through Q_r r: a held or
-        # decaying r (one deviation per channel, held or times a fixed decay) takes it from
-        # the horizon sums of Q_r (CondensedQP.reference_sums)
-        kind = self._predictor
-        if kind == "preview":
-            if preview is None:
-                preview = np.repeat(sample.reference[None, :], self.H, axis=0)
-            preview = np.asarray(preview, dtype=float)[:self.H]
-            held = self._hold_detect and bool((preview == preview[0]).all())
-            if held and self._hold_blend:
-                kind = "blend"
-                self._log.counts["hold_predictions"] += 1
-            elif held:
-                kind = "held"
-            # a preview that is the current sample held (no prediction) is solved with the
-            # hold weights; any other with the base ones
-            hold = held and self.qp_hold is not None
+        reference = self._reference
+        reference.observe(ref_dev, self._k == 0)
+        kind, preview, held = reference.classify(sample, preview)
+        self._log.counts["hold_predictions"] += held and kind == "blend"
+        # a preview that is the current sample held (no prediction) is solved with the hold
+        # weights; any other with the base ones
+        hold = held and self.qp_hold is not None
         active = "hold" if hold else "preview"
         solver = self._solver_hold if hold else self._solver
         qc = self.qp_hold if hold else qp
@@ -313,22 +293,10 @@ class MPCCueing(CueingAlgorithm):
             qc.set_yaw(self._yaw_lin)
             Pnew = qc.P
             self._P_pending.discard(active)
-        # (after set_yaw: Q_r moves with the linearisation)
-        r = qr = None
-        if kind == "preview":
-            r = (preview - REST).ravel()
-        elif kind == "held":
-            qr = qc.reference_sums()[0] @ (preview[0] - REST)
-        elif kind == "decay":
-            qr = qc.reference_sums(self._decay)[1] @ ref_dev
-        else:  # blend: the low-passed deviation held, the band-limited rest decaying
-            assert self._blend is not None
-            qr = self._blend.linear_term(qc, ref_dev)
-        if r is None and (qp.fc is not None or self._state_lin is not None):
-            # (only the false-cue rows and the state linearisation read r whole)
-            r = (self._blend(ref_dev) if kind == "blend" else
-                 (self._decay * ref_dev[None, :]).ravel() if kind == "decay" else
-                 np.tile(preview[0] - REST, self.H))
+        # (after set_yaw: Q_r moves with the linearisation; only the false-cue rows and the
+        # state linearisation read r whole)
+        r, qr = reference.terms(kind, qc, preview, ref_dev,
+                                qp.fc is not None or self._state_lin is not None)
         if self._state_lin is not None:
             # the state linearisation moves Q_r and shifts r: the cost takes Q_r r whole
             P_state, r = self._state_lin.update(
@@ -585,7 +553,7 @@ class MPCCueing(CueingAlgorithm):
     @property
     def predictor_kind(self) -> str:
         """``predictor.kind``: how the reference over the horizon is predicted."""
-        return str(self._predictor)
+        return str(self._reference.kind)
 
     def hold_prediction(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """The blend prediction that replaces a held preview, or None when there is none.
@@ -599,9 +567,7 @@ class MPCCueing(CueingAlgorithm):
             (1: none, ``band = dev - lp``). The prediction is ``lp + decay * band`` plus
             ``dev - lp - band`` on horizon sample 0.
         """
-        if not self._hold_blend or self._blend is None:
-            return None
-        return self._blend.gains()
+        return self._reference.hold_prediction()
 
     def remaining_plan(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The fine-grid DOF accelerations of the last plan still ahead, and their DOFs (see
