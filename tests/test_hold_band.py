@@ -195,4 +195,5 @@ def test_the_generated_c_band_limits_as_python(tmp_path, rig):
     assert [int(r[1]) for r in rows] == py.iterations[:n]
     scale = max(1.0, float(np.max(np.abs(py.moves[:n]))))
     assert np.max(np.abs(c_moves - np.array(py.moves[:n]))) <= 1e-9 * scale
-    assert not np.allclose(alg._reference.blend.band, alg._reference.blend.lp)  # the band state is not the low-pass
+    blend = alg._reference.blend
+    assert not np.allclose(blend.band, blend.lp)  # the band state is not the low-pass
