@@ -42,19 +42,19 @@ import numpy as np
 from ..._threads import pin_blas_threads
 from ...perception.base import REST, PerceptionModel
 from ...platforms.base import Platform, PlatformCommand, PlatformState
-from ...qp import QPResult, QPSolver, osqp_inside
+from ...qp import QPResult, QPSolver
 from ...signals import Sample
 from ..base import ConfigError, CueingAlgorithm, find_tuned, merge_parameters
 from .actuator_rows import ActuatorRows
 from .answer_check import AnswerCheck
 from .model import sensed_deviation
 from .problem import MPCProblem
-from .qp import make_solver
 from .reference import ReferencePrediction
 from .relinearise import StateLinearisation
 from .safety import MotionSafety
 from .settings import MPCSettings
 from .solve_log import SolveLog
+from .solvers import SolverPair
 
 __all__ = ["MPCCueing"]
 
@@ -157,37 +157,15 @@ class MPCCueing(CueingAlgorithm):
         self.H = self.preview_samples = pb.horizon_steps
         self.blocks, self.model, self.lifted = pb.blocks, pb.model, pb.lifted
         self.qp, self.qp_hold = pb.qp, pb.qp_hold
-        s = st.solver
-        self._backend = s.backend
-        self._max_time = float(s.max_time_ms) * 1e-3
-        self._whiten = pb.whiten
-        self._accept_inaccurate = bool(s.accept_inaccurate)
-        # the rescue re-solves OSQP's capped solves with PIQP (no use behind PIQP itself)
-        self._rescue = (dict(s.rescue_settings)
-                        if s.rescue == "piqp" and self._backend == "osqp" else None)
-        backend_settings = getattr(s, self._backend)
+        self._accept_inaccurate = bool(st.solver.accept_inaccurate)
         self._A = np.array(pb.constraint_matrix)
-        self._solver = make_solver(self._backend, backend_settings, self._whiten, self._rescue)
-        self._solver.setup(self.qp.P, np.zeros(self.qp.n), self._A, pb.lower, pb.upper,
-                           A_mask=self.qp.A_mask, P_mask=self.qp.P_mask)
-        self._solver_hold = None
-        if self.qp_hold is not None:
-            self._solver_hold = make_solver(self._backend, backend_settings, self._whiten,
-                                            self._rescue)
-            self._solver_hold.setup(self.qp_hold.P, np.zeros(self.qp.n), self._A, pb.lower,
-                                    pb.upper, A_mask=self.qp.A_mask,
-                                    P_mask=self.qp_hold.P_mask)
+        #: the base QP's solver and the hold QP's, with their time budget
+        self._solvers = SolverPair(pb, self._A)
         self._state_lin = StateLinearisation.from_parameters(
             st.linearisation.to_dict(), self.model, self.lifted, self.platform)
         for name, qc_ in (("preview", self.qp), ("hold", self.qp_hold)):
             if self._state_lin is not None and qc_ is not None:
                 self._state_lin.attach(name, qc_)
-        for solver in (self._solver, self._solver_hold):
-            if solver is not None and self._backend != "piqp":
-                solver.set_time_limit(self._max_time)
-        # the two-stage OSQP inside each solver's wrappers, for the diagnostics' counts
-        cores = {"preview": osqp_inside(self._solver), "hold": osqp_inside(self._solver_hold)}
-        self._cores = {k: c for k, c in cores.items() if c is not None and c.two_stage}
         self._plan_buf = np.empty((self.lifted.block_of_sample.size, self.model.nd))
         #: every answer passes it before anything keeps it (it reads A as relinearised)
         self._answer_check = AnswerCheck(self._A, self.qp.A_mask)
@@ -272,7 +250,7 @@ class MPCCueing(CueingAlgorithm):
         # weights; any other with the base ones
         hold = held and self.qp_hold is not None
         active = "hold" if hold else "preview"
-        solver = self._solver_hold if hold else self._solver
+        solver = self._solvers.hold if hold else self._solvers.preview
         qc = self.qp_hold if hold else qp
         assert solver is not None and qc is not None
         if self._all_dofs:
@@ -327,7 +305,7 @@ class MPCCueing(CueingAlgorithm):
             res = QPResult(None, "failed", 0, 0.0)
         if hold:
             self._log.counts["hold_solves"] += 1
-        core = self._cores.get(active)
+        core = self._solvers.cores.get(active)
         if core is not None:
             self._log.counts["certified"] += core.finished
             self._log.counts["second_stages"] += core.stages >= 2
@@ -433,11 +411,9 @@ class MPCCueing(CueingAlgorithm):
     # ------------------------------------------------------------------ diagnostics
     def diagnostics(self) -> dict[str, Any]:
         d = self._log.counters()
-        d["backend"] = self._backend
+        d["backend"] = self._solvers.backend
         d["fallbacks"] = d["fallback_shifted_plan"] + d["fallback_washout"]
-        solvers = [x for x in (self._solver, self._solver_hold) if x is not None]
-        d["rescues"] = sum(getattr(x, "rescues", 0) for x in solvers)
-        d["rescue_failures"] = sum(getattr(x, "rescue_failures", 0) for x in solvers)
+        d["rescues"], d["rescue_failures"] = self._solvers.rescue_counts()
         d["n_variables"] = int(self.qp.n)
         d["n_constraints"] = int(self.qp.m)
         d.update(self._log.timings())
@@ -461,12 +437,7 @@ class MPCCueing(CueingAlgorithm):
             As the step calls it: whitened (:class:`~.whiten.WhitenedSolver`) and with its
             rescue when those are on.
         """
-        if mode not in ("preview", "hold"):
-            raise ValueError(f"mode must be 'preview' or 'hold', got {mode!r}")
-        if mode == "hold" and self._solver_hold is not None:
-            return self._solver_hold
-        assert self._solver is not None
-        return self._solver
+        return self._solvers.get(mode)
 
     def wrap_solver(self, mode: str, wrap: Callable[[QPSolver], QPSolver]) -> QPSolver:
         """Put ``wrap(solver)`` in the place of the solver the step calls for ``mode``: for
@@ -485,12 +456,7 @@ class MPCCueing(CueingAlgorithm):
         QPSolver
             The wrapper, now the one the step calls.
         """
-        new = wrap(self.solver(mode))
-        if mode == "hold" and self._solver_hold is not None:
-            self._solver_hold = new
-        else:
-            self._solver = new
-        return new
+        return self._solvers.wrap(mode, wrap)
 
     def two_stage_core(self, mode: str = "preview") -> Any:
         """The two-stage (OSQP, then DAQP's finish) solver of a mode.
@@ -505,13 +471,12 @@ class MPCCueing(CueingAlgorithm):
         OSQPSolver or None
             None when that QP is not solved in two stages.
         """
-        return self._cores.get("hold" if mode == "hold" and self._solver_hold is not None
-                               else "preview")
+        return self._solvers.core(mode)
 
     @property
     def backend(self) -> str:
         """The QP backend (``solver.backend``: ``daqp``, ``osqp`` or ``piqp``)."""
-        return str(self._backend)
+        return str(self._solvers.backend)
 
     @property
     def constraint_matrix(self) -> np.ndarray:
@@ -535,7 +500,7 @@ class MPCCueing(CueingAlgorithm):
     @property
     def time_budget(self) -> float:
         """The time budget of a solve, s (``solver.max_time_ms``; 0: none)."""
-        return float(self._max_time)
+        return float(self._solvers.max_time)
 
     @property
     def yaw_step(self) -> float:
