@@ -11,7 +11,8 @@ Feedback: the platform part of the initial condition is the achieved
 every step from the exact (nonlinear) motion the achieved state produces at the head, and the
 vehicle's from the actual reference sample, both exactly as the harness evaluates them.
 
-Preview: the harness fills the preview window (``oracle``, ``hold``, ``decay``); the vehicle's
+Preview: the harness fills the preview window (``oracle``, ``hold``, ``decay``), used as
+given or replaced by a prediction (:mod:`~mpc_cueing.cueing.mpc.reference`); the vehicle's
 perceived reference over the horizon is the vestibular model run on it from the current
 vehicle perception state.
 
@@ -26,8 +27,13 @@ harness's safety layer still projects whatever is applied. The offline whole-tra
 design is :mod:`~mpc_cueing.cueing.mpc.offline`.
 
 The file is over 500 lines because the step and the state it carries from one step to the
-next are one unit, with the read-only views the tools read of that state beside them; the
-settings, the problem, the safety checks and the offline design are in their own modules.
+next are one unit, with the read-only views the tools read of that state beside them (their
+docstrings are the tools' reference). Each other concern the step uses is an object in its
+own module: the settings (:mod:`.settings`), the problem (:mod:`.problem`), the reference
+over the horizon and the blend prediction's filters (:mod:`.reference`, :mod:`.blend`), the
+two solvers (:mod:`.solvers`), the actuator rows' linearisation (:mod:`.actuator_rows`), the
+answer check (:mod:`.answer_check`), the counters (:mod:`.solve_log`), the safety checks
+(:mod:`.safety`); the offline design is :mod:`.offline`.
 """
 
 from __future__ import annotations
