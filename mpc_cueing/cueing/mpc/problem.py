@@ -20,7 +20,8 @@ from ...perception.base import IdentityPerception, PerceptionModel, default_thre
 from ...platforms.base import Platform
 from .model import LiftedModel, PredictionModel, make_blocks
 from .qp import CondensedQP
-from .settings import MPCSettings, per_channel
+from .settings import MPCSettings
+from .settings_checks import per_channel
 
 __all__ = ["MPCProblem", "six_thresholds"]
 

@@ -19,8 +19,6 @@ every field with its documentation, in one place.
 
 from __future__ import annotations
 
-import copy
-import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -32,112 +30,23 @@ from ...qp import BACKENDS, DEFAULTS
 from ...qp.piqp_qpif import PIQPSettings
 from ..base import ConfigError, merge_parameters
 from .rescue import RESCUE_DEFAULTS
+from .settings_checks import (
+    SIX_ONES,
+    SettingsGroup,
+    is_int,
+    is_number,
+    per_channel,
+    positive,
+    six_weights,
+)
 
 __all__ = ["MPCSettings", "HorizonSettings", "WeightSettings", "ConstraintSettings",
            "SolverSettings", "FalseCueSettings", "FallbackSettings", "LinearisationSettings",
            "PredictorSettings", "HoldSettings"]
 
-_SIX_ONES = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
-
-
-def _is_number(v: Any) -> bool:
-    return not isinstance(v, bool) and isinstance(v, (int, float))
-
-
-def _is_int(v: Any) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
-
-
-def _six_weights(value: Any, key: str) -> None:
-    v = np.asarray(value, dtype=float)
-    if v.shape != (6,) or np.any(v < 0) or not np.all(np.isfinite(v)):
-        raise ConfigError(f"mpc: {key} must be 6 non-negative numbers")
-
-
-def per_channel(value: Any, key: str, positive: bool = False) -> np.ndarray:
-    """A time per perceived channel, checked.
-
-    Parameters
-    ----------
-    value : float or sequence of 6 floats
-        The time, s: a number or six (one per perceived channel).
-    key : str
-        Its dotted parameter name, for the error message.
-    positive : bool
-        Whether it must be > 0 (else >= 0, with 0 meaning none).
-
-    Returns
-    -------
-    ndarray, shape () or (6,)
-
-    Raises
-    ------
-    ConfigError
-        Naming ``key`` when the value is not finite, of the wrong shape or sign.
-    """
-    try:
-        v = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        v = None
-    ok = v is not None and v.shape in ((), (6,)) and bool(np.all(np.isfinite(v)))
-    ok = ok and bool(np.all(v > 0) if positive else np.all(v >= 0))
-    if not ok:
-        need = "positive (s)" if positive else ">= 0 s (0 = none)"
-        raise ConfigError(f"mpc: {key} must be {need}, a number or six (one per perceived "
-                          f"channel), got {value!r}")
-    assert v is not None
-    return v
-
-
-def _positive(value: Any, key: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"mpc: {key} must be a number, got {value!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise ConfigError(f"mpc: {key} must be positive, got {value!r}")
-    return v
-
-
-def _plain(value: Any) -> Any:
-    """A field's value as the parameter table holds it (tuples as lists, tables copied)."""
-    if isinstance(value, tuple):
-        return list(value)
-    if isinstance(value, Mapping):
-        return copy.deepcopy(dict(value))
-    return value
-
-
-class _Group:
-    """Shared conversion of a settings group to and from its parameter table: a sequence
-    field is kept as a tuple (the group is immutable), given back as a list."""
-
-    def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):  # type: ignore[arg-type]
-            v = getattr(self, f.name)
-            if isinstance(v, np.ndarray):
-                object.__setattr__(self, f.name, tuple(v.tolist()))
-            elif isinstance(v, list):
-                object.__setattr__(self, f.name, tuple(v))
-        self._validate()
-
-    def _validate(self) -> None:
-        """Raise :class:`ConfigError` naming the parameter of a bad value."""
-
-    def to_dict(self) -> dict[str, Any]:
-        """The group as its parameter table.
-
-        Returns
-        -------
-        dict
-            One entry per field, sequences as lists.
-        """
-        return {f.name: _plain(getattr(self, f.name))
-                for f in dataclasses.fields(self)}  # type: ignore[arg-type]
-
 
 @dataclass(frozen=True)
-class HorizonSettings(_Group):
+class HorizonSettings(SettingsGroup):
     """The prediction horizon and its move blocks (the top-level ``horizon``, ``n_blocks``
     and ``first_block`` parameters).
 
@@ -164,11 +73,11 @@ class HorizonSettings(_Group):
     first_block: float = 0.01
 
     def _validate(self) -> None:
-        _positive(self.horizon, "horizon")
-        if not _is_int(self.n_blocks) or self.n_blocks < 1:
+        positive(self.horizon, "horizon")
+        if not is_int(self.n_blocks) or self.n_blocks < 1:
             raise ConfigError(f"mpc: n_blocks must be a positive integer, got "
                               f"{self.n_blocks!r}")
-        _positive(self.first_block, "first_block")
+        positive(self.first_block, "first_block")
 
     def steps(self, dt: float) -> tuple[int, int]:
         """The horizon and the first block in control steps.
@@ -189,7 +98,7 @@ class HorizonSettings(_Group):
             When the horizon or the first block is not a multiple of ``dt``, the horizon is
             shorter than two steps, or the blocks do not fit in it.
         """
-        H = _positive(self.horizon, "horizon") / dt
+        H = positive(self.horizon, "horizon") / dt
         if abs(H - round(H)) > 1e-6 or round(H) < 2:
             raise ConfigError(f"mpc: horizon must be a multiple of dt = {dt} s of at least two "
                               f"steps, got {self.horizon!r}")
@@ -197,7 +106,7 @@ class HorizonSettings(_Group):
         nb = self.n_blocks
         if not 1 <= nb <= H:
             raise ConfigError(f"mpc: n_blocks must be an integer in 1..{H}, got {nb!r}")
-        fb = _positive(self.first_block, "first_block") / dt
+        fb = positive(self.first_block, "first_block") / dt
         if abs(fb - round(fb)) > 1e-6 or round(fb) * nb > H:
             raise ConfigError(f"mpc: first_block must be a multiple of dt with n_blocks * "
                               f"first_block <= horizon, got {self.first_block!r}")
@@ -205,7 +114,7 @@ class HorizonSettings(_Group):
 
 
 @dataclass(frozen=True)
-class WeightSettings(_Group):
+class WeightSettings(SettingsGroup):
     """The cost's weights (``weights``).
 
     Each weight is per second of the horizon; a "number or six" is one value for every DOF
@@ -233,7 +142,7 @@ class WeightSettings(_Group):
         leave the yaw at its limit after one turn.
     """
 
-    perceived: Any = _SIX_ONES
+    perceived: Any = SIX_ONES
     perceived_decay_time: Any = 0.0
     position: Any = 0.05
     velocity: Any = 0.02
@@ -243,7 +152,7 @@ class WeightSettings(_Group):
     terminal_velocity: Any = 0.5
 
     def _validate(self) -> None:
-        _six_weights(self.perceived, "weights.perceived")
+        six_weights(self.perceived, "weights.perceived")
         per_channel(self.perceived_decay_time, "weights.perceived_decay_time")
         for key in ("position", "velocity", "acceleration", "jerk", "terminal_position",
                     "terminal_velocity"):
@@ -258,7 +167,7 @@ class WeightSettings(_Group):
 
 
 @dataclass(frozen=True)
-class ConstraintSettings(_Group):
+class ConstraintSettings(SettingsGroup):
     """The QP's constraint rows (``constraints``).
 
     Attributes
@@ -316,7 +225,7 @@ class ConstraintSettings(_Group):
             raise ConfigError(f"mpc: constraints.relinearise_every must be a positive integer "
                               f"(steps), got {self.relinearise_every!r}")
         mtl = self.model_tilt_limit
-        if not _is_number(mtl) or not mtl >= 0:
+        if not is_number(mtl) or not mtl >= 0:
             raise ConfigError(f"mpc: constraints.model_tilt_limit must be a number >= 0 rad "
                               f"(0 = none), got {mtl!r}")
         if self.terminal not in ("rest", "none"):
@@ -332,7 +241,7 @@ class ConstraintSettings(_Group):
 
 
 @dataclass(frozen=True)
-class SolverSettings(_Group):
+class SolverSettings(SettingsGroup):
     """The QP backend and what is done with its answers (``solver``).
 
     Every answer is checked before anything keeps it (finite, inside its rows); a failure of
@@ -387,7 +296,7 @@ class SolverSettings(_Group):
             raise ConfigError(f"mpc: solver.backend must be one of {', '.join(BACKENDS)}, got "
                               f"{self.backend!r}")
         mt = self.max_time_ms
-        if not _is_number(mt) or not 0 <= mt < math.inf:
+        if not is_number(mt) or not 0 <= mt < math.inf:
             raise ConfigError(f"mpc: solver.max_time_ms must be a number >= 0 (0 = no limit), "
                               f"got {mt!r}")
         for key in ("whiten", "accept_inaccurate"):
@@ -408,7 +317,7 @@ class SolverSettings(_Group):
 
 
 @dataclass(frozen=True)
-class FalseCueSettings(_Group):
+class FalseCueSettings(SettingsGroup):
     """The false-cue hinge (``false_cue``, :mod:`~mpc_cueing.cueing.mpc.false_cue`).
 
     A rotation the vehicle does not make, or of the opposite sign, costs linearly beyond the
@@ -441,17 +350,17 @@ class FalseCueSettings(_Group):
                 or not np.all(np.isfinite(fcw))):
             raise ConfigError(f"mpc: false_cue.weight must be a non-negative number or three "
                               f"(omega_x, omega_y, omega_z; 0 = off), got {self.weight!r}")
-        if not _is_int(self.points) or self.points < 1:
+        if not is_int(self.points) or self.points < 1:
             raise ConfigError(f"mpc: false_cue.points must be a positive integer, got "
                               f"{self.points!r}")
         fct = self.threshold
-        if not _is_number(fct) or not 0 <= fct < math.inf:
+        if not is_number(fct) or not 0 <= fct < math.inf:
             raise ConfigError(f"mpc: false_cue.threshold must be a number >= 0 (in perceived "
                               f"thresholds), got {fct!r}")
 
 
 @dataclass(frozen=True)
-class FallbackSettings(_Group):
+class FallbackSettings(SettingsGroup):
     """The safe washout (``fallback``, :mod:`~mpc_cueing.cueing.mpc.safety`).
 
     Attributes
@@ -469,7 +378,7 @@ class FallbackSettings(_Group):
 
 
 @dataclass(frozen=True)
-class LinearisationSettings(_Group):
+class LinearisationSettings(SettingsGroup):
     """When the cost is relinearised (``linearisation``).
 
     Attributes
@@ -503,21 +412,21 @@ class LinearisationSettings(_Group):
     state_threshold: float = 0.0
 
     def _validate(self) -> None:
-        if not _is_number(self.yaw_step) or not 0 <= self.yaw_step < math.inf:
+        if not is_number(self.yaw_step) or not 0 <= self.yaw_step < math.inf:
             raise ConfigError(f"mpc: linearisation.yaw_step must be a number >= 0 rad (0 = "
                               f"never relinearise), got {self.yaw_step!r}")
         if (isinstance(self.state_every, bool) or not isinstance(self.state_every, int)
                 or self.state_every < 0):
             raise ConfigError(f"mpc: linearisation.state_every must be an integer >= 0 "
                               f"(steps; 0 = never by count), got {self.state_every!r}")
-        if not _is_number(self.state_threshold) or not 0 <= self.state_threshold < math.inf:
+        if not is_number(self.state_threshold) or not 0 <= self.state_threshold < math.inf:
             raise ConfigError(f"mpc: linearisation.state_threshold must be a number >= 0 "
                               f"(fraction of a limit; 0 = never by distance), got "
                               f"{self.state_threshold!r}")
 
 
 @dataclass(frozen=True)
-class PredictorSettings(_Group):
+class PredictorSettings(SettingsGroup):
     """How the reference over the horizon is predicted (``predictor``).
 
     Attributes
@@ -553,7 +462,7 @@ class PredictorSettings(_Group):
 
 
 @dataclass(frozen=True)
-class HoldSettings(_Group):
+class HoldSettings(SettingsGroup):
     """What is done when the preview carries no prediction (``hold``): every row equal to the
     first (the harness's ``hold`` mode, or no preview) with ``predictor.kind = "preview"``.
 
@@ -591,7 +500,7 @@ class HoldSettings(_Group):
     """
 
     detect: bool = True
-    perceived: Any = _SIX_ONES
+    perceived: Any = SIX_ONES
     perceived_decay_time: Any = (0.0, 0.0, 0.15, 1.0, 0.7, 0.0)
     predictor: str = "blend"
     lowpass_time: Any = (0.5, 10.0, 10.0, 10.0, 10.0, 10.0)
@@ -601,7 +510,7 @@ class HoldSettings(_Group):
     def _validate(self) -> None:
         if not isinstance(self.detect, bool):
             raise ConfigError("mpc: hold.detect must be true or false")
-        _six_weights(self.perceived, "hold.perceived")
+        six_weights(self.perceived, "hold.perceived")
         per_channel(self.perceived_decay_time, "hold.perceived_decay_time")
         if self.predictor not in ("held", "blend"):
             raise ConfigError(f"mpc: hold.predictor must be 'held' or 'blend', got "
