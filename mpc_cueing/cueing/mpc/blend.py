@@ -4,7 +4,7 @@ A preview that carries no prediction (``hold.predictor = "blend"``), or every pr
 (``predictor.kind = "blend"``), is replaced by: the low-passed reference deviation held over
 the horizon, plus the band-limited rest (a first-order low-pass of ``dev - lp``) decaying,
 plus what the band limit removes on horizon sample 0 only (see
-:class:`~mpc_cueing.cueing.mpc.settings.HoldSettings`). The two low-passes run on every
+:class:`~mpc_cueing.cueing.mpc.preview_settings.HoldSettings`). The two low-passes run on every
 control step, whichever preview the step gets, so that a held preview after a true one starts
 from the reference's recent past. The gains are :class:`~.problem.MPCProblem`'s.
 """

@@ -3,7 +3,7 @@
 The harness gives each step a preview window (``oracle``, ``hold`` or ``decay``);
 ``predictor.kind`` says whether it is used as given (``preview``) or replaced by a prediction
 from the current sample (``decay``, ``blend``), and ``hold`` what is done with a preview that
-is the current sample held (:class:`~mpc_cueing.cueing.mpc.settings.HoldSettings`). The
+is the current sample held (:class:`~mpc_cueing.cueing.mpc.preview_settings.HoldSettings`). The
 reference prediction ``r`` (H * 6) enters the cost only through ``Q_r r``: a held or decaying
 ``r`` (one deviation per channel, held or times a fixed decay) takes it from the horizon sums
 of ``Q_r`` (:meth:`~.qp.CondensedQP.reference_sums`) without forming ``r``.
