@@ -11,7 +11,8 @@ Feedback: the platform part of the initial condition is the achieved
 every step from the exact (nonlinear) motion the achieved state produces at the head, and the
 vehicle's from the actual reference sample, both exactly as the harness evaluates them.
 
-Preview: the harness fills the preview window (``oracle``, ``hold``, ``decay``); the vehicle's
+Preview: the harness fills the preview window (``oracle``, ``hold``, ``decay``), used as
+given or replaced by a prediction (:mod:`~mpc_cueing.cueing.mpc.reference`); the vehicle's
 perceived reference over the horizon is the vestibular model run on it from the current
 vehicle perception state.
 
@@ -26,15 +27,19 @@ harness's safety layer still projects whatever is applied. The offline whole-tra
 design is :mod:`~mpc_cueing.cueing.mpc.offline`.
 
 The file is over 500 lines because the step and the state it carries from one step to the
-next are one unit, with the read-only views the tools read of that state beside them; the
-settings, the problem, the safety checks and the offline design are in their own modules.
+next are one unit, with the read-only views the tools read of that state beside them (their
+docstrings are the tools' reference). Each other concern the step uses is an object in its
+own module: the settings (:mod:`.settings`), the problem (:mod:`.problem`), the reference
+over the horizon and the blend prediction's filters (:mod:`.reference`, :mod:`.blend`), the
+two solvers (:mod:`.solvers`), the actuator rows' linearisation (:mod:`.actuator_rows`), the
+answer check (:mod:`.answer_check`), the counters (:mod:`.solve_log`), the safety checks
+(:mod:`.safety`); the offline design is :mod:`.offline`.
 """
 
 from __future__ import annotations
 
 import time
 import warnings
-from array import array
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -43,16 +48,19 @@ import numpy as np
 from ..._threads import pin_blas_threads
 from ...perception.base import REST, PerceptionModel
 from ...platforms.base import Platform, PlatformCommand, PlatformState
-from ...qp import QPResult, QPSolver, osqp_inside
+from ...qp import QPResult, QPSolver
 from ...signals import Sample
 from ..base import ConfigError, CueingAlgorithm, find_tuned, merge_parameters
+from .actuator_rows import ActuatorRows
+from .answer_check import AnswerCheck
 from .model import sensed_deviation
-from .pattern_product import PatternProduct
 from .problem import MPCProblem
-from .qp import make_solver
+from .reference import ReferencePrediction
 from .relinearise import StateLinearisation
 from .safety import MotionSafety
 from .settings import MPCSettings
+from .solve_log import SolveLog
+from .solvers import SolverPair
 
 __all__ = ["MPCCueing"]
 
@@ -155,60 +163,29 @@ class MPCCueing(CueingAlgorithm):
         self.H = self.preview_samples = pb.horizon_steps
         self.blocks, self.model, self.lifted = pb.blocks, pb.model, pb.lifted
         self.qp, self.qp_hold = pb.qp, pb.qp_hold
-        s = st.solver
-        self._backend = s.backend
-        self._max_time = float(s.max_time_ms) * 1e-3
-        self._whiten = pb.whiten
-        self._accept_inaccurate = bool(s.accept_inaccurate)
-        # the rescue re-solves OSQP's capped solves with PIQP (no use behind PIQP itself)
-        self._rescue = (dict(s.rescue_settings)
-                        if s.rescue == "piqp" and self._backend == "osqp" else None)
-        backend_settings = getattr(s, self._backend)
+        self._accept_inaccurate = bool(st.solver.accept_inaccurate)
         self._A = np.array(pb.constraint_matrix)
-        self._solver = make_solver(self._backend, backend_settings, self._whiten, self._rescue)
-        self._solver.setup(self.qp.P, np.zeros(self.qp.n), self._A, pb.lower, pb.upper,
-                           A_mask=self.qp.A_mask, P_mask=self.qp.P_mask)
-        self._solver_hold = None
-        if self.qp_hold is not None:
-            self._solver_hold = make_solver(self._backend, backend_settings, self._whiten,
-                                            self._rescue)
-            self._solver_hold.setup(self.qp_hold.P, np.zeros(self.qp.n), self._A, pb.lower,
-                                    pb.upper, A_mask=self.qp.A_mask,
-                                    P_mask=self.qp_hold.P_mask)
+        #: the base QP's solver and the hold QP's, with their time budget
+        self._solvers = SolverPair(pb, self._A)
         self._state_lin = StateLinearisation.from_parameters(
             st.linearisation.to_dict(), self.model, self.lifted, self.platform)
         for name, qc_ in (("preview", self.qp), ("hold", self.qp_hold)):
             if self._state_lin is not None and qc_ is not None:
                 self._state_lin.attach(name, qc_)
-        for solver in (self._solver, self._solver_hold):
-            if solver is not None and self._backend != "piqp":
-                solver.set_time_limit(self._max_time)
-        # the two-stage OSQP inside each solver's wrappers, for the diagnostics' counts
-        cores = {"preview": osqp_inside(self._solver), "hold": osqp_inside(self._solver_hold)}
-        self._cores = {k: c for k, c in cores.items() if c is not None and c.two_stage}
-        self._z_buf = np.empty(self.qp.m)
-        self._ex_buf = (np.empty(self.qp.m), np.empty(self.qp.m))
         self._plan_buf = np.empty((self.lifted.block_of_sample.size, self.model.nd))
-        # the answer check's product in A's structural pattern (about a twentieth of the
-        # dense product's terms); its values follow A's actuator rows when they change
-        self._A_sparse = (None if self.qp.A_mask is None else
-                          PatternProduct(self._A, self.qp.A_mask))
-        self._A_dirty = False
+        #: every answer passes it before anything keeps it (it reads A as relinearised)
+        self._answer_check = AnswerCheck(self._A, self.qp.A_mask)
         #: the admissibility checks and the safe washout
         self.safety = MotionSafety(self.platform, dt, self.model.dofs,
                                    float(st.fallback.washout_frequency))
         self._amax = self.safety.amax
         self._neg_amax = -self._amax
-        self._predictor = pb.predictor
-        self._hold_blend = pb.hold_blend
-        self._decay = pb.decay
-        self._lp_gain = pb.lp_gain
-        self._band_gain, self._first = pb.band_gain, pb.first
-        self._hold_detect = bool(st.hold.detect)
-        self._vector_jac = True
+        #: the reference over the horizon (the preview or a prediction) and its filters
+        self._reference = ReferencePrediction(pb, st.hold.detect)
         self._all_dofs = bool(np.array_equal(self.model.dofs, np.arange(6)))
-        self._lengths_and_jacobians = getattr(self.platform, "lengths_and_jacobians", None)
         self._relin_every = int(st.constraints.relinearise_every)
+        #: the actuator rows about the predicted plan (their slopes: in place in A)
+        self._actuators = ActuatorRows(self.qp, self.platform, self._A, self._relin_every)
         self._yaw_step = pb.yaw_step
         # the generic kinematics: the model's compiled CasADi expression of the same
         self._generic_head = type(self.platform).head_motion is Platform.head_motion
@@ -230,26 +207,14 @@ class MPCCueing(CueingAlgorithm):
                                                           ("hold", self.qp_hold))
                                      if qc is not None and qc.yaw != 0.0}
         self._k = 0
-        self._since_relin = -1
         self._x: np.ndarray | None = None  # last accepted solution
-        self._A_version = 0  # actuator-row slopes: the version each solver has
-        self._A_dirty = True  # (the answer check's copy of A: refreshed when A moved)
-        self._A_seen = {"preview": 0, "hold": 0}
+        self._actuators.reset()
+        self._answer_check.stale()  # (its copy of A: refreshed when A moved)
         self._active = "preview"
         self._plan: np.ndarray | None = None  # (H, nd) fine accelerations of the last plan
         self._plan_pos = 0
-        self._stats: dict[str, Any] = {"steps": 0, "solves": 0, "hold_solves": 0,
-                                       "hold_predictions": 0, "status": {},
-                                       "fallback_shifted_plan": 0, "fallback_washout": 0,
-                                       "projected_moves": 0, "yaw_relinearisations": 0,
-                                       "certified": 0, "second_stages": 0,
-                                       "solver_failures": 0, "solver_exceptions": 0,
-                                       "rejected_answers": 0, "time_limit_hits": 0}
+        self._log = SolveLog()  # the counters and per-solve records of diagnostics()
         self.last_exception: str | None = None
-        # the per-solve records of diagnostics(): typed arrays, no object kept per step
-        self._iters = array("l")
-        self._solve_ms = array("d")
-        self._cpu_ms = array("d")
         self.last_result: QPResult | None = None
 
     def reset(self, initial: Sample, state: PlatformState) -> None:
@@ -283,37 +248,15 @@ class MPCCueing(CueingAlgorithm):
         ref_dev = sample.reference - REST
         if self._k == 0:
             self._z_veh = m.steady_state(ref_dev)
-        if self._predictor == "blend" or self._hold_blend:
-            # the low-pass runs on every sample, whichever preview the step gets
-            if self._k == 0:
-                self._lp = ref_dev.copy()
-                self._band = np.zeros(6)
-            self._lp = self._lp + self._lp_gain * (ref_dev - self._lp)
-            if self._band_gain is not None:
-                # the band limit of the rest (a channel without one: the rest, exactly)
-                rest = ref_dev - self._lp
-                self._band = np.where(self._band_gain == 1.0, rest, self._band
-                                      + self._band_gain * (rest - self._band))
-        hold = False
-        # the reference prediction r (H * 6) enters the cost only through Q_r r: a held or
-        # decaying r (one deviation per channel, held or times a fixed decay) takes it from
-        # the horizon sums of Q_r (CondensedQP.reference_sums)
-        kind = self._predictor
-        if kind == "preview":
-            if preview is None:
-                preview = np.repeat(sample.reference[None, :], self.H, axis=0)
-            preview = np.asarray(preview, dtype=float)[:self.H]
-            held = self._hold_detect and bool((preview == preview[0]).all())
-            if held and self._hold_blend:
-                kind = "blend"
-                self._stats["hold_predictions"] += 1
-            elif held:
-                kind = "held"
-            # a preview that is the current sample held (no prediction) is solved with the
-            # hold weights; any other with the base ones
-            hold = held and self.qp_hold is not None
+        reference = self._reference
+        reference.observe(ref_dev, self._k == 0)
+        kind, preview, held = reference.classify(sample, preview)
+        self._log.counts["hold_predictions"] += held and kind == "blend"
+        # a preview that is the current sample held (no prediction) is solved with the hold
+        # weights; any other with the base ones
+        hold = held and self.qp_hold is not None
         active = "hold" if hold else "preview"
-        solver = self._solver_hold if hold else self._solver
+        solver = self._solvers.hold if hold else self._solvers.preview
         qc = self.qp_hold if hold else qp
         assert solver is not None and qc is not None
         if self._all_dofs:
@@ -328,32 +271,16 @@ class MPCCueing(CueingAlgorithm):
             self._yaw_lin = float(state.pose[5])
             self._since_yaw = 0
             self._P_pending = {"preview", "hold"}
-            self._stats["yaw_relinearisations"] += 1
+            self._log.counts["yaw_relinearisations"] += 1
         Pnew = None
         if active in self._P_pending:
             qc.set_yaw(self._yaw_lin)
             Pnew = qc.P
             self._P_pending.discard(active)
-        # (after set_yaw: Q_r moves with the linearisation)
-        r = qr = None
-        if kind == "preview":
-            r = (preview - REST).ravel()
-        elif kind == "held":
-            qr = qc.reference_sums()[0] @ (preview[0] - REST)
-        elif kind == "decay":
-            qr = qc.reference_sums(self._decay)[1] @ ref_dev
-        else:  # blend: the low-passed deviation held, the band-limited rest decaying
-            S, D = qc.reference_sums(self._decay)
-            if self._band_gain is None:
-                qr = S @ self._lp + D @ (ref_dev - self._lp)
-            else:
-                qr = (S @ self._lp + D @ self._band
-                      + qc.reference_sums(self._first)[1] @ (ref_dev - self._lp - self._band))
-        if r is None and (qp.fc is not None or self._state_lin is not None):
-            # (only the false-cue rows and the state linearisation read r whole)
-            r = (self._blend(ref_dev) if kind == "blend" else
-                 (self._decay * ref_dev[None, :]).ravel() if kind == "decay" else
-                 np.tile(preview[0] - REST, self.H))
+        # (after set_yaw: Q_r moves with the linearisation; only the false-cue rows and the
+        # state linearisation read r whole)
+        r, qr = reference.terms(kind, qc, preview, ref_dev,
+                                qp.fc is not None or self._state_lin is not None)
         if self._state_lin is not None:
             # the state linearisation moves Q_r and shifts r: the cost takes Q_r r whole
             P_state, r = self._state_lin.update(
@@ -365,13 +292,9 @@ class MPCCueing(CueingAlgorithm):
         if qp.fc is not None:
             assert r is not None
             qp.false_cue_bounds(s0, self._z_sim, self._z_veh, r, l, u)
-        if qp.na and self._actuator_linearisation(s0, l, u):
-            self._A_version += 1
-            self._A_dirty = True
-        A = None
-        if self._A_seen[active] != self._A_version:
-            A = self._A
-            self._A_seen[active] = self._A_version
+        if qp.na and self._actuators.update(s0, self._x, l, u):
+            self._answer_check.stale()
+        A = self._actuators.new_matrix(active)
         if active != self._active and self._x is not None:
             solver.warm_start(self._x)
         self._active = active
@@ -383,30 +306,24 @@ class MPCCueing(CueingAlgorithm):
             solver.update(q=q, l=l, u=u, A=A, P=Pnew)
             res = solver.solve()
         except Exception as exc:  # noqa: BLE001 - a backend's failure must not end the run
-            self._stats["solver_exceptions"] += 1
+            self._log.counts["solver_exceptions"] += 1
             self.last_exception = f"{type(exc).__name__}: {exc}"
             res = QPResult(None, "failed", 0, 0.0)
         if hold:
-            self._stats["hold_solves"] += 1
-        core = self._cores.get(active)
+            self._log.counts["hold_solves"] += 1
+        core = self._solvers.cores.get(active)
         if core is not None:
-            self._stats["certified"] += core.finished
-            self._stats["second_stages"] += core.stages >= 2
+            self._log.counts["certified"] += core.finished
+            self._log.counts["second_stages"] += core.stages >= 2
         if self.fail_next > 0:
             self.fail_next -= 1
             res = QPResult(None, "failed", res.iterations, res.solve_time)
-        if res.ok and not self._valid_answer(res.x, l, u):
-            self._stats["rejected_answers"] += 1
+        if res.ok and not self._answer_check(res.x, l, u):
+            self._log.counts["rejected_answers"] += 1
             res = QPResult(None, "failed", res.iterations, res.solve_time)
         elapsed = time.perf_counter() - t0
-        self._cpu_ms.append((time.thread_time() - c0) * 1e3)
-        self._stats["solves"] += 1
-        self._stats["time_limit_hits"] += res.status == "time_limit"
+        self._log.record(res, elapsed * 1e3, (time.thread_time() - c0) * 1e3)
         self.last_result = res
-        st = self._stats["status"]
-        st[res.status] = st.get(res.status, 0) + 1
-        self._iters.append(res.iterations)
-        self._solve_ms.append(elapsed * 1e3)
         cmd = None
         # a solve stopped at the iteration cap short of the tolerance may be far off in its
         # first move (OSQP's "solved inaccurate"): solver.accept_inaccurate decides
@@ -427,7 +344,7 @@ class MPCCueing(CueingAlgorithm):
             # that must stay possible): the move applied is the layer's, the plan is kept
             safe = self.safety.made_safe(cmd, state)
             if safe is not cmd:
-                self._stats["projected_moves"] += 1
+                self._log.counts["projected_moves"] += 1
             cmd = safe
             self._x = res.x
             # (the fine-grid plan in its kept buffer: nothing holds the last one past a step)
@@ -435,7 +352,7 @@ class MPCCueing(CueingAlgorithm):
             self._plan_pos = 1
         if not usable:
             # whatever the solver holds (an iterate, a working set) must not seed the next
-            self._stats["solver_failures"] += 1
+            self._log.counts["solver_failures"] += 1
             self._reset_solver(solver)
         if cmd is None:
             cmd = self._fallback(state)
@@ -445,34 +362,11 @@ class MPCCueing(CueingAlgorithm):
         # advance the vehicle's perception state by the actual sample
         self._z_veh = m.Az @ self._z_veh + m.Bz @ ref_dev
         self._k += 1
-        self._stats["steps"] += 1
+        self._log.counts["steps"] += 1
         return cmd
 
-    #: Tolerance of :meth:`_valid_answer`, in row units (the rows are scaled to their limits):
-    #: far above any backend's own (OSQP's inaccurate answers are within 1e-3), far below
-    #: what a wrong answer does.
-    ANSWER_TOL = 1e-2
-
-    def _valid_answer(self, x: np.ndarray | None, l: np.ndarray, u: np.ndarray) -> bool:
-        """Whether a solver's answer may be kept: the right size, finite and inside every row
-        to :attr:`ANSWER_TOL` (the input box included). Cheap next to a solve (one product
-        with ``A``), and it runs before the answer reaches the move, the warm start or the
-        linearisations."""
-        if x is None or x.shape != (self.qp.n,) or not np.isfinite(x).all():
-            return False
-        sp = self._A_sparse
-        if sp is None:
-            z = np.dot(self._A, x, out=self._z_buf)
-        else:
-            if self._A_dirty:
-                sp.refresh(self._A)
-                self._A_dirty = False
-            z = sp(x)
-        lo, hi = self._ex_buf  # the largest excursion below l or above u
-        np.subtract(l, z, out=lo)
-        np.subtract(z, u, out=hi)
-        np.maximum(lo, hi, out=lo)
-        return bool(lo.max() <= self.ANSWER_TOL)
+    #: Tolerance of the answer check, in row units (:attr:`.answer_check.AnswerCheck.TOL`).
+    ANSWER_TOL = AnswerCheck.TOL
 
     def _reset_solver(self, solver: QPSolver) -> None:
         """Reset ``solver`` after a failure (an exception in the reset is counted, the solver
@@ -480,60 +374,8 @@ class MPCCueing(CueingAlgorithm):
         try:
             solver.reset()
         except Exception as exc:  # noqa: BLE001 - counted; the fallback is already applied
-            self._stats["solver_exceptions"] += 1
+            self._log.counts["solver_exceptions"] += 1
             self.last_exception = f"{type(exc).__name__}: {exc}"
-
-    def _blend(self, ref_dev: np.ndarray) -> np.ndarray:
-        """The blend prediction (H * 6): the low-passed reference held, the band-limited rest
-        decaying, what the band limit removes in horizon sample 0 only."""
-        if self._band_gain is None:
-            return (self._lp[None, :] + self._decay * (ref_dev - self._lp)[None, :]).ravel()
-        return (self._lp[None, :] + self._decay * self._band[None, :]
-                + self._first * (ref_dev - self._lp - self._band)[None, :]).ravel()
-
-    def _actuator_linearisation(self, s0: np.ndarray, l: np.ndarray, u: np.ndarray) -> bool:
-        """Set the actuator rows' bounds (every step) and, every ``relinearise_every`` steps,
-        their Jacobians, about the plan predicted from ``s0``. Returns whether ``A`` changed."""
-        qp = self.qp
-        dofs = self.model.dofs
-        nd = self.model.nd
-        if self._x is not None:
-            pd, px, vd = qp.predicted(s0, self._x)
-        else:
-            pd = px = np.repeat(s0[None, :nd], qp.points.size, axis=0)
-            vd = np.repeat(s0[None, nd:], qp.points.size, axis=0)
-        relin = self._since_relin >= self._relin_every or self._since_relin < 0
-        # the speed rows' Jacobians at the predicted poses every step (cheap, for the bounds);
-        # the rows' slopes only every relinearise_every steps (a new A is a refactorisation)
-        if self._all_dofs and self._lengths_and_jacobians is not None:
-            # one pass over both sets of poses: the lengths at the look-ahead ones, the
-            # Jacobians at both (those at the look-ahead poses serve a relinearisation)
-            npt = pd.shape[0]
-            ln, jj = self._lengths_and_jacobians(np.concatenate([pd, px]))
-            lengths, jac_v = ln[:npt], jj[npt:]
-            jac = jj[:npt] if relin else None
-        else:
-            full = np.zeros((pd.shape[0], 6))
-            full[:, dofs] = pd
-            lengths = np.atleast_2d(self.platform.inverse_kinematics(full))
-            full_x = np.zeros((px.shape[0], 6))
-            full_x[:, dofs] = px
-            jac_v = self._jacobians(full_x)
-            jac = self._jacobians(full) if relin else None
-        if relin:
-            self._since_relin = 0
-        self._since_relin += 1
-        qp.actuator_rows(s0, pd, lengths, jac, self._A if relin else None, l, u,
-                         jac_speed=jac_v, v_bar=vd)
-        return relin
-
-    def _jacobians(self, poses: np.ndarray) -> np.ndarray:
-        """Actuator Jacobians (n, na, nd) on the MPC's DOFs at full 6-vector ``poses``."""
-        jac = self.platform.jacobian(poses) if self._vector_jac else None
-        if jac is None or np.ndim(jac) != 3:
-            jac = np.stack([self.platform.jacobian(p) for p in poses])
-            self._vector_jac = False
-        return jac[:, :, self.model.dofs]
 
     def _sensed(self, state: PlatformState) -> np.ndarray:
         """The exact deviation from rest ``(f - (0, 0, g), omega)`` (6,) at the head for the
@@ -565,33 +407,22 @@ class MPCCueing(CueingAlgorithm):
         cmd, shifted = self.safety.fallback(state, plan, self._plan_pos, self._command)
         if shifted:
             self._plan_pos += 1
-            self._stats["fallback_shifted_plan"] += 1
+            self._log.counts["fallback_shifted_plan"] += 1
             return cmd
         self._plan = None
         self._x = None
-        self._stats["fallback_washout"] += 1
+        self._log.counts["fallback_washout"] += 1
         return cmd
 
     # ------------------------------------------------------------------ diagnostics
     def diagnostics(self) -> dict[str, Any]:
-        d = {k: (dict(v) if isinstance(v, dict) else v) for k, v in self._stats.items()}
-        it = np.asarray(self._iters, dtype=float)
-        ms = np.asarray(self._solve_ms, dtype=float)
-        d["backend"] = self._backend
+        d = self._log.counters()
+        d["backend"] = self._solvers.backend
         d["fallbacks"] = d["fallback_shifted_plan"] + d["fallback_washout"]
-        solvers = [x for x in (self._solver, self._solver_hold) if x is not None]
-        d["rescues"] = sum(getattr(x, "rescues", 0) for x in solvers)
-        d["rescue_failures"] = sum(getattr(x, "rescue_failures", 0) for x in solvers)
+        d["rescues"], d["rescue_failures"] = self._solvers.rescue_counts()
         d["n_variables"] = int(self.qp.n)
         d["n_constraints"] = int(self.qp.m)
-        if it.size:
-            d["iterations"] = {"median": float(np.median(it)), "p99": float(np.percentile(it, 99)),
-                               "max": float(it.max()), "mean": float(it.mean())}
-            d["qp_ms"] = {"median": float(np.median(ms)), "p99": float(np.percentile(ms, 99)),
-                          "max": float(ms.max())}
-            cpu = np.asarray(self._cpu_ms, dtype=float)
-            d["qp_cpu_ms"] = {"median": float(np.median(cpu)),
-                              "p99": float(np.percentile(cpu, 99)), "max": float(cpu.max())}
+        d.update(self._log.timings())
         return d
 
     # ------------------------------------------------------------------ for tools
@@ -612,12 +443,7 @@ class MPCCueing(CueingAlgorithm):
             As the step calls it: whitened (:class:`~.whiten.WhitenedSolver`) and with its
             rescue when those are on.
         """
-        if mode not in ("preview", "hold"):
-            raise ValueError(f"mode must be 'preview' or 'hold', got {mode!r}")
-        if mode == "hold" and self._solver_hold is not None:
-            return self._solver_hold
-        assert self._solver is not None
-        return self._solver
+        return self._solvers.get(mode)
 
     def wrap_solver(self, mode: str, wrap: Callable[[QPSolver], QPSolver]) -> QPSolver:
         """Put ``wrap(solver)`` in the place of the solver the step calls for ``mode``: for
@@ -636,12 +462,7 @@ class MPCCueing(CueingAlgorithm):
         QPSolver
             The wrapper, now the one the step calls.
         """
-        new = wrap(self.solver(mode))
-        if mode == "hold" and self._solver_hold is not None:
-            self._solver_hold = new
-        else:
-            self._solver = new
-        return new
+        return self._solvers.wrap(mode, wrap)
 
     def two_stage_core(self, mode: str = "preview") -> Any:
         """The two-stage (OSQP, then DAQP's finish) solver of a mode.
@@ -656,13 +477,12 @@ class MPCCueing(CueingAlgorithm):
         OSQPSolver or None
             None when that QP is not solved in two stages.
         """
-        return self._cores.get("hold" if mode == "hold" and self._solver_hold is not None
-                               else "preview")
+        return self._solvers.core(mode)
 
     @property
     def backend(self) -> str:
         """The QP backend (``solver.backend``: ``daqp``, ``osqp`` or ``piqp``)."""
-        return str(self._backend)
+        return str(self._solvers.backend)
 
     @property
     def constraint_matrix(self) -> np.ndarray:
@@ -686,7 +506,7 @@ class MPCCueing(CueingAlgorithm):
     @property
     def time_budget(self) -> float:
         """The time budget of a solve, s (``solver.max_time_ms``; 0: none)."""
-        return float(self._max_time)
+        return float(self._solvers.max_time)
 
     @property
     def yaw_step(self) -> float:
@@ -704,7 +524,7 @@ class MPCCueing(CueingAlgorithm):
     @property
     def predictor_kind(self) -> str:
         """``predictor.kind``: how the reference over the horizon is predicted."""
-        return str(self._predictor)
+        return str(self._reference.kind)
 
     def hold_prediction(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """The blend prediction that replaces a held preview, or None when there is none.
@@ -718,10 +538,7 @@ class MPCCueing(CueingAlgorithm):
             (1: none, ``band = dev - lp``). The prediction is ``lp + decay * band`` plus
             ``dev - lp - band`` on horizon sample 0.
         """
-        if not self._hold_blend:
-            return None
-        band = np.ones(6) if self._band_gain is None else np.array(self._band_gain, float)
-        return np.array(self._lp_gain, dtype=float), np.array(self._decay, dtype=float), band
+        return self._reference.hold_prediction()
 
     def remaining_plan(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The fine-grid DOF accelerations of the last plan still ahead, and their DOFs (see
