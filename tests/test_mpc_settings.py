@@ -66,6 +66,34 @@ def test_a_bad_value_is_refused_by_name(make, key):
     assert "\n" not in str(info.value)
 
 
+def _dotted(d, prefix=""):
+    for k, v in d.items():
+        if isinstance(v, dict) and k != "solver":
+            yield from _dotted(v, f"{prefix}{k}.")
+        elif not isinstance(v, dict):
+            yield f"{prefix}{k}"
+
+
+#: every dotted parameter of the table (the solver's backend tables have their own checks)
+DOTTED = sorted(_dotted(MPCCueing.default_parameters()))
+
+
+@pytest.mark.parametrize("key", DOTTED)
+@pytest.mark.parametrize("bad", [None, "x", [[1.0, 2.0]], {"a": 1}])
+def test_a_value_of_the_wrong_type_is_refused_by_name(key, bad):
+    """None, a word, nested lists or a table where a setting's value goes: a one-line
+    ConfigError naming the setting (not a bare TypeError from inside a conversion), unless
+    the setting takes that value."""
+    head, _, tail = key.rpartition(".")
+    table = {tail: bad}
+    for part in reversed(head.split(".") if head else []):
+        table = {part: table}
+    try:
+        MPCSettings.from_dict(table)
+    except ConfigError as exc:
+        assert tail in str(exc) and "\n" not in str(exc)
+
+
 def test_horizon_steps_need_the_control_step():
     assert HorizonSettings().steps(DT) == (300, 1)
     with pytest.raises(ConfigError, match="horizon must be a multiple of dt"):

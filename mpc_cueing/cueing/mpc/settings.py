@@ -39,6 +39,8 @@ from .settings_checks import (
     SettingsGroup,
     is_int,
     is_number,
+    number,
+    numbers,
     per_channel,
     positive,
     six_weights,
@@ -161,7 +163,8 @@ class WeightSettings(SettingsGroup):
         for key in ("position", "velocity", "acceleration", "jerk", "terminal_position",
                     "terminal_velocity"):
             value = getattr(self, key)
-            v = np.asarray(value, dtype=float)
+            v = numbers(value, f"weights.{key}",
+                        "a non-negative number or six (x, y, z, roll, pitch, yaw)")
             if v.shape not in ((), (6,)) or np.any(v < 0) or not np.all(np.isfinite(v)):
                 raise ConfigError(f"mpc: weights.{key} must be a non-negative number or six "
                                   f"(x, y, z, roll, pitch, yaw), got {value!r}")
@@ -220,7 +223,7 @@ class ConstraintSettings(SettingsGroup):
         if not isinstance(self.points, int) or self.points < 1:
             raise ConfigError(f"mpc: constraints.points must be a positive integer, got "
                               f"{self.points!r}")
-        if not 0.0 <= float(self.margin) < 0.5:
+        if not 0.0 <= number(self.margin, "constraints.margin") < 0.5:
             raise ConfigError(f"mpc: constraints.margin must be in [0, 0.5), got "
                               f"{self.margin!r}")
         if not isinstance(self.actuators, bool):
@@ -236,10 +239,10 @@ class ConstraintSettings(SettingsGroup):
             raise ConfigError(f"mpc: constraints.terminal must be 'rest' or 'none', got "
                               f"{self.terminal!r}")
         for key in ("soft_penalty", "terminal_penalty"):
-            if not float(getattr(self, key)) > 0:
+            if not number(getattr(self, key), f"constraints.{key}") > 0:
                 raise ConfigError(f"mpc: constraints.{key} must be positive, got "
                                   f"{getattr(self, key)!r}")
-        tilt = float(self.tilt_rate_limit)
+        tilt = number(self.tilt_rate_limit, "constraints.tilt_rate_limit")
         if tilt < 0 or not math.isfinite(tilt):
             raise ConfigError("mpc: constraints.tilt_rate_limit must be >= 0 rad/s (0 = none)")
 
@@ -377,7 +380,7 @@ class FallbackSettings(SettingsGroup):
     washout_frequency: float = 0.3
 
     def _validate(self) -> None:
-        if not float(self.washout_frequency) > 0:
+        if not number(self.washout_frequency, "fallback.washout_frequency") > 0:
             raise ConfigError("mpc: fallback.washout_frequency must be positive (Hz)")
 
 

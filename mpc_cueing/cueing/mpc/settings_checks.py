@@ -19,8 +19,8 @@ import numpy as np
 
 from ..base import ConfigError
 
-__all__ = ["SIX_ONES", "SettingsGroup", "is_number", "is_int", "six_weights", "per_channel",
-           "positive", "plain"]
+__all__ = ["SIX_ONES", "SettingsGroup", "is_number", "is_int", "number", "numbers",
+           "six_weights", "per_channel", "positive", "plain"]
 
 #: Six unit weights, one per perceived channel (f_x, f_y, f_z, omega_x, omega_y, omega_z).
 SIX_ONES = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
@@ -48,6 +48,59 @@ def is_int(v: Any) -> bool:
     return isinstance(v, int) and not isinstance(v, bool)
 
 
+def number(value: Any, key: str) -> float:
+    """A scalar setting as a float, or a one-line error naming it.
+
+    Parameters
+    ----------
+    value : object
+        The value given.
+    key : str
+        Its dotted parameter name, for the error message.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ConfigError
+        Naming ``key`` when the value is not a single number (None, a list, a string that
+        is not one).
+    """
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"mpc: {key} must be a number, got {value!r}") from None
+
+
+def numbers(value: Any, key: str, what: str) -> np.ndarray:
+    """A number or a sequence of numbers as a float array, or a one-line error naming it.
+
+    Parameters
+    ----------
+    value : object
+        The value given.
+    key : str
+        Its dotted parameter name, for the error message.
+    what : str
+        What was expected, for the error message.
+
+    Returns
+    -------
+    ndarray
+
+    Raises
+    ------
+    ConfigError
+        Naming ``key`` when the value is not numeric (a string, None, nested lists).
+    """
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"mpc: {key} must be {what}, got {value!r}") from None
+
+
 def six_weights(value: Any, key: str) -> None:
     """Check six non-negative finite weights.
 
@@ -63,7 +116,7 @@ def six_weights(value: Any, key: str) -> None:
     ConfigError
         Naming ``key`` when they are not six non-negative numbers.
     """
-    v = np.asarray(value, dtype=float)
+    v = numbers(value, key, "6 non-negative numbers")
     if v.shape != (6,) or np.any(v < 0) or not np.all(np.isfinite(v)):
         raise ConfigError(f"mpc: {key} must be 6 non-negative numbers")
 
