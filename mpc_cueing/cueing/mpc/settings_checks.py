@@ -175,10 +175,7 @@ def positive(value: Any, key: str) -> float:
     ConfigError
         Naming ``key`` when the value is not a number, or not positive and finite.
     """
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"mpc: {key} must be a number, got {value!r}") from None
+    v = number(value, key)
     if not (math.isfinite(v) and v > 0):
         raise ConfigError(f"mpc: {key} must be positive, got {value!r}")
     return v
