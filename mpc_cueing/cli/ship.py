@@ -41,6 +41,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--duration", type=float)
     p.add_argument("--local", type=int, default=0, help="Powell refinement evaluations")
+    p.add_argument("--local-xtol", type=float, default=1e-3,
+                   help="Powell line-search tolerance on the search axes (log axes: decades)")
+    p.add_argument("--search", metavar="KEY,KEY,...",
+                   help="search only these keys of the space (dotted, or prefixes ending in "
+                        "'.'), in this order; the rest stay at the start's values")
     p.add_argument("--out", default=str(tuned_folder()))
     p.add_argument("--warm", metavar="FOLDER",
                    help="add the tables in FOLDER (a previous run) to the initial population")
@@ -75,7 +80,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                     duration=args.duration, local_maxfev=args.local,
                     warm=Path(args.warm) if args.warm else None,
                     engine=engine if engine.distributed else None, starts=starts,
-                    start_offsets=offsets)
+                    start_offsets=offsets, local_xtol=args.local_xtol,
+                    search=[k.strip() for k in args.search.split(",") if k.strip()]
+                    if args.search else None)
     return 0
 
 

@@ -249,7 +249,7 @@ def tune_algorithm(algorithm: str, platform: Any, scenarios: Sequence[str] | Non
                    space: ParameterSpace | None = None, fast: bool | None = None,
                    progress: bool | None = None,
                    extra_starts: Sequence[dict[str, Any]] = (),
-                   local_maxfev: int = 0,
+                   local_maxfev: int = 0, local_xtol: float = 1e-3,
                    start_offsets: Sequence[float] = START_OFFSETS,
                    engine: Any = None) -> TuneResult:
     """Tune a registered algorithm on a platform over built-in scenarios.
@@ -288,6 +288,8 @@ def tune_algorithm(algorithm: str, platform: Any, scenarios: Sequence[str] | Non
         after the analytic starts.
     local_maxfev : int
         Evaluations of the local (Powell) refinement after the global search (0: none).
+    local_xtol : float
+        Its line searches' tolerance on the search axes (:func:`tune`).
     start_offsets : sequence of float
         Fractions of each scenario where feasibility-only runs start (:func:`offset_slices`;
         empty: none).
@@ -315,4 +317,4 @@ def tune_algorithm(algorithm: str, platform: Any, scenarios: Sequence[str] | Non
                 start=starts[0] if starts else defaults,
                 extra_starts=[*starts[1:], *extra_starts],
                 defaults=defaults, progress=progress, scenario_labels=labels,
-                local_maxfev=local_maxfev, engine=engine)
+                local_maxfev=local_maxfev, local_xtol=local_xtol, engine=engine)

@@ -37,12 +37,18 @@ class Bound:
     needs : tuple of str
         Platform DOFs of which at least one must exist for the parameter to matter (empty:
         always).
+    off : float, optional
+        A value outside ``[low, high]`` that switches the parameter off (``0`` = no limit);
+        it sits at the top of the axis: it encodes to ``high`` and the top of the axis decodes
+        to it, so that a start with the parameter off is searched from exactly itself. Meant
+        for a limit whose ``high`` already binds nothing.
     """
 
     low: float
     high: float
     scale: str = "lin"
     needs: tuple[str, ...] = ()
+    off: float | None = None
 
     def __post_init__(self) -> None:
         if self.scale not in _SCALES:
@@ -51,6 +57,10 @@ class Bound:
             raise ValueError(f"bound needs finite low < high, got ({self.low}, {self.high})")
         if self.scale == "log" and self.low <= 0:
             raise ValueError(f"a log-scaled bound needs low > 0, got {self.low}")
+        if self.off is not None and (not math.isfinite(self.off)
+                                     or self.low <= self.off <= self.high):
+            raise ValueError(f"a bound's off value must be finite and outside [{self.low}, "
+                             f"{self.high}], got {self.off}")
 
     @classmethod
     def parse(cls, spec: Bound | Sequence[Any] | Mapping[str, Any]) -> Bound:
@@ -60,7 +70,7 @@ class Bound:
         ----------
         spec : Bound, sequence or mapping
             A Bound (returned as is), ``(low, high[, scale[, needs]])`` or a table with
-            ``low``, ``high`` and optionally ``scale`` and ``needs``.
+            ``low``, ``high`` and optionally ``scale``, ``needs`` and ``off``.
 
         Returns
         -------
@@ -78,8 +88,9 @@ class Bound:
         if isinstance(spec, Bound):
             return spec
         if isinstance(spec, Mapping):
+            off = spec.get("off")
             return cls(float(spec["low"]), float(spec["high"]), str(spec.get("scale", "lin")),
-                       tuple(spec.get("needs", ())))
+                       tuple(spec.get("needs", ())), None if off is None else float(off))
         spec = tuple(spec)
         if not 2 <= len(spec) <= 4:
             raise ValueError(f"bound must be (low, high[, scale[, needs]]), got {spec!r}")
@@ -100,13 +111,16 @@ class Bound:
         Parameters
         ----------
         value : float
-            The parameter value, SI; clipped into the bounds first.
+            The parameter value, SI; clipped into the bounds first (the ``off`` value: the
+            top of the axis).
 
         Returns
         -------
         float
             The coordinate (``log10`` of the value on a log axis).
         """
+        if self.off is not None and float(value) == self.off:
+            return self.z_bounds[1]
         v = min(max(float(value), self.low), self.high)
         return math.log10(v) if self.scale == "log" else v
 
@@ -121,10 +135,13 @@ class Bound:
         Returns
         -------
         float or int
-            The value, SI (rounded to an integer on an ``int`` axis).
+            The value, SI (rounded to an integer on an ``int`` axis; the ``off`` value at
+            the top of the axis).
         """
         lo, hi = self.z_bounds
         z = min(max(float(z), lo), hi)
+        if self.off is not None and z >= hi:
+            return self.off
         if self.scale == "log":
             return min(max(10.0 ** z, self.low), self.high)
         if self.scale == "int":
@@ -352,7 +369,37 @@ class ParameterSpace:
         return ParameterSpace({k: b for k, b in self.bounds.items() if not dropped(k)},
                               self.base)
 
+    def only(self, keys: Iterable[str]) -> ParameterSpace:
+        """The space reduced to some of its keys (a small budget's search), in their order.
+
+        Parameters
+        ----------
+        keys : iterable of str
+            Dotted keys, or prefixes ending in ``.`` (``hold.``) for every key under them;
+            the reduced space searches them in the order given.
+
+        Returns
+        -------
+        ParameterSpace
+            The kept keys, on the same base.
+
+        Raises
+        ------
+        ValueError
+            If a key matches nothing in the space (naming it and what the space has).
+        """
+        kept: dict[str, Bound] = {}
+        for d in keys:
+            hits = [k for k in self.bounds if k == d or (d.endswith(".") and k.startswith(d))]
+            if not hits:
+                raise ValueError(f"searched key {d!r} is not in the space; expected one of "
+                                 f"{', '.join(self.bounds)}")
+            for k in hits:
+                kept.setdefault(k, self.bounds[k])
+        return ParameterSpace(kept, self.base)
+
     def to_dict(self) -> dict[str, Any]:
         """Plain-data form (for the export's tuning record)."""
-        return {k: {"low": b.low, "high": b.high, "scale": b.scale}
+        return {k: {"low": b.low, "high": b.high, "scale": b.scale,
+                    **({} if b.off is None else {"off": b.off})}
                 for k, b in self.bounds.items()}

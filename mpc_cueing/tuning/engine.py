@@ -81,7 +81,11 @@ class _Objective:
 
     def __call__(self, z: np.ndarray) -> float:
         v = self.lookup(z)
-        return self.evaluator.objective(self.space.decode(z)) if v is None else v
+        if v is None:
+            v = self.evaluator.objective(self.space.decode(z))
+            # Powell's line searches come back to points already scored
+            self.known.append((np.array(z, dtype=float), v))
+        return v
 
 
 def _call_objective(objective: _Objective, z: np.ndarray) -> float:
@@ -145,7 +149,7 @@ def tune(evaluator: Evaluator, space: ParameterSpace | None = None, *, seed: int
          defaults: Mapping[str, Any] | None = None, mutation: tuple[float, float] = (0.5, 1.0),
          recombination: float = 0.7, tol: float = 0.0, progress: bool | None = None,
          scenario_labels: Sequence[str] | None = None, local_maxfev: int = 0,
-         engine: Any = None) -> TuneResult:
+         local_xtol: float = 1e-3, engine: Any = None) -> TuneResult:
     """Tune ``evaluator``'s algorithm by differential evolution over ``space``.
 
     Parameters
@@ -186,6 +190,9 @@ def tune(evaluator: Evaluator, space: ParameterSpace | None = None, *, seed: int
         After the global search, a bounded Powell search (derivative-free, serial) from the
         best member with at most this many evaluations (0: none); its result is kept when
         better.
+    local_xtol : float
+        The Powell line searches' tolerance on the optimiser's axes (a log axis: decades): a
+        coarse one (0.05) spends a small budget on more directions instead of digits.
     engine : Engine, optional
         Where the population is evaluated (:class:`mpc_cueing.sweeps.Engine`, started; e.g.
         on a remote cluster); overrides ``workers``.
@@ -205,7 +212,7 @@ def tune(evaluator: Evaluator, space: ParameterSpace | None = None, *, seed: int
                      workers=workers, start=start, extra_starts=extra_starts,
                      defaults=defaults, mutation=mutation, recombination=recombination,
                      tol=tol, progress=progress, scenario_labels=scenario_labels,
-                     local_maxfev=local_maxfev, engine=engine)
+                     local_maxfev=local_maxfev, local_xtol=local_xtol, engine=engine)
 
 
 def _tune(evaluator: Evaluator, space: ParameterSpace | None, *, seed: int, maxiter: int,
@@ -213,7 +220,8 @@ def _tune(evaluator: Evaluator, space: ParameterSpace | None, *, seed: int, maxi
           extra_starts: Sequence[Mapping[str, Any]], defaults: Mapping[str, Any] | None,
           mutation: tuple[float, float], recombination: float, tol: float,
           progress: bool | None, scenario_labels: Sequence[str] | None,
-          local_maxfev: int = 0, engine: Any = None) -> TuneResult:
+          local_maxfev: int = 0, local_xtol: float = 1e-3,
+          engine: Any = None) -> TuneResult:
     wall0 = time.perf_counter()
     if space is None:
         space = parameter_space(evaluator.algorithm, evaluator.platform.dofs)
@@ -293,10 +301,15 @@ def _tune(evaluator: Evaluator, space: ParameterSpace | None, *, seed: int, maxi
     n_local = 0
     if local_maxfev > 0:
         loc = minimize(objective, best_z, method="Powell", bounds=space.scipy_bounds(),
-                       options={"maxfev": int(local_maxfev), "xtol": 1e-3, "ftol": 1e-5})
+                       options={"maxfev": int(local_maxfev), "xtol": float(local_xtol),
+                                "ftol": 1e-5})
         n_local = int(loc.nfev)
         if float(loc.fun) < best_f:
             best_z, best_f = np.asarray(loc.x, dtype=float), float(loc.fun)
+        # a bounded line search ends where it ends, not at the best point it passed
+        zk, fk = min(objective.known, key=lambda kv: kv[1])
+        if fk < best_f:
+            best_z, best_f = np.asarray(zk, dtype=float), float(fk)
     best_params = evaluator.build(space.decode(best_z)).parameters
     final = evaluator.evaluate(best_params, full=True)
     if not final.feasible and ev_start.feasible and evaluator._fast is not None:
@@ -324,7 +337,7 @@ def _tune(evaluator: Evaluator, space: ParameterSpace | None, *, seed: int, maxi
                   "workers": engine.n_workers if engine is not None else workers,
                   "failed_evaluations": pool.failed if pool is not None else [],
                   "fast": evaluator._fast is not None,
-                  "local_nfev": n_local,
+                  "local_nfev": n_local, "local_xtol": float(local_xtol),
                   "preview": evaluator.preview,
                   "constraint_runs": [c.name for c in evaluator.constraints]},
         message=str(res.message), platform_object=evaluator.platform)

@@ -38,6 +38,7 @@ from ..platforms import load_platform
 from ..tuned import platform_fingerprint
 from ..tuned.document import load_document, write_document
 from . import ACTIVE_THRESHOLD, START_OFFSETS, Evaluator, load_scenarios, tune_algorithm
+from .space import parameter_space
 
 __all__ = ["SHIP_PLATFORMS", "tuned_folder", "rescore", "ship_tables", "searched_only"]
 
@@ -132,7 +133,9 @@ def ship_tables(algorithm: str, platforms: Sequence[str], scenarios: Sequence[st
                 duration: float | None = None, local_maxfev: int = 0,
                 warm: Path | None = None, engine: Any = None,
                 starts: Sequence[Mapping[str, Any]] = (),
-                start_offsets: Sequence[float] | None = None) -> list[Path]:
+                start_offsets: Sequence[float] | None = None,
+                search: Sequence[str] | None = None,
+                local_xtol: float = 1e-3) -> list[Path]:
     """Tune an algorithm on each platform and write one table per platform.
 
     A platform with no feasible parameters gets no table (said on stderr).
@@ -159,6 +162,13 @@ def ship_tables(algorithm: str, platforms: Sequence[str], scenarios: Sequence[st
     start_offsets : sequence of float, optional
         Where the feasibility-only runs start (:func:`~mpc_cueing.tuning.offset_slices`);
         None: :data:`~mpc_cueing.tuning.START_OFFSETS`, empty: none.
+    search : sequence of str, optional
+        Search only these keys of the algorithm's space (dotted keys or prefixes ending in
+        ``.``, in this order; those a platform's DOFs have no use for are left out there),
+        the rest fixed at the start's values: a small budget spent on the parameters that
+        matter. None: the whole space.
+    local_xtol : float
+        The Powell refinement's line-search tolerance (:func:`~mpc_cueing.tuning.tune`).
 
     Returns
     -------
@@ -173,10 +183,14 @@ def ship_tables(algorithm: str, platforms: Sequence[str], scenarios: Sequence[st
             if wp.is_file():
                 warm_doc = load_document(wp)
                 first.append(warm_doc["parameters"])
+        space = None
+        if search:
+            space = parameter_space(algorithm, None, preview="hold").only(search).restrict(
+                load_platform(name).dofs)
         res = tune_algorithm(algorithm, name, list(scenarios), duration=duration, seed=seed,
                              maxiter=maxiter, popsize=popsize, progress=None, engine=engine,
                              extra_starts=[*first, *(dict(s) for s in starts)],
-                             local_maxfev=local_maxfev,
+                             local_maxfev=local_maxfev, local_xtol=local_xtol, space=space,
                              start_offsets=(START_OFFSETS if start_offsets is None
                                             else tuple(start_offsets)))
         print(res.summary(), flush=True)

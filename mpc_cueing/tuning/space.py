@@ -77,12 +77,17 @@ def _mpc_hold_space() -> dict[str, tuple[Any, ...]]:
     (``hold.perceived_decay_time``, 0 = none, s), the blend prediction's decay times
     (``hold.decay_time``, s, log axes) and the longitudinal low-pass that keeps a sustained
     braking force (``hold.lowpass_time[0]``, s), the washout and effort weights, the
-    false-cue hinge (``false_cue.weight``, 0 = off) and the constraints' margin
+    false-cue hinge (``false_cue.weight``, 0 = off), the constraints' margin
     (``constraints.margin``, a fraction of each limit: a held guess of the future makes the
-    plan's actuator lengths, linearised, miss the real ones, and the safety layer clamps). A
-    channel's keys need a DOF that can cue it (:data:`_CHANNEL_DOFS`).
+    plan's actuator lengths, linearised, miss the real ones, and the safety layer clamps) and
+    the roll- and pitch-rate bound (``constraints.tilt_rate_limit``, rad/s, log axis; 0 = none
+    at the top of the axis, whose 1 rad/s is at or above every preset's own roll and pitch
+    rate limits, so the top binds nothing either way): rows in the QP that bound tilt
+    coordination's rotation, which the canals perceive as a false cue above their threshold,
+    and which the C export carries, unlike the hinge. A channel's keys need a DOF that can
+    cue it (:data:`_CHANNEL_DOFS`).
     """
-    s: dict[str, tuple[Any, ...]] = {}
+    s: dict[str, Any] = {}
     for j in range(1, 6):
         s[f"hold.perceived[{j}]"] = (0.1, 10.0, "log", _CHANNEL_DOFS[j])
     s["weights.position"] = (1e-3, 1.0, "log")
@@ -95,6 +100,7 @@ def _mpc_hold_space() -> dict[str, tuple[Any, ...]]:
     s["hold.lowpass_time[0]"] = (0.1, 10.0, "log", _CHANNEL_DOFS[0])
     s["false_cue.weight"] = (0.0, 40.0, "lin", ("roll", "pitch", "yaw"))
     s["constraints.margin"] = (0.005, 0.1, "log")
+    s["constraints.tilt_rate_limit"] = Bound(0.02, 1.0, "log", ("roll", "pitch"), off=0.0)
     return s
 
 
@@ -142,7 +148,7 @@ PARAMETER_SPACES: dict[str, dict[str, tuple[Any, ...]]] = {
 #: Spaces that replace :data:`PARAMETER_SPACES`' entry when the tuning runs in the real-time
 #: preview mode ``hold`` (:func:`parameter_space`'s ``preview``): the MPC's held-preview QP
 #: has weights of its own.
-HOLD_SPACES: dict[str, dict[str, tuple[Any, ...]]] = {"mpc": _mpc_hold_space()}
+HOLD_SPACES: dict[str, dict[str, Any]] = {"mpc": _mpc_hold_space()}
 
 
 class NoParameterSpace(ConfigError, KeyError):
