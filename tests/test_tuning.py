@@ -256,3 +256,46 @@ def test_the_start_is_evaluated_once(perception):
                progress=False)
     assert ev.n_evaluations == 1 + 4 + 1
     assert res.nfev == 5 and res.defaults["objective"] == res.start["objective"]
+
+
+def test_a_bound_with_an_off_value_puts_it_at_the_top_of_its_axis():
+    """``off`` (0 = no limit) encodes to the top of the axis and decodes from there, so a
+    start with the limit off is searched from exactly itself; inside the axis nothing
+    changes."""
+    b = Bound(0.02, 1.0, "log", ("roll",), off=0.0)
+    assert b.to_z(0.0) == pytest.approx(0.0) and b.from_z(b.to_z(0.0)) == 0.0
+    assert b.from_z(5.0) == 0.0  # beyond the top: clipped to it, off
+    assert b.from_z(b.to_z(0.05)) == pytest.approx(0.05, rel=1e-14)
+    assert b.to_z(1e-6) == pytest.approx(math.log10(0.02))  # a real value is clipped
+    assert Bound.parse({"low": 0.02, "high": 1.0, "scale": "log", "off": 0}) == Bound(
+        0.02, 1.0, "log", (), 0.0)
+    with pytest.raises(ValueError, match="off value"):
+        Bound(0.0, 1.0, "lin", off=0.5)
+    space = ParameterSpace({"constraints.tilt_rate_limit": b})
+    assert space.decode(space.encode({"constraints": {"tilt_rate_limit": 0.0}})) == {
+        "constraints": {"tilt_rate_limit": 0.0}}
+    assert space.to_dict()["constraints.tilt_rate_limit"]["off"] == 0.0
+
+
+def test_a_space_reduced_to_some_keys_keeps_their_order():
+    space = parameter_space("classical", load_platform("hexapod").dofs)
+    small = space.only(["tilt.rate_limit", "x.", "yaw.scale"])
+    assert small.keys == ["tilt.rate_limit", "x.scale", "x.hp_omega", "x.hp_zeta",
+                          "x.hp_omega_b", "yaw.scale"]
+    assert all(small.bounds[k] == space.bounds[k] for k in small.keys)
+    with pytest.raises(ValueError, match="'x.nothing' is not in the space"):
+        space.only(["x.scale", "x.nothing"])
+
+
+def test_the_local_refinement_keeps_the_best_point_it_passed(small_tune):
+    """A bounded Powell line search may end above a point it scored; the result is never
+    worse than any evaluated point (the objective remembers them all)."""
+    ev, space, start, res = small_tune
+    n0 = ev.n_evaluations
+    ref = tune(ev, space, seed=7, maxiter=0, popsize=6, start=start[0],
+               extra_starts=start[1:], progress=False, local_maxfev=10, local_xtol=0.1)
+    assert ref.settings["local_xtol"] == 0.1
+    # every evaluation but the verifying run and the defaults' went through the objective;
+    # the result is the best of them, re-run in the harness
+    assert ev.n_evaluations - n0 <= 2 + ref.nfev
+    assert ref.objective <= ref.start["objective"] + 1e-12

@@ -56,6 +56,12 @@ def test_the_hold_space_searches_what_a_held_preview_uses():
     six = parameter_space("mpc", load_platform("hexapod").dofs, preview="hold")
     assert "hold.perceived[3]" in six.keys and "false_cue.weight" in six.keys
     assert "hold.decay_time[0]" in six.keys and "hold.lowpass_time[0]" in six.keys
+    # the tilt-rate rows (what the C export carries, unlike the hinge), off at the top
+    tilt = six.bounds["constraints.tilt_rate_limit"]
+    assert tilt.off == 0.0 and tilt.from_z(tilt.z_bounds[1]) == 0.0
+    for name in ("hexapod", "hexapod-scale", "rpz-3dof", "vehicle-4post"):
+        lim = load_platform(name).limits.velocity[3:5]
+        assert tilt.high >= lim.max(), name  # the top binds nothing on any preset
     assert not any(k.startswith("weights.perceived") for k in six.keys)
     # the oracle (and any preview that is a true future) keeps the base weights
     assert "weights.perceived[3]" in parameter_space("mpc", preview="oracle").keys

@@ -300,7 +300,18 @@ def _tune(evaluator: Evaluator, space: ParameterSpace | None, *, seed: int, maxi
         best_z, best_f = x0, ev_start.objective
     n_local = 0
     if local_maxfev > 0:
-        loc = minimize(objective, best_z, method="Powell", bounds=space.scipy_bounds(),
+        n_seen = [0]
+
+        def local_objective(z: np.ndarray) -> float:
+            v = objective(z)
+            n_seen[0] += 1
+            if show and bar is None:
+                print(f"{label}: local evaluation {n_seen[0]}/{local_maxfev}, objective "
+                      f"{v:.4f}, best {min(f for _, f in objective.known):.4f}, "
+                      f"{time.perf_counter() - wall0:.0f} s", file=sys.stderr, flush=True)
+            return v
+
+        loc = minimize(local_objective, best_z, method="Powell", bounds=space.scipy_bounds(),
                        options={"maxfev": int(local_maxfev), "xtol": float(local_xtol),
                                 "ftol": 1e-5})
         n_local = int(loc.nfev)
