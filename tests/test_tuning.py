@@ -299,3 +299,19 @@ def test_the_local_refinement_keeps_the_best_point_it_passed(small_tune):
     # the result is the best of them, re-run in the harness
     assert ev.n_evaluations - n0 <= 2 + ref.nfev
     assert ref.objective <= ref.start["objective"] + 1e-12
+
+
+def test_a_reduced_mpc_table_keeps_the_keys_of_the_table_it_replaces():
+    """The search started from the shipped table: its keys the search did not move are part
+    of what was tuned, so the new table keeps them (with the result's values) besides the
+    searched ones; nothing else of the complete parameters."""
+    from mpc_cueing.tuning.ship import with_table_keys
+
+    doc = {"parameters": {"horizon": 3.0, "hold": {"band_time": 0.0, "decay_time": [3.0, 0.5]},
+                          "constraints": {"margin": 0.05, "tilt_rate_limit": 0.1}},
+           "tuning": {"searched": {"constraints.tilt_rate_limit": {}, "hold.decay_time[1]": {}}}}
+    out = with_table_keys(doc, {"constraints": {"margin": 0.01}, "hold": {"band_time": 0.3}})
+    assert out["parameters"] == {"hold": {"band_time": 0.0, "decay_time": [3.0, 0.5]},
+                                 "constraints": {"margin": 0.05, "tilt_rate_limit": 0.1}}
+    assert with_table_keys(doc, None)["parameters"] == {
+        "hold": {"decay_time": [3.0, 0.5]}, "constraints": {"tilt_rate_limit": 0.1}}

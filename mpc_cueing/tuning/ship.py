@@ -14,8 +14,10 @@ held-preview weights, decay times and false-cue hinge,
 given, dt = 0.01 s, Reid & Nahon perception, all channel weights 1, zero violations and zero
 clamps), and writes the export document with the tuning record (seed, budget, wall time, start
 and default scores) into the package's ``tuned`` folder; an MPC table keeps only the searched
-keys (:func:`searched_only`). ``--starts FILE.json`` adds designed parameter sets to every
-initial population. The same command with the same seed gives the same files, whatever the
+keys and those of the table it replaces (:func:`with_table_keys`). ``--starts FILE.json`` adds
+designed parameter sets to every initial population; ``--search KEY,...`` searches only some
+keys, the rest staying at the start's values. The same command with the same seed gives the
+same files, whatever the
 engine (serial, ``--workers N`` local Dask processes, or a cluster at ``--scheduler``).
 
 The classical washout reads its table itself (:func:`~mpc_cueing.cueing.classical.
@@ -33,6 +35,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from ..cueing.base import find_tuned
 from ..perception import get_perception
 from ..platforms import load_platform
 from ..tuned import platform_fingerprint
@@ -40,7 +43,8 @@ from ..tuned.document import load_document, write_document
 from . import ACTIVE_THRESHOLD, START_OFFSETS, Evaluator, load_scenarios, tune_algorithm
 from .space import parameter_space
 
-__all__ = ["SHIP_PLATFORMS", "tuned_folder", "rescore", "ship_tables", "searched_only"]
+__all__ = ["SHIP_PLATFORMS", "tuned_folder", "rescore", "ship_tables", "searched_only",
+           "with_table_keys"]
 
 #: Platforms the classical washout is tuned for (every shipped preset it applies to; the
 #: ideal 6-DOF platform has no limits to tune against).
@@ -128,6 +132,56 @@ def searched_only(doc: dict[str, Any]) -> dict[str, Any]:
     return {**doc, "parameters": out}
 
 
+def _pick(full: Mapping[str, Any], template: Mapping[str, Any]) -> dict[str, Any]:
+    """``full``'s values of the keys ``template`` has (nested tables recursed into)."""
+    out: dict[str, Any] = {}
+    for k, v in template.items():
+        if k not in full:
+            continue
+        if isinstance(v, Mapping) and isinstance(full[k], Mapping):
+            out[k] = _pick(full[k], v)
+        else:
+            out[k] = copy.deepcopy(full[k])
+    return out
+
+
+def _union(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:
+    """The keys of both nested tables, ``b``'s values where both have one."""
+    out = copy.deepcopy(dict(a))
+    for k, v in b.items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
+            out[k] = _union(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def with_table_keys(doc: dict[str, Any], table: Mapping[str, Any] | None) -> dict[str, Any]:
+    """A tuned MPC document reduced to its searched keys and those of the table it replaces.
+
+    The search started from the shipped table (the MPC merges it over its defaults), so a
+    key that table sets and the search did not move is part of what was tuned: dropping it
+    would ship the defaults' value, which the search never ran.
+
+    Parameters
+    ----------
+    doc : dict
+        A tuned-gains document with the complete ``parameters`` and ``tuning.searched``.
+    table : mapping, optional
+        The parameters of the table the search started from (None: none).
+
+    Returns
+    -------
+    dict
+        A copy whose ``parameters`` are the searched keys' values over the table's keys'.
+    """
+    reduced = searched_only(doc)
+    if not table:
+        return reduced
+    kept = _union(_pick(doc["parameters"], table), reduced["parameters"])
+    return {**reduced, "parameters": kept}
+
+
 def ship_tables(algorithm: str, platforms: Sequence[str], scenarios: Sequence[str],
                 out: Path, *, maxiter: int = 25, popsize: int = 20, seed: int = 0,
                 duration: float | None = None, local_maxfev: int = 0,
@@ -199,7 +253,7 @@ def ship_tables(algorithm: str, platforms: Sequence[str], scenarios: Sequence[st
             continue
         doc = res.to_document()
         if algorithm == "mpc":
-            doc = searched_only(doc)
+            doc = with_table_keys(doc, find_tuned("mpc", load_platform(name)).parameters)
         if warm_doc is not None:
             prev = warm_doc.get("tuning", {})
             doc["tuning"]["warm_start"] = {
