@@ -116,3 +116,27 @@ def test_scenario_windows_load_the_same_samples_as_the_full_scenario():
     for bad in ("lane-change[5:2s]", "lane-change[30:40s]"):
         with pytest.raises(ValueError, match="lane-change"):
             load_scenarios([bad], 0.01)
+
+
+def test_every_shipped_mpc_table_is_exportable_and_tuned_without_clamps():
+    """A shipped table must export to C: the export refuses the false-cue hinge, so no table
+    turns it on (the tilt-rate bound it may set is rows of the QP, which the export carries);
+    and a tuned table records zero violations and zero clamps on its training set."""
+    import json
+    from pathlib import Path
+
+    from mpc_cueing.cueing.mpc import MPCCueing
+
+    tables = sorted((Path(__file__).resolve().parents[1] / "mpc_cueing" / "tuned")
+                    .glob("*-mpc.json"))
+    assert tables
+    for path in tables:
+        doc = json.loads(path.read_text())
+        params = doc["parameters"]
+        assert params.get("false_cue", {}).get("weight", 0.0) == 0.0, path.name
+        alg = MPCCueing(load_platform(doc["platform"]), 0.01, get_perception("reid-nahon"))
+        assert alg.parameters["false_cue"]["weight"] == 0.0, path.name
+        assert alg.parameters["constraints"]["tilt_rate_limit"] >= 0.0
+        tuning = doc.get("tuning") or {}
+        if "nfev" in tuning:  # a table the tuner wrote (not one chosen by hand)
+            assert tuning["violations"] == 0 and tuning["clamps"] == 0, path.name
