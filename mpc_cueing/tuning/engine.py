@@ -69,6 +69,9 @@ class _Objective:
         self.space = space
         self.known: list[tuple[np.ndarray, float]] = []
         self.hits = 0
+        #: a label: print a line per evaluation (its objective and vector) on stderr
+        self.log: str | None = None
+        self.t0 = time.perf_counter()
 
     def lookup(self, z: np.ndarray) -> float | None:
         """The known objective of ``z`` (equal within 1e-12 per coordinate), or None."""
@@ -85,6 +88,12 @@ class _Objective:
             v = self.evaluator.objective(self.space.decode(z))
             # Powell's line searches come back to points already scored
             self.known.append((np.array(z, dtype=float), v))
+            if self.log is not None:
+                best = min(f for _, f in self.known)
+                zs = " ".join(f"{x:.4g}" for x in np.asarray(z, dtype=float))
+                print(f"{self.log}: evaluation {len(self.known)}, objective {v:.4f}, best "
+                      f"{best:.4f}, {time.perf_counter() - self.t0:.0f} s, z [{zs}]",
+                      file=sys.stderr, flush=True)
         return v
 
 
@@ -253,6 +262,9 @@ def _tune(evaluator: Evaluator, space: ParameterSpace | None, *, seed: int, maxi
         init[i] = z
     objective = _Objective(evaluator, space)
     objective.known.append((np.asarray(x0, dtype=float), ev_start.objective))
+    if progress is not False and not sys.stderr.isatty() and engine is None and workers == 1:
+        # serial: the evaluations run here (a worker's stderr is not the log)
+        objective.log = f"tune {evaluator.algorithm} on {evaluator.platform.name}"
     own = None
     if engine is None and workers > 1:
         own = engine = Engine(workers=workers, announce=progress is not False)
@@ -300,18 +312,7 @@ def _tune(evaluator: Evaluator, space: ParameterSpace | None, *, seed: int, maxi
         best_z, best_f = x0, ev_start.objective
     n_local = 0
     if local_maxfev > 0:
-        n_seen = [0]
-
-        def local_objective(z: np.ndarray) -> float:
-            v = objective(z)
-            n_seen[0] += 1
-            if show and bar is None:
-                print(f"{label}: local evaluation {n_seen[0]}/{local_maxfev}, objective "
-                      f"{v:.4f}, best {min(f for _, f in objective.known):.4f}, "
-                      f"{time.perf_counter() - wall0:.0f} s", file=sys.stderr, flush=True)
-            return v
-
-        loc = minimize(local_objective, best_z, method="Powell", bounds=space.scipy_bounds(),
+        loc = minimize(objective, best_z, method="Powell", bounds=space.scipy_bounds(),
                        options={"maxfev": int(local_maxfev), "xtol": float(local_xtol),
                                 "ftol": 1e-5})
         n_local = int(loc.nfev)
