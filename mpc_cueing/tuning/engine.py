@@ -62,7 +62,8 @@ class _Objective:
     """``z -> evaluator.objective(space.decode(z))``: what the optimiser (and each worker)
     calls. :attr:`known` holds objectives already computed, with their vectors (the start's,
     scored before the search, is the population's first member again, back from scipy's
-    scaling within rounding): one closed-loop evaluation of the MPC is minutes."""
+    scaling within rounding), and every point scored since: one closed-loop evaluation of the
+    MPC is several MPC runs, and a Powell line search returns to points it scored."""
 
     def __init__(self, evaluator: Evaluator, space: ParameterSpace) -> None:
         self.evaluator = evaluator

@@ -23,8 +23,10 @@ engine (serial, ``--workers N`` local Dask processes, or a cluster at ``--schedu
 The classical washout reads its table itself (:func:`~mpc_cueing.cueing.classical.
 classical_defaults`), and so does the MPC (merged over its defaults, found by the platform's
 fingerprint); the benchmark records the table it ran with
-(:func:`mpc_cueing.bench.runner.tuned_overrides`). One MPC evaluation is a few closed-loop MPC
-runs of about a minute each: a useful MPC tuning is hours of CPU, a job for a cluster.
+(:func:`mpc_cueing.bench.runner.tuned_overrides`). One MPC evaluation is four closed-loop MPC
+runs, so a search in the MPC's whole held-preview space is a job for a cluster; on a small
+budget ``--search`` a few keys, ``--popsize`` a small designed population, ``--maxiter 0`` and
+``--local N --local-xtol 0.08`` a coarse Powell refinement from its best member.
 """
 
 from __future__ import annotations
