@@ -55,6 +55,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--start-offsets", metavar="F,F,...",
                    help="fractions where the feasibility-only runs start (empty: none; "
                         "default the tuner's)")
+    p.add_argument("--bounds", metavar="KEY=LOW:HIGH,...",
+                   help="narrower ranges of searched keys, SI (e.g. 'hold.perceived[4]=1:10')")
     p.add_argument("--rescore", action="store_true",
                    help="only re-score the existing tables with the current code")
     args = p.parse_args(argv)
@@ -74,6 +76,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     offsets = None
     if args.start_offsets is not None:
         offsets = [float(f) for f in args.start_offsets.split(",") if f.strip()]
+    ranges = {}
+    for item in (args.bounds or "").split(","):
+        if not item.strip():
+            continue
+        key, _, rng = item.partition("=")
+        lo, _, hi = rng.partition(":")
+        try:
+            ranges[key.strip()] = (float(lo), float(hi))
+        except ValueError:
+            raise SystemExit(f"--bounds {item!r}: expected KEY=LOW:HIGH (numbers, SI)") from None
     with Engine(workers=args.workers, scheduler=args.scheduler) as engine:
         ship_tables(args.algorithm, names, args.scenarios.split(","), out,
                     maxiter=args.maxiter, popsize=args.popsize, seed=args.seed,
@@ -82,7 +94,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     engine=engine if engine.distributed else None, starts=starts,
                     start_offsets=offsets, local_xtol=args.local_xtol,
                     search=[k.strip() for k in args.search.split(",") if k.strip()]
-                    if args.search else None)
+                    if args.search else None, ranges=ranges or None)
     return 0
 
 

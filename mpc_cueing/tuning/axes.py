@@ -398,6 +398,33 @@ class ParameterSpace:
                 kept.setdefault(k, self.bounds[k])
         return ParameterSpace(kept, self.base)
 
+    def narrowed(self, ranges: Mapping[str, tuple[float, float]]) -> ParameterSpace:
+        """The space with some keys' ranges replaced (their axis, DOFs and off value kept).
+
+        Parameters
+        ----------
+        ranges : mapping of str to (float, float)
+            Dotted key -> ``(low, high)``, SI.
+
+        Returns
+        -------
+        ParameterSpace
+            The same keys and base, the given ranges.
+
+        Raises
+        ------
+        ValueError
+            If a key is not in the space, or a range is not a valid bound on its axis.
+        """
+        bounds = dict(self.bounds)
+        for key, (lo, hi) in ranges.items():
+            if key not in bounds:
+                raise ValueError(f"bounds for {key!r}: not a searched key; expected one of "
+                                 f"{', '.join(bounds)}")
+            b = bounds[key]
+            bounds[key] = Bound(float(lo), float(hi), b.scale, b.needs, b.off)
+        return ParameterSpace(bounds, self.base)
+
     def to_dict(self) -> dict[str, Any]:
         """Plain-data form (for the export's tuning record)."""
         return {k: {"low": b.low, "high": b.high, "scale": b.scale,

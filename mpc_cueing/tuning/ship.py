@@ -191,7 +191,8 @@ def ship_tables(algorithm: str, platforms: Sequence[str], scenarios: Sequence[st
                 starts: Sequence[Mapping[str, Any]] = (),
                 start_offsets: Sequence[float] | None = None,
                 search: Sequence[str] | None = None,
-                local_xtol: float = 1e-3) -> list[Path]:
+                local_xtol: float = 1e-3,
+                ranges: Mapping[str, tuple[float, float]] | None = None) -> list[Path]:
     """Tune an algorithm on each platform and write one table per platform.
 
     A platform with no feasible parameters gets no table (said on stderr).
@@ -225,6 +226,10 @@ def ship_tables(algorithm: str, platforms: Sequence[str], scenarios: Sequence[st
         matter. None: the whole space.
     local_xtol : float
         The Powell refinement's line-search tolerance (:func:`~mpc_cueing.tuning.tune`).
+    ranges : mapping of str to (float, float), optional
+        Narrower ranges of some searched keys (dotted key -> ``(low, high)``, SI; e.g. no
+        rotation weight below the default's 1, so that the search cannot buy the training
+        set's forces with rotation that a rough road turns into false cues).
 
     Returns
     -------
@@ -240,9 +245,11 @@ def ship_tables(algorithm: str, platforms: Sequence[str], scenarios: Sequence[st
                 warm_doc = load_document(wp)
                 first.append(warm_doc["parameters"])
         space = None
-        if search:
-            space = parameter_space(algorithm, None, preview="hold").only(search).restrict(
-                load_platform(name).dofs)
+        if search or ranges:
+            space = parameter_space(algorithm, None, preview="hold")
+            if search:
+                space = space.only(search)
+            space = space.narrowed(ranges or {}).restrict(load_platform(name).dofs)
         res = tune_algorithm(algorithm, name, list(scenarios), duration=duration, seed=seed,
                              maxiter=maxiter, popsize=popsize, progress=None, engine=engine,
                              extra_starts=[*first, *(dict(s) for s in starts)],
