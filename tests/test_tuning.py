@@ -315,3 +315,21 @@ def test_a_reduced_mpc_table_keeps_the_keys_of_the_table_it_replaces():
                                  "constraints": {"margin": 0.05, "tilt_rate_limit": 0.1}}
     assert with_table_keys(doc, None)["parameters"] == {
         "hold": {"decay_time": [3.0, 0.5]}, "constraints": {"tilt_rate_limit": 0.1}}
+
+
+def test_a_narrowed_space_keeps_each_keys_axis():
+    space = parameter_space("mpc", load_platform("hexapod").dofs, preview="hold").only(
+        ["hold.perceived[4]", "constraints.tilt_rate_limit"])
+    narrow = space.narrowed({"hold.perceived[4]": (1.0, 10.0),
+                             "constraints.tilt_rate_limit": (0.05, 0.8)})
+    b = narrow.bounds["hold.perceived[4]"]
+    assert (b.low, b.high, b.scale, b.needs) == (1.0, 10.0, "log", ("pitch",))
+    assert narrow.bounds["constraints.tilt_rate_limit"].off == 0.0
+    # a start below the narrowed range is searched from its edge
+    back = narrow.decode(narrow.encode({"hold": {"perceived": [1.0] * 4 + [0.2]},
+                                        "constraints": {"tilt_rate_limit": 0.0}}))
+    assert back["hold"]["perceived"][4] == 1.0 and back["constraints"]["tilt_rate_limit"] == 0.0
+    with pytest.raises(ValueError, match="not a searched key"):
+        space.narrowed({"weights.position": (0.1, 1.0)})
+    with pytest.raises(ValueError, match="low > 0"):
+        space.narrowed({"hold.perceived[4]": (0.0, 1.0)})
