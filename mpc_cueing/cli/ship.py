@@ -41,6 +41,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--duration", type=float)
     p.add_argument("--local", type=int, default=0, help="Powell refinement evaluations")
+    p.add_argument("--local-xtol", type=float, default=1e-3,
+                   help="Powell line-search tolerance on the search axes (log axes: decades)")
+    p.add_argument("--search", metavar="KEY,KEY,...",
+                   help="search only these keys of the space (dotted, or prefixes ending in "
+                        "'.'), in this order; the rest stay at the start's values")
     p.add_argument("--out", default=str(tuned_folder()))
     p.add_argument("--warm", metavar="FOLDER",
                    help="add the tables in FOLDER (a previous run) to the initial population")
@@ -50,6 +55,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--start-offsets", metavar="F,F,...",
                    help="fractions where the feasibility-only runs start (empty: none; "
                         "default the tuner's)")
+    p.add_argument("--bounds", metavar="KEY=LOW:HIGH,...",
+                   help="narrower ranges of searched keys, SI (e.g. 'hold.perceived[4]=1:10')")
     p.add_argument("--rescore", action="store_true",
                    help="only re-score the existing tables with the current code")
     args = p.parse_args(argv)
@@ -69,13 +76,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     offsets = None
     if args.start_offsets is not None:
         offsets = [float(f) for f in args.start_offsets.split(",") if f.strip()]
+    ranges = {}
+    for item in (args.bounds or "").split(","):
+        if not item.strip():
+            continue
+        key, _, rng = item.partition("=")
+        lo, _, hi = rng.partition(":")
+        try:
+            ranges[key.strip()] = (float(lo), float(hi))
+        except ValueError:
+            raise SystemExit(f"--bounds {item!r}: expected KEY=LOW:HIGH (numbers, SI)") from None
     with Engine(workers=args.workers, scheduler=args.scheduler) as engine:
         ship_tables(args.algorithm, names, args.scenarios.split(","), out,
                     maxiter=args.maxiter, popsize=args.popsize, seed=args.seed,
                     duration=args.duration, local_maxfev=args.local,
                     warm=Path(args.warm) if args.warm else None,
                     engine=engine if engine.distributed else None, starts=starts,
-                    start_offsets=offsets)
+                    start_offsets=offsets, local_xtol=args.local_xtol,
+                    search=[k.strip() for k in args.search.split(",") if k.strip()]
+                    if args.search else None, ranges=ranges or None)
     return 0
 
 
