@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -162,9 +163,8 @@ def main(argv: list[str] | None = None) -> int:
                      * (8.0 if j[2] == "offline" else 1.0 if j[2] == "classical" else 4.0))
     found = {(r["platform"], r["scenario"], r["mode"]): r for r in rows}
     lines = ["# Predictors: MPC score (Reid & Nahon) per preview mode", "",
-             f"Command: `PYTHONPATH=. python benchmarks/predictors.py --platforms "
-             f"{args.platforms} --workers {args.workers}`"
-             + (f" `--max-duration {args.max_duration:g}`" if args.max_duration else ""), "",
+             "Command: `PYTHONPATH=. python benchmarks/predictors.py "
+             + " ".join(argv if argv is not None else sys.argv[1:]) + "`", "",
              "Score (perceived error, thresholds; lower is better) and above-threshold false "
              "cues `all / roll rate / pitch rate` per preview mode. The MPC runs with the "
              "platform's shipped MPC table. *gap closed*: `(hold - mode) / (hold - oracle)`; "
