@@ -19,8 +19,9 @@ guesses show that its copy has drifted (``A_refresh_iter``), since each one refa
 KKT matrix while DAQP takes it for the price of a copy. A refresh that falls due in a solve
 whose update brought a new ``A`` or ``P`` waits for the next solve (one at most): the step
 that pays for the new rows (their whitening, DAQP's update) does not also pay for the
-refactorisation, the sum of the two being what made the worst steps. The per-step calls go to OSQP's
-compiled solver directly (the Python wrapper's update and solve copy more than a step needs).
+refactorisation, the sum of the two being what made the worst steps. The per-step calls go
+to OSQP's compiled solver directly (the Python wrapper's update and solve copy more than a
+step needs).
 """
 
 from __future__ import annotations
