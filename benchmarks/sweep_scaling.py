@@ -129,9 +129,14 @@ def overhead(name: str, tasks: int) -> dict[str, Any]:
             "per_task_ms": 1e3 * (done - started) / tasks}
 
 
-def run_suite(suite_name: str, engines: list[str]) -> dict[str, Any]:
-    """Run one suite on every engine; times, speed-ups and the identity check."""
+def run_suite(suite_name: str, engines: list[str],
+              platforms: list[str] | None = None) -> dict[str, Any]:
+    """Run one suite on every engine (on ``platforms`` only, when given: the suite's cases
+    of those platforms); times, speed-ups and the identity check."""
     suite = replace(SUITES[suite_name])
+    if platforms:
+        suite = replace(suite, platforms=list(platforms))
+        suite_name = f"{suite_name} ({', '.join(platforms)})"
     runs, base_fp = [], None
     for name in engines:
         load0 = _load()
@@ -198,6 +203,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--engines", default=",".join(ENGINES),
                     help="comma list of serial, 1, 2 (serial first: the reference)")
     ap.add_argument("--overhead-tasks", type=int, default=500)
+    ap.add_argument("--platforms", default="",
+                    help="comma list: only these platforms' cases of each suite (default all)")
     ap.add_argument("--output-dir", default=str(Path(__file__).parent / "results"))
     args = ap.parse_args(argv)
     engines = [e.strip() for e in args.engines.split(",") if e.strip()]
@@ -212,7 +219,8 @@ def main(argv: list[str] | None = None) -> int:
         "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
         "machine": machine_description(),
         "overhead": [overhead(e, args.overhead_tasks) for e in engines],
-        "suites": [run_suite(s, engines) for s in suites]}
+        "suites": [run_suite(s, engines, [p for p in args.platforms.split(",") if p])
+                   for s in suites]}
     out = Path(args.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "sweep_scaling.json").write_text(json.dumps(doc, indent=1, default=str))
