@@ -32,6 +32,16 @@ from mpc_cueing.platforms import load_platform
 from mpc_cueing.vehicle import make_scenario
 
 
+def _cpu_timed(fn, sink: list[int]):
+    """``fn`` wrapped so that each call's thread CPU time (ns) is appended to ``sink``."""
+    def timed(*args):
+        c = time.thread_time_ns()
+        out = fn(*args)
+        sink.append(time.thread_time_ns() - c)
+        return out
+    return timed
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="city")
@@ -42,26 +52,11 @@ def main(argv: list[str] | None = None) -> int:
     traj = make_scenario(a.scenario, 0.01).slice(0, a.steps)
     alg = MPCCueing(platform, 0.01, perception, json.loads(a.params))
     cpu: list[int] = []
-    step = alg.step
-
-    def timed(*args):
-        c = time.thread_time_ns()
-        cmd = step(*args)
-        cpu.append(time.thread_time_ns() - c)
-        return cmd
-
-    alg.step = timed  # type: ignore[method-assign]
+    alg.step = _cpu_timed(alg.step, cpu)  # type: ignore[method-assign]
     # the harness's safety layer on the same run (its CPU time per call)
     proj: list[int] = []
     project = platform.project
-
-    def timed_project(*args):
-        c = time.thread_time_ns()
-        out = project(*args)
-        proj.append(time.thread_time_ns() - c)
-        return out
-
-    platform.project = timed_project  # type: ignore[method-assign]
+    platform.project = _cpu_timed(project, proj)  # type: ignore[method-assign]
     r = simulate(alg, platform, traj, perception, preview="hold")
     platform.project = project  # type: ignore[method-assign]
     ms = np.array(cpu) / 1e6

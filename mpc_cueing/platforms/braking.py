@@ -77,6 +77,13 @@ def braking_acceleration(v: np.ndarray, amax: np.ndarray, dt: float) -> np.ndarr
     return -v / max(_stop_time(v, amax), dt)
 
 
+def _stop_times(v: np.ndarray, amax: np.ndarray) -> np.ndarray:
+    """Each DOF's time to stop from ``v`` at its deceleration limit ``amax``, s (0 where the
+    DOF has no finite positive limit)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(np.isfinite(amax) & (amax > 0), np.abs(v) / amax, 0.0)
+
+
 def braking_samples(p: np.ndarray, v: np.ndarray, amax: np.ndarray,
                     dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The samples of braking along the path (:func:`braking_acceleration` applied step after
@@ -96,8 +103,7 @@ def braking_samples(p: np.ndarray, v: np.ndarray, amax: np.ndarray,
     dt : float
         Step, s.
     """
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(np.isfinite(amax) & (amax > 0), np.abs(v) / amax, 0.0)
+    ratio = _stop_times(v, amax)
     if p.shape[0] == 1:
         return _braking_one(p[0], v[0], float(ratio.max()), dt)
     T = ratio.max(axis=1)
@@ -168,6 +174,4 @@ def braking_path(p: np.ndarray, v: np.ndarray, a: np.ndarray, amax: np.ndarray,
     dt : float
         Step, s.
     """
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(np.isfinite(amax) & (amax > 0), np.abs(v) / amax, 0.0)
-    return _braking_one(p, v, float(ratio.max()), dt, (p, v, a))
+    return _braking_one(p, v, float(_stop_times(v, amax).max()), dt, (p, v, a))
