@@ -211,6 +211,43 @@ class HexapodPlatform(Platform):
         ang = abs(step[3]) + abs(step[4]) + abs(step[5])
         return math.sqrt(float(t @ t)) + self._plat_radius * ang
 
+    def chord_deviation_bound(self, step: np.ndarray, start: np.ndarray,
+                              end: np.ndarray) -> np.ndarray:
+        """An upper bound (6,) of how far each leg's length can leave the chord between its
+        ends along the pose segment from ``p`` to ``p + step``, whatever ``p``, given the leg
+        lengths ``start`` at ``p`` and ``end`` at ``p + step`` (m): every leg stays within
+        ``[min(start, end) - b, max(start, end) + b]`` along the segment.
+
+        Along the segment the leg vector ``d(s)`` moves with ``|d'| <= B``
+        (:meth:`length_change_bound`) and ``|d''| <= |p_i| A^2`` (``A = |step_roll| +
+        |step_pitch| + |step_yaw|``: each second derivative of the rotation is a product of
+        rotations and at most two generators of unit norm). For ``l = |d|``, ``l'' = u . d'' +
+        (|d'|^2 - (u . d')^2) / l``, so ``|l''| <= |p_i| A^2 + B^2 / rho`` with ``rho =
+        (start + end - B) / 2`` the least length the leg can have on the way; a function whose
+        second derivative is bounded by ``K`` on ``[0, 1]`` leaves its chord by at most
+        ``K / 8``. Infinite where ``rho <= 0`` (the segment may pass through the joint).
+
+        A second-order test that a straight pose segment stays inside the strokes from the
+        kinematics of its two ends (:class:`~mpc_cueing.cueing.mpc.safety.MotionSafety`),
+        tighter than sampling its points with the first-order bound when the segment is
+        short next to the legs.
+
+        Parameters
+        ----------
+        step : ndarray, shape (6,)
+            The pose change along the segment, m and rad.
+        start, end : ndarray, shape (6,)
+            The leg lengths at the segment's ends, m.
+        """
+        t = step[:3]
+        ang = abs(step[3]) + abs(step[4]) + abs(step[5])
+        rot = self._plat_radius * ang
+        first = math.sqrt(float(t @ t)) + rot
+        rho = 0.5 * (start + end - first)
+        with np.errstate(divide="ignore"):
+            bound = (rot * ang + first * first / rho) * 0.125
+        return np.where(rho > 0.0, bound, np.inf)
+
     def lengths_and_jacobian(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Leg lengths (6,) and the analytic Jacobian (6, 6) at one pose.
 
@@ -303,7 +340,8 @@ class HexapodPlatform(Platform):
         cx = ry * uz - rz * uy  # (R p_i x u_i)
         cyy = rz * ux - rx * uz
         jac[..., 5] = rx * uy - ry * ux
-        a0, a1 = (cy * ct)[:, None], (sy * ct)[:, None]
+        # the roll axis (cy ct, sy ct, -st) is the rotation's first column
+        a0, a1 = r[:, 0, 0, None], r[:, 1, 0, None]
         jac[..., 3] = cx * a0 + cyy * a1 - jac[..., 5] * st[:, None]
         jac[..., 4] = cyy * cy[:, None] - cx * sy[:, None]
         return ln, jac

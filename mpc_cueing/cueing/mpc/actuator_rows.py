@@ -70,8 +70,9 @@ class ActuatorRows:
         """
         qp = self._qp
         nd = self._nd
+        free = qp.free_response(s0)  # (the rows' bounds need it too)
         if x is not None:
-            pd, px, vd = qp.predicted(s0, x)
+            pd, px, vd = qp.predicted(s0, x, free)
         else:
             pd = px = np.repeat(s0[None, :nd], qp.points.size, axis=0)
             vd = np.repeat(s0[None, nd:], qp.points.size, axis=0)
@@ -98,7 +99,7 @@ class ActuatorRows:
             self._version += 1
         self._since += 1
         qp.actuator_rows(s0, pd, lengths, jac, self._A if relin else None, l, u,
-                         jac_speed=jac_v, v_bar=vd)
+                         jac_speed=jac_v, v_bar=vd, free=free)
         return relin
 
     def new_matrix(self, solver: str) -> np.ndarray | None:

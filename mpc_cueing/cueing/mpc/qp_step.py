@@ -85,7 +85,8 @@ class CondensedStep:
     def actuator_rows(self, s0: np.ndarray, p_bar: np.ndarray, lengths: np.ndarray,
                       jac: np.ndarray | None, A: np.ndarray | None, l: np.ndarray,
                       u: np.ndarray, jac_speed: np.ndarray | None = None,
-                      v_bar: np.ndarray | None = None) -> None:
+                      v_bar: np.ndarray | None = None,
+                      free: np.ndarray | None = None) -> None:
         """Fill the actuator rows of ``l``, ``u`` (and of ``A`` when ``jac`` is given) in place.
 
         Lengths: the leg lengths at the braking look-ahead poses of the constraint points are
@@ -121,6 +122,8 @@ class CondensedStep:
             The leg Jacobians at the predicted poses, for the speed rows.
         v_bar : ndarray, shape (npt, nd), optional
             The predicted DOF velocities, with ``jac_speed``.
+        free : ndarray, shape (3, npt, nd), optional
+            :meth:`free_response` of ``s0``, when known.
         """
         if not self.na:
             return
@@ -134,20 +137,38 @@ class CondensedStep:
             Jv = self._jac_v / self.spd[None, :, None]
             A[gv.start:gv.stop, :self.nu] = (Jv @ self._Gv_pts).reshape(-1, self.nu)
         J = self._jac
-        pp = self._Phi_p_pts @ s0
-        base = lengths + np.einsum("kad,kd->ka", J, pp - p_bar)
+        if free is None:
+            free = self.free_response(s0)
+        pp, vv = free[0], free[2]
+        # (stacked products as matmul: einsum's parsing costs more than these small products)
+        base = lengths + (J @ (pp - p_bar)[:, :, None])[:, :, 0]
         l[gl.start:gl.stop] = ((self.len_lo - base) / self.len_half).ravel()
         u[gl.start:gl.stop] = ((self.len_hi - base) / self.len_half).ravel()
         Jv = self._jac_v
-        vv = self._Phi_v_pts @ s0
-        speed = np.einsum("kad,kd->ka", Jv, vv)
+        speed = (Jv @ vv[:, :, None])[:, :, 0]
         if jac_speed is not None and v_bar is not None:  # (a zero correction on a new slope)
-            speed = speed + np.einsum("kad,kd->ka", jac_speed - Jv, v_bar)
+            speed = speed + ((jac_speed - Jv) @ v_bar[:, :, None])[:, :, 0]
         sv = (speed / self.spd).ravel()
         l[gv.start:gv.stop] = -1.0 - sv
         u[gv.start:gv.stop] = 1.0 - sv
 
-    def predicted(self, s0: np.ndarray, x: np.ndarray
+    def free_response(self, s0: np.ndarray) -> np.ndarray:
+        """The three predictions of :meth:`predicted` without input: the look-ahead poses,
+        the poses and the velocities at the constraint points that ``s0`` alone leads to.
+
+        Parameters
+        ----------
+        s0 : ndarray, shape (2 nd,)
+            The initial platform state (DOF positions, then velocities).
+
+        Returns
+        -------
+        ndarray, shape (3, npt, nd)
+            SI.
+        """
+        return (self._Phi_pred @ s0).reshape(3, self.points.size, self.nd)
+
+    def predicted(self, s0: np.ndarray, x: np.ndarray, free: np.ndarray | None = None
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`predicted_poses`, :meth:`predicted_positions` and
         :meth:`predicted_velocities` of a solution, in one product.
@@ -158,14 +179,17 @@ class CondensedStep:
             The initial platform state (DOF positions, then velocities).
         x : ndarray, shape (n,)
             A solution of the QP.
+        free : ndarray, shape (3, npt, nd), optional
+            :meth:`free_response` of ``s0``, when known.
 
         Returns
         -------
         (ndarray, ndarray, ndarray)
             Each (npt, nd), SI.
         """
-        y = self._Phi_pred @ s0 + self._G_pred @ x[:self.nu]
-        pd, px, vd = y.reshape(3, self.points.size, self.nd)
+        if free is None:
+            free = self.free_response(s0)
+        pd, px, vd = free + (self._G_pred @ x[:self.nu]).reshape(free.shape)
         return pd, px, vd
 
     def predicted_positions(self, s0: np.ndarray, x: np.ndarray) -> np.ndarray:

@@ -15,7 +15,7 @@ The braking these checks assume is the layer's
 :func:`~mpc_cueing.platforms.braking.braking_samples`): a braking faster than the layer's lets
 moves through that the layer then has to change.
 
-One file over 500 lines: :class:`MotionSafety`'s exact tests and the three conservative tiers
+One file over 500 lines: :class:`MotionSafety`'s exact tests and the conservative tiers
 that short-cut them (checked against them in ``tests/test_mpc_safety_fast.py``) are one unit.
 """
 
@@ -72,6 +72,9 @@ class MotionSafety:
         # start) and a platform that bounds its legs' motion along a segment
         self._bound = (getattr(platform, "length_change_bound", None)
                        if np.array_equal(dofs, np.arange(6)) else None)
+        # (and the second-order bound of the legs' lengths about their chord on a segment)
+        self._deviation = (getattr(platform, "chord_deviation_bound", None)
+                           if self._bound is not None else None)
         self._act = act = platform.actuator_limits
         self._own_actuators_ok = type(platform).actuators_ok is Platform.actuators_ok
         if act is not None:
@@ -209,6 +212,25 @@ class MotionSafety:
                 return False
         return True
 
+    def _chord_stoppable(self, cmd: PlatformCommand, length: np.ndarray,
+                         h: float | None = None) -> bool:
+        """A conservative :meth:`stoppable` for where :meth:`_surely_stoppable` cannot decide
+        (near a stroke end), from the legs' lengths at the braking segment's two ends: along
+        the segment every leg stays within the platform's bound of its chord
+        (``chord_deviation_bound``, second order), so True only when the exact test passes
+        too, at one pose's kinematics."""
+        if h is None:
+            h = self._braking_reach(cmd)
+        if h is None or self._act is None:
+            return h is not None
+        if self._deviation is None:
+            return False
+        step = cmd.velocity * h
+        end = self.platform.inverse_kinematics(cmd.pose + step)
+        dev = self._deviation(step, length, end) + self.FAST_MARGIN
+        return bool((np.maximum(length, end) + dev <= self._len_hi).all()
+                    and (np.minimum(length, end) - dev >= self._len_lo).all())
+
     #: Points of the braking segment (after its start) whose leg lengths the sampled
     #: stopping test computes: the bound between two of them is this many times tighter.
     SEGMENT_POINTS = 4
@@ -273,8 +295,8 @@ class MotionSafety:
         if not self.check(cmd, state, (l0, l1)):
             return False
         h = self._braking_reach(cmd)
-        return (self._surely_stoppable(cmd, l1, h) or self._sampled_stoppable(cmd, l1, h)
-                or self.stoppable(cmd))
+        return (self._surely_stoppable(cmd, l1, h) or self._chord_stoppable(cmd, l1, h)
+                or self._sampled_stoppable(cmd, l1, h) or self.stoppable(cmd))
 
     def made_safe(self, cmd: PlatformCommand, state: PlatformState) -> PlatformCommand:
         """``cmd`` itself when it is admissible (:meth:`admissible`), else the move the
