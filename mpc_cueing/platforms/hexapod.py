@@ -141,6 +141,7 @@ class HexapodPlatform(Platform):
         self._platT = np.ascontiguousarray(self.platform_joints.T)
         self._offset = self.neutral_position[None, :] - self._base
         self._plat_radius = np.sqrt((self._plat * self._plat).sum(axis=1))
+        self._plat_radius_f = self._plat_radius.tolist()
         jac = self.jacobian(np.zeros(6))
         sv = np.linalg.svd(jac, compute_uv=False)
         cond = sv[0] / sv[-1] if sv[-1] > 0 else math.inf
@@ -207,9 +208,10 @@ class HexapodPlatform(Platform):
         step : ndarray, shape (6,)
             The pose change along the segment, m and rad.
         """
-        t = step[:3]
-        ang = abs(step[3]) + abs(step[4]) + abs(step[5])
-        return math.sqrt(float(t @ t)) + self._plat_radius * ang
+        x, y, z, roll, pitch, yaw = step.tolist()  # (six numbers: plain floats)
+        ang = abs(roll) + abs(pitch) + abs(yaw)
+        t = math.sqrt(x * x + y * y + z * z)
+        return np.array([t + r * ang for r in self._plat_radius_f])
 
     def chord_deviation_bound(self, step: np.ndarray, start: np.ndarray,
                               end: np.ndarray) -> np.ndarray:
@@ -239,14 +241,17 @@ class HexapodPlatform(Platform):
         start, end : ndarray, shape (6,)
             The leg lengths at the segment's ends, m.
         """
-        t = step[:3]
-        ang = abs(step[3]) + abs(step[4]) + abs(step[5])
-        rot = self._plat_radius * ang
-        first = math.sqrt(float(t @ t)) + rot
-        rho = 0.5 * (start + end - first)
-        with np.errstate(divide="ignore"):
-            bound = (rot * ang + first * first / rho) * 0.125
-        return np.where(rho > 0.0, bound, np.inf)
+        # in plain floats: six legs, where numpy's per-call cost would be most of the work
+        x, y, z, roll, pitch, yaw = step.tolist()
+        ang = abs(roll) + abs(pitch) + abs(yaw)
+        t = math.sqrt(x * x + y * y + z * z)
+        out = []
+        for r, a, b in zip(self._plat_radius_f, start.tolist(), end.tolist(), strict=True):
+            rot = r * ang
+            first = t + rot
+            rho = 0.5 * (a + b - first)
+            out.append((rot * ang + first * first / rho) * 0.125 if rho > 0.0 else math.inf)
+        return np.array(out)
 
     def lengths_and_jacobian(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Leg lengths (6,) and the analytic Jacobian (6, 6) at one pose.
