@@ -376,6 +376,33 @@ def test_a_held_preview_is_solved_with_the_hold_weights():
     assert res.score != pytest.approx(runs["hold"].score, rel=1e-6)
 
 
+def test_a_guessed_preview_is_solved_with_the_hold_weights():
+    """A preview the harness marks as a real-time guess (``decay`` here, as ``vehicle`` and
+    ``lap``) is solved with the hold QP's weights, every step; with ``hold.guesses`` off,
+    with the base ones like the true future, and the motion differs."""
+    plat = load_platform("hexapod")
+    perc = get_perception("reid-nahon")
+    traj = _busy_reference(120)
+    params = {"horizon": 1.0, "n_blocks": 5}
+    guessed = simulate(MPCCueing(plat, DT, perc, params), plat, traj, perc, preview="decay")
+    assert guessed.diagnostics["hold_solves"] == traj.n
+    base = simulate(MPCCueing(plat, DT, perc, {**params, "hold": {"guesses": False}}), plat,
+                    traj, perc, preview="decay")
+    assert base.diagnostics["hold_solves"] <= 1
+    assert guessed.violations == [] and base.violations == []
+    assert np.abs(guessed.pose - base.pose).max() > 1e-6
+    # called directly, a window is taken for the true future until the caller says otherwise
+    alg = MPCCueing(plat, DT, perc, params)
+    state = plat.neutral_state()
+    alg.reset(traj.sample(0), state)
+    window = np.repeat(traj.reference[:1], alg.preview_samples, axis=0) * np.linspace(
+        1.0, 0.5, alg.preview_samples)[:, None]
+    alg.step(traj.sample(0), window, state)
+    alg.set_preview_guessed(True)
+    alg.step(traj.sample(1), window, state)
+    assert alg.diagnostics()["hold_solves"] == 1
+
+
 def test_the_hold_predictor_replaces_only_held_previews():
     """``hold.predictor = "blend"``: a held preview is replaced by the blend prediction (the
     same as ``predictor.kind = "blend"`` with those times), a true future is used as given."""

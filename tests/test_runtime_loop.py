@@ -183,6 +183,9 @@ def test_replayed_scenario_gives_the_set_points_of_simulate(tmp_path, lane_chang
         _wait_for(lambda: s.rt.state_name == PARKED)
     assert s.summary is not None and s.summary["error"] is None
     assert s.summary["overruns"] == 0, s.summary
+    if algorithm == "mpc":  # live, every preview is a guess: the hold weights
+        d = s.algorithm.diagnostics()
+        assert d["hold_solves"] == d["steps"] > 0, d
     used = s.summary["preview"]
     assert used == {"classical": "none", "hold": "hold"}.get(
         algorithm if algorithm == "classical" else preview, preview)

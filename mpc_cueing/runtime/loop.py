@@ -103,6 +103,8 @@ class Runtime:
         self.park = ParkPath(platform, self.dt, self.opt.park_fraction)
         self.model = platform.actuator_model(self.opt.actuator)
         self.n_preview = int(algorithm.preview_samples)
+        if self.n_preview:
+            algorithm.set_preview_guessed(True)  # (live: no future is known)
         self.requires = tuple(algorithm.requires)
         self.preview = LivePreview(self.opt.preview_mode, self.dt, self.n_preview)
         #: the optional columns of the session (fed, recorded): those of the first valid

@@ -187,6 +187,9 @@ class MPCCueing(CueingAlgorithm):
         #: the actuator rows about the predicted plan (their slopes: in place in A)
         self._actuators = ActuatorRows(self.qp, self.platform, self._A, self._relin_every)
         self._yaw_step = pb.yaw_step
+        # whether a guessed preview (set_preview_guessed) is solved with the hold weights
+        self._guesses_held = bool(st.hold.guesses) and self.qp_hold is not None
+        self._guessed = False
         # the generic kinematics: the model's compiled CasADi expression of the same
         self._generic_head = type(self.platform).head_motion is Platform.head_motion
         self.fail_next = 0  # test hook: the next ``fail_next`` solves are reported failed
@@ -216,6 +219,19 @@ class MPCCueing(CueingAlgorithm):
         self._log = SolveLog()  # the counters and per-solve records of diagnostics()
         self.last_exception: str | None = None
         self.last_result: QPResult | None = None
+
+    def set_preview_guessed(self, guessed: bool) -> None:
+        """Whether the coming runs' preview windows are a real-time guess: with
+        ``hold.guesses`` (the default) such a window is solved with the hold QP's weights,
+        as a held preview is; a window not so marked is taken for the true future (the base
+        weights).
+
+        Parameters
+        ----------
+        guessed : bool
+            Whether the windows are a prediction.
+        """
+        self._guessed = bool(guessed)
 
     def reset(self, initial: Sample, state: PlatformState) -> None:
         """Start a run; pins the process's BLAS to one thread
@@ -252,9 +268,9 @@ class MPCCueing(CueingAlgorithm):
         reference.observe(ref_dev, self._k == 0)
         kind, preview, held = reference.classify(sample, preview)
         self._log.counts["hold_predictions"] += held and kind == "blend"
-        # a preview that is the current sample held (no prediction) is solved with the hold
-        # weights; any other with the base ones
-        hold = held and self.qp_hold is not None
+        # a preview that is the current sample held (no prediction), or another guess, is
+        # solved with the hold weights; a known future with the base ones
+        hold = (held or (self._guessed and self._guesses_held)) and self.qp_hold is not None
         active = "hold" if hold else "preview"
         solver = self._solvers.hold if hold else self._solvers.preview
         qc = self.qp_hold if hold else qp

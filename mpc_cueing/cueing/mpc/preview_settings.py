@@ -84,6 +84,14 @@ class HoldSettings(SettingsGroup):
     lowpass_time, decay_time : float or sequence of 6 floats
         s, positive, of the blend prediction. The defaults hold a sustained longitudinal
         force (braking, accelerating) and let the rest decay.
+    guesses : bool
+        Whether a preview the harness or the runtime marks as a real-time guess
+        (:meth:`~mpc_cueing.cueing.base.CueingAlgorithm.set_preview_guessed`: the ``decay``,
+        ``vehicle`` and ``lap`` modes) is solved with these weights too (the default), or with
+        the base ones like a known future. A model's prediction of the car is a guess as much
+        as a held sample: it knows the car's response to what the driver does now, not the
+        road's next bump nor the rotation rates the driver's next inputs will bring, which
+        these weights discount.
     band_time : float or sequence of 6 floats
         s, >= 0 (0 = none): the blend prediction's decaying part is the *band-limited* rest,
         a first-order low-pass of this time constant of the current deviation minus the held
@@ -102,10 +110,13 @@ class HoldSettings(SettingsGroup):
     lowpass_time: Any = (0.5, 10.0, 10.0, 10.0, 10.0, 10.0)
     decay_time: Any = (3.0, 0.5, 0.15, 0.3, 0.7, 0.3)
     band_time: Any = (0.3, 0.05, 0.015, 0.03, 0.07, 0.03)
+    guesses: bool = True
 
     def _validate(self) -> None:
         if not isinstance(self.detect, bool):
             raise ConfigError("mpc: hold.detect must be true or false")
+        if not isinstance(self.guesses, bool):
+            raise ConfigError("mpc: hold.guesses must be true or false")
         six_weights(self.perceived, "hold.perceived")
         per_channel(self.perceived_decay_time, "hold.perceived_decay_time")
         if self.predictor not in ("held", "blend"):
