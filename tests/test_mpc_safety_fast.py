@@ -2,7 +2,7 @@
 test of the braking segment (:meth:`MotionSafety._surely_stoppable`) never passes a move the
 exact test (the braking poses' leg kinematics, :meth:`MotionSafety.stoppable`) rejects, nor
 does the sampled test of that segment (:meth:`MotionSafety._sampled_stoppable`), and
-:meth:`MotionSafety.admissible` decides as ``check and stoppable`` do."""
+:meth:`MotionSafety.admissible` decides as ``check and stoppable`` and the layer's leg tests do."""
 
 from __future__ import annotations
 
@@ -78,10 +78,13 @@ def test_sampled_test_decides_most_moves_the_segment_bound_cannot(hexapod_safety
 @settings(max_examples=300, deadline=None)
 @given(pose=vec6, vel=vec6, acc=vec6, scale=st.sampled_from([0.05, 0.3, 0.6, 1.0]))
 def test_admissible_is_check_and_stoppable(hexapod_safety, pose, vel, acc, scale):
+    # the check passes with the layer asked only when the layer changes nothing; a move the
+    # check passes without asking it, when the layer's leg speed and acceleration tests pass
     platform, safety = hexapod_safety
     state, cmd = _move(platform, scale * pose, scale * vel, acc)
-    assert safety.admissible(cmd, state) == (safety.check(cmd, state)
-                                             and safety.stoppable(cmd))
+    code = safety._check(cmd, state)
+    legs = code == 1 or (code == 0 and platform.project(cmd, state, 0.01)[1] == [])
+    assert safety.admissible(cmd, state) == (code <= 1 and safety.stoppable(cmd) and legs)
 
 
 def test_fast_test_decides_most_moves_inside_the_workspace(hexapod_safety):

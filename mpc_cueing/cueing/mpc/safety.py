@@ -1,11 +1,13 @@
 """The MPC's safety checks and fallbacks: whether a move may be applied as it is, what is
 applied instead, and what when no solution may be.
 
-A solution's first move is applied as it is when the platform's safety projection would leave
-it essentially unchanged (:meth:`MotionSafety.check`) and the safety layer's own braking could
-still stop the platform from where it leads (:meth:`MotionSafety.stoppable`); otherwise the move
-the layer makes of it (:meth:`MotionSafety.made_safe`), so that the controller does not leave
-its corrections to the platform. After a failed solve the previous plan's next move is applied
+A solution's first move is applied as it is when the platform's safety layer would leave it
+unchanged (:meth:`MotionSafety.admissible`: the DOF limits, strokes and chord speeds of
+:meth:`MotionSafety.check`, the layer's braking within the DOF limits and strokes,
+:meth:`MotionSafety.stoppable`, and the legs' speeds and accelerations at the move and along
+that braking, :mod:`.leg_acceleration`); otherwise the move the layer makes of it
+(:meth:`MotionSafety.made_safe`), so that the controller does not leave its corrections to the
+platform (a clamp). After a failed solve the previous plan's next move is applied
 while it is admissible, else the safe washout (:meth:`MotionSafety.washout_acceleration`): every
 DOF decelerates in proportion to its velocity, at the layer's braking limits, so the path does
 not bend; then a critically damped return to neutral.
@@ -28,6 +30,7 @@ import numpy as np
 
 from ...platforms.base import Platform, PlatformCommand, PlatformState
 from ...platforms.braking import braking_limits, braking_samples
+from .leg_acceleration import leg_motion_bound
 
 __all__ = ["MotionSafety"]
 
@@ -108,6 +111,10 @@ class MotionSafety:
         self._inv_brake = inv.tolist()
         self._vmax_f = self._vmax.tolist()
         self._half_inv_f = self._half_inv_brake.tolist()
+        #: the conservative bound of the legs' speeds and accelerations at the move and along
+        #: the braking (None: the layer decides every move the other checks pass)
+        self._legs = None if act is None else leg_motion_bound(platform, dt)
+        self._chord: float | None = None  # (the last actuator check's max |l1 - l0|, m)
 
     def _dofs_ok(self, p: list[float], v: list[float], p0: list[float]) -> bool:
         """:meth:`check`'s DOF test (position, speed and braking room) on all six DOFs in
@@ -148,9 +155,14 @@ class MotionSafety:
     def _actuators_ok_floats(self, L: list[float], P: list[float]) -> bool:
         """:meth:`_actuators_ok` leg by leg (finite, positive acceleration limits)."""
         lo_tol, hi_tol, chord_max, lo, hi, amax = self._act_floats
+        top = 0.0
         for l_, p_, a, b, c in zip(L, P, lo_tol, hi_tol, chord_max, strict=True):
-            if not (l_ >= a and l_ <= b and abs(l_ - p_) <= c):
+            d = abs(l_ - p_)
+            if not (l_ >= a and l_ <= b and d <= c):
                 return False
+            if d > top:
+                top = d
+        self._chord = top
         dt, tol_dt = self.dt, self._tol_dt
         shrink = 1.0 - 1e-12
         for l_, p_, lmin, lmax, am in zip(L, P, lo, hi, amax, strict=True):
@@ -235,10 +247,14 @@ class MotionSafety:
                     and (twice_mid.max(axis=0) + d <= self._twice_len_hi).all())
 
     def admissible(self, cmd: PlatformCommand, state: PlatformState) -> bool:
-        """Whether ``cmd`` may be applied from ``state``: the safety projection leaves it
-        essentially unchanged (:meth:`check`) and the washout can stop the platform from where
-        it leads (:meth:`stoppable`). One leg-kinematics call serves both (the start, the
-        command and the braking poses): it is most of their cost, and they run every step.
+        """Whether ``cmd`` may be applied from ``state``: the safety layer leaves it unchanged
+        (:meth:`check` without its allowance: a move the layer would change at all is not
+        admissible) and the washout can stop the platform from where it leads
+        (:meth:`stoppable`), with the legs' speeds and accelerations within their limits at
+        the move and along that braking, as the layer tests them (:meth:`_legs_ok`). One
+        leg-kinematics call serves the first two (the start, the command and the braking
+        poses): it is most of their cost, and they run every step; the legs' test is a bound
+        in a few float operations on almost every move.
 
         Parameters
         ----------
@@ -252,13 +268,14 @@ class MotionSafety:
         bool
         """
         if self._act is None:
-            return self.check(cmd, state) and self.stoppable(cmd)
+            return self._check(cmd, state) <= 1 and self.stoppable(cmd)
         if self._bound is None:
             brake = self.braking_poses(cmd)
             lengths = np.atleast_2d(self.platform.inverse_kinematics(
                 np.vstack([state.pose, cmd.pose, brake])))
-            return self.check(cmd, state, lengths[:2]) and self.stoppable(cmd, brake,
-                                                                           lengths[2:])
+            code = self._check(cmd, state, lengths[:2])
+            return (code <= 1 and self.stoppable(cmd, brake, lengths[2:])
+                    and (code == 1 or self._legs_ok(cmd, state, lengths[0], lengths[1])))
         # the start and the command first; the braking poses' kinematics only when the
         # conservative test of their segment cannot decide (near a stroke end)
         # one pose at a time (a pose's own kinematics cost a third of a batch of two, with the
@@ -270,11 +287,39 @@ class MotionSafety:
             l0 = ik(state.pose)
         l1 = ik(cmd.pose)
         self._last_pose, self._last_lengths = cmd.pose.copy(), l1
-        if not self.check(cmd, state, (l0, l1)):
+        code = self._check(cmd, state, (l0, l1))
+        if code > 1:
             return False
         h = self._braking_reach(cmd)
-        return (self._surely_stoppable(cmd, l1, h) or self._sampled_stoppable(cmd, l1, h)
-                or self.stoppable(cmd))
+        return ((self._surely_stoppable(cmd, l1, h) or self._sampled_stoppable(cmd, l1, h)
+                 or self.stoppable(cmd))
+                and (code == 1 or self._legs_ok(cmd, state, l0, l1)))
+
+    def _legs_ok(self, cmd: PlatformCommand, state: PlatformState, l0: np.ndarray,
+                 l1: np.ndarray) -> bool:
+        """Whether the safety layer's leg speed and acceleration tests pass at the move and
+        along its braking (:func:`~mpc_cueing.platforms.safety.safe_acceleration`'s
+        viability), for a move the other checks passed without asking the layer.
+
+        The conservative bound (:class:`~.leg_acceleration.LegMotionBound`) decides almost
+        every move; the layer itself the rest (its projection is kept for
+        :meth:`made_safe`). ``l0``, ``l1`` are the leg lengths at ``state.pose`` and
+        ``cmd.pose`` (m)."""
+        b = self._legs
+        if (b is not None and state.reference is None and cmd.velocity is not None
+                and cmd.acceleration is not None):
+            chord = self._chord
+            if chord is None:
+                chord = float(np.abs(np.asarray(l1) - np.asarray(l0)).max(initial=0.0))
+            if b.surely_fine(cmd.acceleration.tolist(), state.velocity.tolist(),
+                             cmd.velocity.tolist(), chord):
+                return True
+            jac = np.asarray(self.platform.jacobian(cmd.pose), dtype=float)
+            if b.surely_fine_at(jac, cmd.acceleration, state.velocity, cmd.velocity):
+                return True
+        safe, clamps = self.platform.project(cmd, state, self.dt)
+        self._projected = (cmd, state, safe)
+        return not clamps
 
     def made_safe(self, cmd: PlatformCommand, state: PlatformState) -> PlatformCommand:
         """``cmd`` itself when it is admissible (:meth:`admissible`), else the move the
@@ -329,6 +374,14 @@ class MotionSafety:
         -------
         bool
         """
+        return self._check(cmd, state, lengths) <= 2
+
+    def _check(self, cmd: PlatformCommand, state: PlatformState,
+               lengths: np.ndarray | None = None) -> int:
+        """:meth:`check` with how it decided: 0 the fast test passed (the layer was not
+        asked), 1 the layer leaves the move unchanged, 2 it changes it within the allowance,
+        3 the move fails."""
+        self._chord = None
         dofs = self.dofs
         lo, hi = self._pos_lo, self._pos_hi
         if self._bound is not None and cmd.velocity is not None:
@@ -349,14 +402,14 @@ class MotionSafety:
             ok = (self._actuators_ok(lengths[1], lengths[0]) if self._own_actuators_ok else
                   self.platform.actuators_ok(lengths[1], lengths[0], self.dt, braking=True))
         if ok:
-            return True
+            return 0
         safe, clamps = self.platform.project(cmd, state, self.dt)
         # made_safe applies this projection when the check rejects the move: not twice
         self._projected = (cmd, state, safe)
         if not clamps:
-            return True
+            return 1
         step = np.abs(cmd.pose - state.pose)
-        return bool(np.all(np.abs(safe.pose - cmd.pose) <= 0.02 * step + 1e-6))
+        return 2 if bool(np.all(np.abs(safe.pose - cmd.pose) <= 0.02 * step + 1e-6)) else 3
 
     def braking_poses(self, cmd: PlatformCommand) -> np.ndarray:
         """The poses of the safety layer's braking from the state ``cmd`` reaches

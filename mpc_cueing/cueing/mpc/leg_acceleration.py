@@ -1,0 +1,249 @@
+"""A conservative, cheap bound of the legs' speeds and accelerations over a move and the safety
+layer's braking after it, so that the MPC's admissibility check
+(:meth:`~.safety.MotionSafety.admissible`) tests what the layer tests
+(:mod:`mpc_cueing.platforms.safety`: ``J v`` and ``J a`` plus the curvature of the lengths along
+``v`` at the move and at every braking sample, and the chord speeds between the samples) without
+the kinematics of the braking samples on almost every step.
+
+The bound (:meth:`LegMotionBound.surely_fine`) is True only when the layer's test passes too;
+when it cannot decide, the MPC asks the layer itself.
+
+**Hexapod** (leg ``i``: ``l_i = |c_i + t + R(e) p_i|``, ``r = max |p_i|``). Along a pose
+direction ``w`` (translation ``w_t``, Euler-angle rates ``w_e``; ``sigma(w) = sum |w_e|``) the
+leg vector moves by ``d' = w_t + (dR/ds) p_i``, with ``|d'| <= |w_t| + r sigma(w) =: B(w)``
+(each elementary rotation moves a point by at most its angle times its distance from the axis,
+``length_change_bound``'s argument), and ``|d''| <= r sigma(w)^2`` (the second derivative of
+the product of three elementary rotations has at most ``sigma^2`` in norm). So
+
+    |J_i w| = |u . d'| <= B(w),
+    |d^2 l_i / ds^2| = |(|d'|^2 - (u . d')^2) / l + u . d''| <= B(w)^2 / l + r sigma(w)^2,
+
+and the mixed second derivative along ``w`` and ``w'`` is at most
+``B(w) B(w') / l + r sigma(w) sigma(w')``. ``l`` is at least half the shortest stroke end at
+every pose the test reads (the move and the braking samples are within the strokes, checked
+before; the test requires the step's reach to be under a quarter of it).
+
+**RPZ** (stroke ``s_i = z + [R(roll, pitch) a_i]_z - h_i``, ``r = max |a_i|``): the same with no
+``1 / l`` term (the stroke is linear in ``z``). **Linear kinematics** (four-post, rail-yaw: a
+constant Jacobian ``J``): ``|J_i w| <= sum_j |J_ij| |w_j|`` and no curvature.
+
+Over the step (constant ``a``; ``v`` between ``v0`` and ``v1`` componentwise) a leg's
+acceleration is at most ``A_step = B(|a|) + K(vs)`` with ``vs = max(|v0|, |v1|)`` and
+``K(w) = B(w)^2 / l + r sigma(w)^2``; at the braking samples (constant deceleration
+``v1 / T``, the stopping time ``T`` at least a step, velocities shrinking from ``v1``) at most
+``B(|v1|) / T + K(v1)``. The speed at the move is within ``A_step dt`` of the step's chord
+speed ``|l1 - l0| / dt`` (the mean of the speed over the step); along the braking the speed
+``(1 - s / T) J(p(s)) v1`` is at most that plus ``K(v1) (T + dt)``, and the chord speeds between
+samples are means of it. The layer's curvature is a central difference over a pose step of
+``1e-4`` along ``v``: in exact arithmetic it is the second derivative at a point of that step,
+and its rounding is below :attr:`LegMotionBound.ROUNDING` times ``(1 + |l|max) (1 + |v|inf^2)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ...platforms.base import Platform
+from ...platforms.braking import braking_limits
+
+__all__ = ["LegMotionBound", "leg_motion_bound"]
+
+
+class LegMotionBound:
+    """The bound of the module docstring for one platform, in plain floats (it runs every
+    step of the MPC).
+
+    Parameters
+    ----------
+    platform : Platform
+        A hexapod, an RPZ platform or a platform with a constant Jacobian (four-post,
+        rail-yaw), with its own kinematics (:func:`leg_motion_bound` decides).
+    dt : float
+        Control step, s.
+    radius : float
+        ``r`` (m): the largest distance of a joint from the platform origin (0 for a
+        constant Jacobian).
+    inv_length : float
+        ``1 / l`` bound (1/m) of the curvature's first term (0 where the lengths are linear in
+        the translation).
+    weights : ndarray, shape (n, 6), or None
+        ``|J|`` of a constant Jacobian (then ``radius`` and ``inv_length`` are 0).
+    """
+
+    #: Allowance (m/s^2 per unit of ``(1 + |l|max) (1 + |v|inf^2)``) for the rounding of the
+    #: layer's central difference (lengths to a few ulp over a pose step ``1e-4 / |v|inf``):
+    #: far above it, far below any limit.
+    ROUNDING = 1e-6
+
+    def __init__(self, platform: Platform, dt: float, radius: float, inv_length: float,
+                 weights: np.ndarray | None = None) -> None:
+        act = platform.actuator_limits
+        assert act is not None
+        self.dt = float(dt)
+        self.r = float(radius)
+        self.kappa = float(inv_length)
+        self.weights = None if weights is None else np.asarray(weights, dtype=float)
+        self.amax = float(np.min(act.max_acceleration))
+        self.vmax = float(np.min(act.max_velocity))
+        lmax = float(np.max(np.maximum(np.abs(act.min_length), np.abs(act.max_length))))
+        self._noise = self.ROUNDING * (1.0 + lmax)
+        # the step's reach under which the lengths stay above 1 / kappa (a quarter of the
+        # shortest stroke end: kappa is for half of it)
+        self._reach = (0.25 * float(np.min(act.min_length)) if self.kappa > 0 else math.inf)
+        with np.errstate(divide="ignore"):
+            lb = braking_limits(platform)
+            self._inv_brake = np.where(np.isfinite(lb) & (lb > 0), 1.0 / lb, 0.0).tolist()
+        # a DOF with no braking limit may not move: its braking is not bounded by T
+        self._free = [i for i, x in enumerate(self._inv_brake) if x == 0.0]
+
+    def _b(self, w: list[float]) -> float:
+        """``B(w)`` for the magnitudes ``w`` (6 floats)."""
+        if self.weights is not None:
+            return float((self.weights @ np.asarray(w)).max())
+        return math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) + self.r * (w[3] + w[4] + w[5])
+
+    def surely_fine(self, a: list[float], v0: list[float], v1: list[float],
+                    chord: float) -> bool:
+        """Whether every leg's speed and acceleration are surely within the limits at the
+        move (``a`` from velocity ``v0`` to ``v1``) and along the layer's braking from ``v1``.
+
+        Parameters
+        ----------
+        a, v0, v1 : list of float
+            The move's pose acceleration and its start and end velocities (6 each, SI).
+        chord : float
+            The largest leg length change over the move, ``max |l1 - l0|`` (m).
+
+        Returns
+        -------
+        bool
+            True only when the safety layer's leg speed and acceleration tests pass too.
+        """
+        dt = self.dt
+        aa = [abs(x) for x in a]
+        w1 = [abs(x) for x in v1]
+        if self._free and any(w1[i] > 0.0 for i in self._free):
+            return False
+        ws = [max(abs(x), y) for x, y in zip(v0, w1, strict=True)]
+        T = dt
+        for x, ib in zip(w1, self._inv_brake, strict=True):
+            T = max(T, x * ib)
+        b1 = self._b(w1)
+        bs = self._b(ws)
+        if bs * dt > self._reach:
+            return False
+        r, kappa = self.r, self.kappa
+        s1 = w1[3] + w1[4] + w1[5]
+        ss = ws[3] + ws[4] + ws[5]
+        k1 = kappa * b1 * b1 + r * s1 * s1
+        ks = kappa * bs * bs + r * ss * ss
+        vinf = max(ws)
+        noise = self._noise * (1.0 + vinf * vinf)
+        ba = self._b(aa)
+        # the layer's accelerations: at the move, and at the braking samples
+        if max(ba, b1 / T) + k1 + noise > self.amax:
+            return False
+        # the speed at the move: the step's mean speed, plus at most half the step's
+        # acceleration bound times the step
+        g = chord / dt + 0.5 * dt * (ba + ks)
+        # along the braking: (1 - s / T) (g + k1 s) at most, on the last (shorter) step
+        # (dt / T) (g + k1 (T + dt)); T a relative 1e-7 over for its rounding
+        tu = T * 1.0000001
+        kt = k1 * tu
+        speed = g if kt <= g else (g + kt) * (g + kt) / (4.0 * kt)
+        speed = max(speed, min(1.0, dt / T * 1.0000001) * (g + k1 * (tu + dt)))
+        return speed + 1e-12 <= self.vmax
+
+    def surely_fine_at(self, jac: np.ndarray, a: np.ndarray, v0: np.ndarray,
+                       v1: np.ndarray) -> bool:
+        """:meth:`surely_fine` with the legs' exact Jacobian at the move's pose instead of
+        its bound ``B``: the speeds ``|J v1|`` and the Jacobian term ``|J a|`` at the move
+        exactly, the braking samples' Jacobian terms within ``K(v1) s`` of the move's (the
+        mixed second derivative along the braking), for the moves near a leg's limit that
+        the pose-independent bound cannot decide.
+
+        Parameters
+        ----------
+        jac : ndarray, shape (n, 6)
+            The legs' Jacobian at the move's pose (the platform's own).
+        a, v0, v1 : ndarray, shape (6,)
+            The move's acceleration and its start and end velocities (SI).
+
+        Returns
+        -------
+        bool
+            True only when the safety layer's leg speed and acceleration tests pass too.
+        """
+        dt = self.dt
+        w1 = np.abs(v1)
+        if self._free and bool((w1[self._free] > 0.0).any()):
+            return False
+        ws = np.maximum(np.abs(v0), w1).tolist()
+        w1l = w1.tolist()
+        T = dt
+        for x, ib in zip(w1l, self._inv_brake, strict=True):
+            T = max(T, x * ib)
+        b1, bs = self._b(w1l), self._b(ws)
+        if bs * dt > self._reach:
+            return False
+        s1 = w1l[3] + w1l[4] + w1l[5]
+        k1 = self.kappa * b1 * b1 + self.r * s1 * s1
+        vinf = max(ws)
+        noise = self._noise * (1.0 + vinf * vinf)
+        speed = np.abs(jac @ v1)
+        tu = T * 1.0000001
+        acc = np.maximum(np.abs(jac @ a), (speed + k1 * (tu + dt)) / T) + k1 + noise
+        if bool((acc > self.amax).any()):
+            return False
+        g = float(speed.max())
+        kt = k1 * tu
+        top = g if kt <= g else (g + kt) * (g + kt) / (4.0 * kt)
+        top = max(top, min(1.0, dt / T * 1.0000001) * (g + k1 * (tu + dt)))
+        return top + 1e-12 <= self.vmax
+
+
+def leg_motion_bound(platform: Platform, dt: float) -> LegMotionBound | None:
+    """The bound for ``platform`` when its kinematics are ones the module docstring bounds
+    (the class's own, not overridden), else None (the MPC then asks the layer every step).
+
+    Parameters
+    ----------
+    platform : Platform
+    dt : float
+        Control step, s.
+    """
+    from ...platforms.hexapod import HexapodPlatform
+    from ...platforms.railyaw import RailYawPlatform
+    from ...platforms.rpz import RPZPlatform
+    from ...platforms.vehicle4post import FourPostPlatform
+
+    act = platform.actuator_limits
+    if act is None or not (np.all(np.isfinite(act.max_acceleration))
+                           and np.all(np.isfinite(act.max_velocity))
+                           and np.all(np.isfinite(act.min_length))
+                           and np.all(np.isfinite(act.max_length))):
+        return None
+    cls = type(platform)
+
+    def own(base: type, *names: str) -> bool:
+        return isinstance(platform, base) and all(
+            getattr(cls, n) is getattr(base, n) for n in names)
+
+    if own(HexapodPlatform, "inverse_kinematics", "leg_vectors", "jacobian",
+           "lengths_with_jacobians", "actuator_accelerations"):
+        lmin = float(np.min(act.min_length))
+        if not lmin > 0:
+            return None
+        # the platform joints' largest distance from the platform origin
+        radius = float(np.max(np.linalg.norm(platform.platform_joints, axis=1)))
+        return LegMotionBound(platform, dt, radius, 2.0 / lmin)
+    if own(RPZPlatform, "inverse_kinematics", "jacobian", "actuator_accelerations"):
+        radius = float(np.max(np.linalg.norm(platform.attachment_points, axis=1)))
+        return LegMotionBound(platform, dt, radius, 0.0)
+    for base in (FourPostPlatform, RailYawPlatform):
+        if own(base, "inverse_kinematics", "jacobian", "actuator_accelerations"):
+            jac = np.abs(np.asarray(platform.jacobian(np.zeros(6)), dtype=float))
+            return LegMotionBound(platform, dt, 0.0, 0.0, jac)
+    return None
