@@ -83,8 +83,8 @@ def test_the_leg_bounds_never_pass_a_move_the_layer_rejects_for_its_legs(rigs, n
     l0 = platform.inverse_kinematics(state.pose)
     l1 = platform.inverse_kinematics(cmd.pose)
     chord = float(np.abs(l1 - l0).max())
-    fast = b.surely_fine(cmd.acceleration.tolist(), state.velocity.tolist(),
-                         cmd.velocity.tolist(), chord)
+    v1 = cmd.velocity.tolist()
+    fast = b.surely_fine(cmd.acceleration.tolist(), v1, b.stop_time(v1), chord)
     at = b.surely_fine_at(np.asarray(platform.jacobian(cmd.pose)), cmd.acceleration,
                           state.velocity, cmd.velocity)
     code = _viable(platform, state.pose[None], state.velocity[None], cmd.acceleration[None],
@@ -151,8 +151,8 @@ def test_the_bound_decides_most_default_moves_without_the_layer(rigs):
         state, cmd = _state_and_move(platform, 0.3 * rng.uniform(-1, 1, 6),
                                      0.3 * rng.uniform(-1, 1, 6), 0.3 * rng.uniform(-1, 1, 6))
         chord = float(np.abs(platform.inverse_kinematics(cmd.pose) - state.lengths).max())
-        fast += b.surely_fine(cmd.acceleration.tolist(), state.velocity.tolist(),
-                              cmd.velocity.tolist(), chord)
+        v1 = cmd.velocity.tolist()
+        fast += b.surely_fine(cmd.acceleration.tolist(), v1, b.stop_time(v1), chord)
     assert fast >= 160
 
 

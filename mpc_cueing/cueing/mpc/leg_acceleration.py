@@ -50,6 +50,8 @@ from ...platforms.braking import braking_limits
 
 __all__ = ["LegMotionBound", "leg_motion_bound"]
 
+_sqrt = math.sqrt
+
 
 class LegMotionBound:
     """The bound of the module docstring for one platform, in plain floats (it runs every
@@ -97,6 +99,10 @@ class LegMotionBound:
             self._inv_brake = np.where(np.isfinite(lb) & (lb > 0), 1.0 / lb, 0.0).tolist()
         # a DOF with no braking limit may not move: its braking is not bounded by T
         self._free = [i for i, x in enumerate(self._inv_brake) if x == 0.0]
+        # (surely_fine's constants, read at once; it is for the B and K forms only)
+        self._float_off = self.weights is not None or bool(self._free)
+        self._consts = (self.dt, self.r, self.kappa, None, self.amax, self.vmax, self._reach,
+                        self._noise)
 
     def _b(self, w: list[float]) -> float:
         """``B(w)`` for the magnitudes ``w`` (6 floats)."""
@@ -104,15 +110,28 @@ class LegMotionBound:
             return float((self.weights @ np.asarray(w)).max())
         return math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) + self.r * (w[3] + w[4] + w[5])
 
-    def surely_fine(self, a: list[float], v0: list[float], v1: list[float],
-                    chord: float) -> bool:
+    def stop_time(self, v: list[float]) -> float:
+        """The layer's stopping time from ``v`` (6 floats), at least a step, s."""
+        T = self.dt
+        for x, ib in zip(v, self._inv_brake, strict=True):
+            T = max(T, abs(x) * ib)
+        return T
+
+    def surely_fine(self, a: list[float], v1: list[float], T: float, chord: float) -> bool:
         """Whether every leg's speed and acceleration are surely within the limits at the
-        move (``a`` from velocity ``v0`` to ``v1``) and along the layer's braking from ``v1``.
+        move (constant acceleration ``a`` to the velocity ``v1``) and along the layer's
+        braking from ``v1``.
+
+        The step's velocities are bounded through ``v1`` and ``a`` (``|v0| <= |v1| + |a| dt``
+        componentwise, and ``B``, ``sigma`` are subadditive), so the start's velocity is not
+        needed: a few dozen float operations.
 
         Parameters
         ----------
-        a, v0, v1 : list of float
-            The move's pose acceleration and its start and end velocities (6 each, SI).
+        a, v1 : list of float
+            The move's pose acceleration and its end velocity (6 each, SI).
+        T : float
+            The layer's stopping time from ``v1``, at least a step (:meth:`stop_time`), s.
         chord : float
             The largest leg length change over the move, ``max |l1 - l0|`` (m).
 
@@ -121,29 +140,28 @@ class LegMotionBound:
         bool
             True only when the safety layer's leg speed and acceleration tests pass too.
         """
-        dt = self.dt
-        aa = [abs(x) for x in a]
-        w1 = [abs(x) for x in v1]
-        if self._free and any(w1[i] > 0.0 for i in self._free):
+        if self._float_off:
             return False
-        ws = [max(abs(x), y) for x, y in zip(v0, w1, strict=True)]
-        T = dt
-        for x, ib in zip(w1, self._inv_brake, strict=True):
-            T = max(T, x * ib)
-        b1 = self._b(w1)
-        bs = self._b(ws)
-        if bs * dt > self._reach:
+        dt, r, kappa, _, amax, vmax, reach, noise0 = self._consts
+        ax, ay, az, ar, ap, aw = a
+        vx, vy, vz, vr, vp, vw = v1
+        ta = _sqrt(ax * ax + ay * ay + az * az)
+        sa = abs(ar) + abs(ap) + abs(aw)
+        tv = _sqrt(vx * vx + vy * vy + vz * vz)
+        sv = abs(vr) + abs(vp) + abs(vw)
+        ba = ta + r * sa
+        b1 = tv + r * sv
+        # the step's velocities: within |v1| + |a| dt
+        bs = b1 + dt * ba
+        if bs * dt > reach:
             return False
-        r, kappa = self.r, self.kappa
-        s1 = w1[3] + w1[4] + w1[5]
-        ss = ws[3] + ws[4] + ws[5]
-        k1 = kappa * b1 * b1 + r * s1 * s1
+        ss = sv + dt * sa
+        k1 = kappa * b1 * b1 + r * sv * sv
         ks = kappa * bs * bs + r * ss * ss
-        vinf = max(ws)
-        noise = self._noise * (1.0 + vinf * vinf)
-        ba = self._b(aa)
+        vinf = (tv if tv > sv else sv) + dt * (ta if ta > sa else sa)
         # the layer's accelerations: at the move, and at the braking samples
-        if max(ba, b1 / T) + k1 + noise > self.amax:
+        brake = b1 / T
+        if (ba if ba > brake else brake) + k1 + noise0 * (1.0 + vinf * vinf) > amax:
             return False
         # the speed at the move: the step's mean speed, plus at most half the step's
         # acceleration bound times the step
@@ -152,9 +170,11 @@ class LegMotionBound:
         # (dt / T) (g + k1 (T + dt)); T a relative 1e-7 over for its rounding
         tu = T * 1.0000001
         kt = k1 * tu
-        speed = g if kt <= g else (g + kt) * (g + kt) / (4.0 * kt)
-        speed = max(speed, min(1.0, dt / T * 1.0000001) * (g + k1 * (tu + dt)))
-        return speed + 1e-12 <= self.vmax
+        top = g if kt <= g else (g + kt) * (g + kt) / (4.0 * kt)
+        last = g + k1 * (tu + dt)
+        if T > dt:
+            last *= dt / T * 1.0000001
+        return (top if top > last else last) + 1e-12 <= vmax
 
     def surely_fine_at(self, jac: np.ndarray, a: np.ndarray, v0: np.ndarray,
                        v1: np.ndarray) -> bool:

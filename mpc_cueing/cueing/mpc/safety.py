@@ -115,6 +115,9 @@ class MotionSafety:
         #: the braking (None: the layer decides every move the other checks pass)
         self._legs = None if act is None else leg_motion_bound(platform, dt)
         self._chord: float | None = None  # (the last actuator check's max |l1 - l0|, m)
+        # (the last braking reach's velocity as floats and its stopping time, s)
+        self._reach_v: list[float] | None = None
+        self._reach_T = self.dt
 
     def _dofs_ok(self, p: list[float], v: list[float], p0: list[float]) -> bool:
         """:meth:`check`'s DOF test (position, speed and braking room) on all six DOFs in
@@ -195,6 +198,8 @@ class MotionSafety:
         T = self.dt
         for vj, ij in zip(v, self._inv_brake, strict=True):
             T = max(T, abs(vj) * ij)
+        # (the legs' test reads them too)
+        self._reach_v, self._reach_T = v, T
         h = (0.5 * T + 0.125 * self.dt) * (1.0 + 1e-12)
         for pj, vj, lo, hi in zip(p, v, self._lim_lo_f, self._lim_hi_f, strict=True):
             e = pj + h * vj
@@ -290,13 +295,14 @@ class MotionSafety:
         code = self._check(cmd, state, (l0, l1))
         if code > 1:
             return False
+        self._reach_v = None
         h = self._braking_reach(cmd)
         return ((self._surely_stoppable(cmd, l1, h) or self._sampled_stoppable(cmd, l1, h)
                  or self.stoppable(cmd))
-                and (code == 1 or self._legs_ok(cmd, state, l0, l1)))
+                and (code == 1 or self._legs_ok(cmd, state, l0, l1, self._reach_v)))
 
     def _legs_ok(self, cmd: PlatformCommand, state: PlatformState, l0: np.ndarray,
-                 l1: np.ndarray) -> bool:
+                 l1: np.ndarray, v1: list[float] | None = None) -> bool:
         """Whether the safety layer's leg speed and acceleration tests pass at the move and
         along its braking (:func:`~mpc_cueing.platforms.safety.safe_acceleration`'s
         viability), for a move the other checks passed without asking the layer.
@@ -304,15 +310,20 @@ class MotionSafety:
         The conservative bound (:class:`~.leg_acceleration.LegMotionBound`) decides almost
         every move; the layer itself the rest (its projection is kept for
         :meth:`made_safe`). ``l0``, ``l1`` are the leg lengths at ``state.pose`` and
-        ``cmd.pose`` (m)."""
+        ``cmd.pose`` (m); ``v1``, when given, ``cmd.velocity`` as floats with
+        :meth:`_braking_reach`'s stopping time from it (``_reach_T``)."""
         b = self._legs
         if (b is not None and state.reference is None and cmd.velocity is not None
                 and cmd.acceleration is not None):
             chord = self._chord
             if chord is None:
                 chord = float(np.abs(np.asarray(l1) - np.asarray(l0)).max(initial=0.0))
-            if b.surely_fine(cmd.acceleration.tolist(), state.velocity.tolist(),
-                             cmd.velocity.tolist(), chord):
+            if v1 is None:
+                v1 = cmd.velocity.tolist()
+                T = b.stop_time(v1)
+            else:
+                T = self._reach_T
+            if b.surely_fine(cmd.acceleration.tolist(), v1, T, chord):
                 return True
             jac = np.asarray(self.platform.jacobian(cmd.pose), dtype=float)
             if b.surely_fine_at(jac, cmd.acceleration, state.velocity, cmd.velocity):
