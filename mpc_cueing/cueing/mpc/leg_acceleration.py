@@ -111,7 +111,13 @@ class LegMotionBound:
         return math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) + self.r * (w[3] + w[4] + w[5])
 
     def stop_time(self, v: list[float]) -> float:
-        """The layer's stopping time from ``v`` (6 floats), at least a step, s."""
+        """The layer's stopping time from ``v``, at least a step, s.
+
+        Parameters
+        ----------
+        v : list of float
+            The velocity braking starts from (6 floats, SI).
+        """
         T = self.dt
         for x, ib in zip(v, self._inv_brake, strict=True):
             T = max(T, abs(x) * ib)
