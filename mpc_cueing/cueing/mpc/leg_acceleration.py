@@ -47,6 +47,10 @@ import numpy as np
 
 from ...platforms.base import Platform
 from ...platforms.braking import braking_limits
+from ...platforms.hexapod import HexapodPlatform
+from ...platforms.railyaw import RailYawPlatform
+from ...platforms.rpz import RPZPlatform
+from ...platforms.vehicle4post import FourPostPlatform
 
 __all__ = ["LegMotionBound", "leg_motion_bound"]
 
@@ -240,11 +244,6 @@ def leg_motion_bound(platform: Platform, dt: float) -> LegMotionBound | None:
     dt : float
         Control step, s.
     """
-    from ...platforms.hexapod import HexapodPlatform
-    from ...platforms.railyaw import RailYawPlatform
-    from ...platforms.rpz import RPZPlatform
-    from ...platforms.vehicle4post import FourPostPlatform
-
     act = platform.actuator_limits
     if act is None or not (np.all(np.isfinite(act.max_acceleration))
                            and np.all(np.isfinite(act.max_velocity))
