@@ -31,10 +31,13 @@ Over the step (constant ``a``; ``v`` between ``v0`` and ``v1`` componentwise) a 
 acceleration is at most ``A_step = B(|a|) + K(vs)`` with ``vs = max(|v0|, |v1|)`` and
 ``K(w) = B(w)^2 / l + r sigma(w)^2``; at the braking samples (constant deceleration
 ``v1 / T``, the stopping time ``T`` at least a step, velocities shrinking from ``v1``) at most
-``B(|v1|) / T + K(v1)``. The speed at the move is within ``A_step dt`` of the step's chord
-speed ``|l1 - l0| / dt`` (the mean of the speed over the step); along the braking the speed
-``(1 - s / T) J(p(s)) v1`` is at most that plus ``K(v1) (T + dt)``, and the chord speeds between
-samples are means of it. The layer's curvature is a central difference over a pose step of
+``B(|v1|) / T + K(v1)``. The speed at the move is within ``A_step dt / 2`` of the step's
+chord speed ``|l1 - l0| / dt`` (the mean of the speed over the step); along the braking
+``J(p(s)) v1`` moves from it by at most ``K(v1) s`` (the mixed second derivative), so the speed
+``(1 - s / T) J(p(s)) v1`` stays within the bound :meth:`LegMotionBound.surely_fine` writes out,
+the chord speeds between samples are means of it, and the braking's Jacobian term
+``J(p(s)) v1 / T`` is also at most ``(g + K(v1) (T + dt)) / T`` with ``g`` the move's speed
+bound. The layer's curvature is a central difference over a pose step of
 ``1e-4`` along ``v``: in exact arithmetic it is the second derivative at a point of that step,
 and its rounding is below :attr:`LegMotionBound.ROUNDING` times ``(1 + |l|max) (1 + |v|inf^2)``.
 """
@@ -169,16 +172,21 @@ class LegMotionBound:
         k1 = kappa * b1 * b1 + r * sv * sv
         ks = kappa * bs * bs + r * ss * ss
         vinf = (tv if tv > sv else sv) + dt * (ta if ta > sa else sa)
-        # the layer's accelerations: at the move, and at the braking samples
-        brake = b1 / T
-        if (ba if ba > brake else brake) + k1 + noise0 * (1.0 + vinf * vinf) > amax:
-            return False
         # the speed at the move: the step's mean speed, plus at most half the step's
         # acceleration bound times the step
         g = chord / dt + 0.5 * dt * (ba + ks)
-        # along the braking: (1 - s / T) (g + k1 s) at most, on the last (shorter) step
-        # (dt / T) (g + k1 (T + dt)); T a relative 1e-7 over for its rounding
+        # the layer's accelerations: at the move, and at the braking samples, whose
+        # Jacobian term is J(p(s)) v1 / T: at most B(v1) / T, and at most the speed bound
+        # (g + k1 s) / T with s <= T + dt (T a relative 1e-7 over for its rounding)
         tu = T * 1.0000001
+        brake = b1 / T
+        by_speed = (g + k1 * (tu + dt)) / T
+        if by_speed < brake:
+            brake = by_speed
+        if (ba if ba > brake else brake) + k1 + noise0 * (1.0 + vinf * vinf) > amax:
+            return False
+        # along the braking: (1 - s / T) (g + k1 s) at most, on the last (shorter) step
+        # (dt / T) (g + k1 (T + dt))
         kt = k1 * tu
         top = g if kt <= g else (g + kt) * (g + kt) / (4.0 * kt)
         last = g + k1 * (tu + dt)

@@ -297,9 +297,18 @@ class MotionSafety:
             return False
         self._reach_v = None
         h = self._braking_reach(cmd)
-        return ((self._surely_stoppable(cmd, l1, h) or self._sampled_stoppable(cmd, l1, h)
-                 or self.stoppable(cmd))
-                and (code == 1 or self._legs_ok(cmd, state, l0, l1, self._reach_v)))
+        if not (self._surely_stoppable(cmd, l1, h) or self._sampled_stoppable(cmd, l1, h)
+                or self.stoppable(cmd)):
+            return False
+        if code == 1:
+            return True
+        # the legs' bound in floats first (the usual answer), without _legs_ok's call
+        legs, v1, chord, a = self._legs, self._reach_v, self._chord, cmd.acceleration
+        if (legs is not None and v1 is not None and chord is not None and a is not None
+                and state.reference is None
+                and legs.surely_fine(a.tolist(), v1, self._reach_T, chord)):
+            return True
+        return self._legs_ok(cmd, state, l0, l1, v1)
 
     def _legs_ok(self, cmd: PlatformCommand, state: PlatformState, l0: np.ndarray,
                  l1: np.ndarray, v1: list[float] | None = None) -> bool:
