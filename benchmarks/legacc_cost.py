@@ -79,21 +79,31 @@ def main(argv: list[str] | None = None) -> int:
     w = alg.safety._omega_w / (2 * np.pi)
     checks = {"base": old.MotionSafety(platform, 0.01, dofs, w),
               "this": new_safety.MotionSafety(platform, 0.01, dofs, w)}
-    # how far each move got in this tree's legs' test
-    tiers = {"jacobian": 0, "layer": 0}
+    # how far each move got in this tree's legs' test (tiers: the float bound, the legs'
+    # speeds by a forward difference, the move's Jacobian, the layer)
+    tiers = {"difference": 0, "jacobian": 0, "layer": 0}
     fine_at = la.LegMotionBound.surely_fine_at
     fine = la.LegMotionBound.surely_fine
     s = checks["this"]
     for cmd, state in calls:
         b = s._legs
         s._check(cmd, state)
-        v1 = cmd.velocity.tolist()
-        if b is not None and s._chord is not None and not fine(
-                b, cmd.acceleration.tolist(), v1, b.stop_time(v1), s._chord):
-            tiers["jacobian"] += 1
-            if not fine_at(b, np.asarray(platform.jacobian(cmd.pose)), cmd.acceleration,
-                           state.velocity, cmd.velocity):
-                tiers["layer"] += 1
+        if b is None or s._chord is None:
+            continue
+        v1, al = cmd.velocity.tolist(), cmd.acceleration.tolist()
+        T = b.stop_time(v1)
+        if fine(b, al, v1, T, s._chord):
+            continue
+        tiers["difference"] += 1
+        l1 = platform.inverse_kinematics(cmd.pose)
+        ahead = float(np.abs(platform.inverse_kinematics(cmd.pose + b.EPS * cmd.velocity)
+                             - l1).max())
+        if fine(b, al, v1, T, s._chord, ahead):
+            continue
+        tiers["jacobian"] += 1
+        if not fine_at(b, np.asarray(platform.jacobian(cmd.pose)), cmd.acceleration,
+                       state.velocity, cmd.velocity):
+            tiers["layer"] += 1
     agree = sum(checks["base"].admissible(c, st) == checks["this"].admissible(c, st)
                 for c, st in calls)
     per: dict[str, list[float]] = {"base": [], "this": []}
@@ -107,7 +117,8 @@ def main(argv: list[str] | None = None) -> int:
     mb, mt = float(np.median(per["base"])), float(np.median(per["this"]))
     step_us = float(np.median(cpu)) / 1e3
     print(f"{a.scenario}, {len(calls)} moves, decisions agree on {agree}; legs' test reached "
-          f"the Jacobian on {tiers['jacobian']}, the layer on {tiers['layer']}")
+          f"the forward difference on {tiers['difference']}, the Jacobian on "
+          f"{tiers['jacobian']}, the layer on {tiers['layer']}")
     print(f"admissible CPU per call (median of {a.rounds} rounds): base {mb:.2f} us, "
           f"this {mt:.2f} us, difference {mt - mb:+.2f} us")
     print(f"median step CPU {step_us:.1f} us: the difference is {100 * (mt - mb) / step_us:+.2f} % "

@@ -73,9 +73,10 @@ def test_an_admissible_move_is_one_the_layer_leaves_unchanged(rigs, name, pose, 
        scale=st.sampled_from([0.2, 0.5, 0.8, 1.0]))
 def test_the_leg_bounds_never_pass_a_move_the_layer_rejects_for_its_legs(rigs, name, pose,
                                                                          vel, acc, scale):
-    """Both tiers of the bound (pose-independent, and with the move's Jacobian) against the
-    layer's own leg tests, on moves whose other limits hold (DOF limits, strokes along the
-    braking: what the bound assumes, and what the check tests before it)."""
+    """Every tier of the bound (pose-independent, with the legs' speeds by a forward
+    difference, and with the move's Jacobian) against the layer's own leg tests, on moves
+    whose other limits hold (DOF limits, strokes along the braking: what the bound assumes,
+    and what the check tests before it)."""
     platform, safety = rigs[name]
     state, cmd = _state_and_move(platform, scale * pose, scale * vel, acc)
     assume(safety._check(cmd, state) == 0 and safety.stoppable(cmd))
@@ -85,6 +86,9 @@ def test_the_leg_bounds_never_pass_a_move_the_layer_rejects_for_its_legs(rigs, n
     chord = float(np.abs(l1 - l0).max())
     v1 = cmd.velocity.tolist()
     fast = b.surely_fine(cmd.acceleration.tolist(), v1, b.stop_time(v1), chord)
+    ahead = float(np.abs(platform.inverse_kinematics(cmd.pose + b.EPS * cmd.velocity)
+                         - l1).max())
+    fast = fast or b.surely_fine(cmd.acceleration.tolist(), v1, b.stop_time(v1), chord, ahead)
     at = b.surely_fine_at(np.asarray(platform.jacobian(cmd.pose)), cmd.acceleration,
                           state.velocity, cmd.velocity)
     code = _viable(platform, state.pose[None], state.velocity[None], cmd.acceleration[None],
@@ -117,7 +121,7 @@ def test_the_hexapod_bounds_hold_against_the_kinematics(name):
         sig = float(np.abs(w[3:]).sum())
         bound = bw * bw / ln + b.r * sig * sig
         assert np.all(np.abs(curv) <= bound + 1e-5 * (1 + sig * sig))
-        # the test's own bound: 1 / l at most 2 / (shortest stroke end)
+        # the bound's 1 / l: at least that of every leg in the strokes
         assert b.kappa * bw * bw >= np.max(bw * bw / ln)
         checked += 1
     assert checked > 100

@@ -19,9 +19,10 @@ the product of three elementary rotations has at most ``sigma^2`` in norm). So
     |d^2 l_i / ds^2| = |(|d'|^2 - (u . d')^2) / l + u . d''| <= B(w)^2 / l + r sigma(w)^2,
 
 and the mixed second derivative along ``w`` and ``w'`` is at most
-``B(w) B(w') / l + r sigma(w) sigma(w')``. ``l`` is at least half the shortest stroke end at
-every pose the test reads (the move and the braking samples are within the strokes, checked
-before; the test requires the step's reach to be under a quarter of it).
+``B(w) B(w') / l + r sigma(w) sigma(w')``. ``l`` is at least ``1 - REACH`` times the shortest
+stroke end at every pose the test reads (the start, the move and the braking samples are within
+the strokes, checked before; the test requires the step's reach ``B dt`` to be under
+``REACH`` of it, less the layer's central-difference step).
 
 **RPZ** (stroke ``s_i = z + [R(roll, pitch) a_i]_z - h_i``, ``r = max |a_i|``): the same with no
 ``1 / l`` term (the stroke is linear in ``z``). **Linear kinematics** (four-post, rail-yaw: a
@@ -86,6 +87,11 @@ class LegMotionBound:
     #: far above it, far below any limit.
     ROUNDING = 1e-6
 
+    #: The share of the shortest stroke end (a hexapod's leg length) the poses the test
+    #: reads may lie below it (they are within one step's reach of poses within the strokes):
+    #: its curvature bound is for legs of ``(1 - REACH)`` times that length.
+    REACH = 0.02
+
     def __init__(self, platform: Platform, dt: float, radius: float, inv_length: float,
                  weights: np.ndarray | None = None) -> None:
         act = platform.actuator_limits
@@ -98,9 +104,13 @@ class LegMotionBound:
         self.vmax = float(np.min(act.max_velocity))
         lmax = float(np.max(np.maximum(np.abs(act.min_length), np.abs(act.max_length))))
         self._noise = self.ROUNDING * (1.0 + lmax)
-        # the step's reach under which the lengths stay above 1 / kappa (a quarter of the
-        # shortest stroke end: kappa is for half of it)
-        self._reach = (0.25 * float(np.min(act.min_length)) if self.kappa > 0 else math.inf)
+        # (twice the lengths' rounding, a few ulp of the longest, generously)
+        self._len_round = 1e-14 * (1.0 + lmax)
+        # the step's reach under which the lengths stay above 1 / kappa (kappa is for the
+        # shortest stroke end less REACH of it; the allowance 1e-3 m covers the layer's
+        # central-difference poses)
+        self._reach = (self.REACH * float(np.min(act.min_length)) - 1e-3 if self.kappa > 0
+                       else math.inf)
         with np.errstate(divide="ignore"):
             lb = braking_limits(platform)
             self._inv_brake = np.where(np.isfinite(lb) & (lb > 0), 1.0 / lb, 0.0).tolist()
@@ -130,7 +140,12 @@ class LegMotionBound:
             T = max(T, abs(x) * ib)
         return T
 
-    def surely_fine(self, a: list[float], v1: list[float], T: float, chord: float) -> bool:
+    #: Time step (s) of the forward difference along ``v1`` that bounds the legs' speeds at
+    #: the move (:meth:`surely_fine`'s ``ahead``): its error is at most ``EPS / 2 K(v1)``.
+    EPS = 1e-3
+
+    def surely_fine(self, a: list[float], v1: list[float], T: float, chord: float,
+                    ahead: float | None = None) -> bool:
         """Whether every leg's speed and acceleration are surely within the limits at the
         move (constant acceleration ``a`` to the velocity ``v1``) and along the layer's
         braking from ``v1``.
@@ -147,6 +162,10 @@ class LegMotionBound:
             The layer's stopping time from ``v1``, at least a step (:meth:`stop_time`), s.
         chord : float
             The largest leg length change over the move, ``max |l1 - l0|`` (m).
+        ahead : float, optional
+            ``max |l(p1 + EPS v1) - l(p1)|`` (m), when known: the legs' speeds at the move
+            are then within ``EPS K(v1) / 2`` (and the lengths' rounding) of it over ``EPS``,
+            far tighter than the chord's bound.
 
         Returns
         -------
@@ -175,6 +194,11 @@ class LegMotionBound:
         # the speed at the move: the step's mean speed, plus at most half the step's
         # acceleration bound times the step
         g = chord / dt + 0.5 * dt * (ba + ks)
+        if ahead is not None:
+            eps = self.EPS
+            g2 = ahead / eps + 0.5 * eps * k1 + self._len_round / eps
+            if g2 < g:
+                g = g2
         # the layer's accelerations: at the move, and at the braking samples, whose
         # Jacobian term is J(p(s)) v1 / T: at most B(v1) / T, and at most the speed bound
         # (g + k1 s) / T with s <= T + dt (T a relative 1e-7 over for its rounding)
@@ -215,27 +239,26 @@ class LegMotionBound:
             True only when the safety layer's leg speed and acceleration tests pass too.
         """
         dt = self.dt
-        w1 = np.abs(v1)
-        if self._free and bool((w1[self._free] > 0.0).any()):
+        w1 = [abs(x) for x in v1.tolist()]
+        if self._free and any(w1[i] > 0.0 for i in self._free):
             return False
-        ws = np.maximum(np.abs(v0), w1).tolist()
-        w1l = w1.tolist()
+        ws = [max(abs(x), y) for x, y in zip(v0.tolist(), w1, strict=True)]
         T = dt
-        for x, ib in zip(w1l, self._inv_brake, strict=True):
+        for x, ib in zip(w1, self._inv_brake, strict=True):
             T = max(T, x * ib)
-        b1, bs = self._b(w1l), self._b(ws)
+        b1, bs = self._b(w1), self._b(ws)
         if bs * dt > self._reach:
             return False
-        s1 = w1l[3] + w1l[4] + w1l[5]
+        s1 = w1[3] + w1[4] + w1[5]
         k1 = self.kappa * b1 * b1 + self.r * s1 * s1
         vinf = max(ws)
         noise = self._noise * (1.0 + vinf * vinf)
-        speed = np.abs(jac @ v1)
+        # (every leg's terms are monotone in |J v1|_i and |J a|_i: their largest decide)
+        g = max(map(abs, (jac @ v1).tolist()))
+        ja = max(map(abs, (jac @ a).tolist()))
         tu = T * 1.0000001
-        acc = np.maximum(np.abs(jac @ a), (speed + k1 * (tu + dt)) / T) + k1 + noise
-        if bool((acc > self.amax).any()):
+        if max(ja, (g + k1 * (tu + dt)) / T) + k1 + noise > self.amax:
             return False
-        g = float(speed.max())
         kt = k1 * tu
         top = g if kt <= g else (g + kt) * (g + kt) / (4.0 * kt)
         top = max(top, min(1.0, dt / T * 1.0000001) * (g + k1 * (tu + dt)))
@@ -271,7 +294,8 @@ def leg_motion_bound(platform: Platform, dt: float) -> LegMotionBound | None:
             return None
         # the platform joints' largest distance from the platform origin
         radius = float(np.max(np.linalg.norm(platform.platform_joints, axis=1)))
-        return LegMotionBound(platform, dt, radius, 2.0 / lmin)
+        return LegMotionBound(platform, dt, radius,
+                              1.0 / ((1.0 - LegMotionBound.REACH) * lmin))
     if own(RPZPlatform, "inverse_kinematics", "jacobian", "actuator_accelerations"):
         radius = float(np.max(np.linalg.norm(platform.attachment_points, axis=1)))
         return LegMotionBound(platform, dt, radius, 0.0)

@@ -332,7 +332,13 @@ class MotionSafety:
                 T = b.stop_time(v1)
             else:
                 T = self._reach_T
-            if b.surely_fine(cmd.acceleration.tolist(), v1, T, chord):
+            al = cmd.acceleration.tolist()
+            if b.surely_fine(al, v1, T, chord):
+                return True
+            # the legs' speeds at the move by a forward difference (one pose's lengths)
+            ahead = np.asarray(self.platform.inverse_kinematics(
+                cmd.pose + b.EPS * cmd.velocity)) - l1
+            if b.surely_fine(al, v1, T, chord, float(np.abs(ahead).max())):
                 return True
             jac = np.asarray(self.platform.jacobian(cmd.pose), dtype=float)
             if b.surely_fine_at(jac, cmd.acceleration, state.velocity, cmd.velocity):
