@@ -20,6 +20,7 @@ from ..base import ConfigError, CueingAlgorithm, find_tuned, merge_parameters
 from .model import PredictionModel
 from .problem import six_thresholds
 from .qp import _per_dof
+from .safety import MotionSafety
 from .settings import MPCSettings
 
 __all__ = ["solve_offline", "OfflinePlan", "OFFLINE_PIQP_SETTINGS"]
@@ -58,6 +59,14 @@ class OfflinePlan(CueingAlgorithm):
         self.accelerations = np.asarray(accelerations, float)
         self.info = dict(info or {})
         self.tracking_frequency = 2.0  # Hz, of the correction after a safety-layer change
+        # the real-time MPC's move check: a step the safety layer would change is replaced
+        # by the layer's own (counted), not left to the platform (a clamp)
+        self._safety = MotionSafety(platform, dt, platform.dof_index, 0.2)
+        self._projected = 0
+
+    def reset(self, initial: Sample, state: PlatformState) -> None:
+        super().reset(initial, state)
+        self._projected = 0
 
     @classmethod
     def default_parameters(cls) -> dict[str, Any]:
@@ -72,7 +81,8 @@ class OfflinePlan(CueingAlgorithm):
         v_prev = self.velocities[k - 1] if k else np.zeros(6)
         if np.allclose(state.pose, p_prev, atol=1e-12) and np.allclose(state.velocity, v_prev,
                                                                         atol=1e-12):
-            return PlatformCommand(self.poses[k], self.velocities[k], self.accelerations[k])
+            return self._made_safe(PlatformCommand(self.poses[k], self.velocities[k],
+                                                   self.accelerations[k]), state)
         # the safety layer changed an earlier step: track the plan from the achieved state
         # (its acceleration plus a critically damped 2 Hz correction) instead of jumping to it
         w = 2 * np.pi * self.tracking_frequency
@@ -82,10 +92,21 @@ class OfflinePlan(CueingAlgorithm):
         a = np.where(np.isfinite(amax), np.clip(a, -amax, amax), a) * self.platform.dof_mask
         v = state.velocity + a * self.dt
         pose = state.pose + state.velocity * self.dt + 0.5 * a * self.dt ** 2
-        return PlatformCommand(pose, v, a)
+        return self._made_safe(PlatformCommand(pose, v, a), state)
+
+    def _made_safe(self, cmd: PlatformCommand, state: PlatformState) -> PlatformCommand:
+        """The step itself when the safety layer leaves it unchanged, else the layer's move
+        (:meth:`~.safety.MotionSafety.made_safe`; the same motion as the layer's clamp of
+        it, counted as ``projected_moves``): the design holds the strokes and leg speeds
+        through a linearisation at its intervals' ends and does not model the layer's
+        braking, so near the limits a step can ask more than the layer allows."""
+        safe = self._safety.made_safe(cmd, state)
+        if safe is not cmd:
+            self._projected += 1
+        return safe
 
     def diagnostics(self) -> dict[str, Any]:
-        return dict(self.info)
+        return {**self.info, "projected_moves": self._projected}
 
 
 #: PIQP settings of :func:`solve_offline`. The lower limit on PIQP's regularisation is raised
