@@ -75,6 +75,9 @@ class MotionSafety:
         # start) and a platform that bounds its legs' motion along a segment
         self._bound = (getattr(platform, "length_change_bound", None)
                        if np.array_equal(dofs, np.arange(6)) else None)
+        #: the bound's per-leg radii when it is the hexapod's form (|t| + r_i times the sum
+        #: of the angles' magnitudes: checked on a few steps), for a float evaluation
+        self._bound_radii = self._radii_of(self._bound)
         self._act = act = platform.actuator_limits
         self._own_actuators_ok = type(platform).actuators_ok is Platform.actuators_ok
         if act is not None:
@@ -118,6 +121,24 @@ class MotionSafety:
         # (the last braking reach's velocity as floats and its stopping time, s)
         self._reach_v: list[float] | None = None
         self._reach_T = self.dt
+
+    @staticmethod
+    def _radii_of(bound: Callable[[np.ndarray], np.ndarray] | None) -> list[float] | None:
+        """The ``r_i`` of a bound of the form ``|t| + r_i (|e_1| + |e_2| + |e_3|)``
+        (``length_change_bound`` of a hexapod), None when ``bound`` is not of that form."""
+        if bound is None:
+            return None
+        try:
+            radii = np.atleast_1d(np.asarray(bound(np.array([0, 0, 0, 1.0, 0, 0])), float))
+            rng = np.random.default_rng(0)
+            for _ in range(4):
+                step = rng.normal(size=6)
+                want = np.linalg.norm(step[:3]) + radii * np.abs(step[3:]).sum()
+                if not np.allclose(bound(step), want, rtol=1e-12, atol=0.0):
+                    return None
+        except (TypeError, ValueError):
+            return None
+        return radii.tolist() if np.all(np.isfinite(radii)) else None
 
     def _dofs_ok(self, p: list[float], v: list[float], p0: list[float]) -> bool:
         """:meth:`check`'s DOF test (position, speed and braking room) on all six DOFs in
@@ -190,6 +211,7 @@ class MotionSafety:
         ``v dt^2 / (8 T)`` beyond the continuous stop ``p + v T / 2``), and the DOF limits
         hold at all of them when they hold at both ends."""
         if self._bound is None or cmd.velocity is None:
+            self._reach_v = None
             return None
         # in plain floats: six numbers each, where numpy's per-call cost is most of the work
         v = cmd.velocity.tolist()
@@ -219,7 +241,19 @@ class MotionSafety:
             return False
         if self._act is None:
             return True
-        d = (self._bound(cmd.velocity * h) + self.FAST_MARGIN).tolist()
+        radii = self._bound_radii
+        if radii is None:
+            d = (self._bound(cmd.velocity * h) + self.FAST_MARGIN).tolist()
+        else:
+            # the hexapod's bound |t| + r_i (|e_1| + |e_2| + |e_3|) of the step h v in plain
+            # floats (its rounding differs from the arrays' by ulps, far below FAST_MARGIN:
+            # conservative still, so admissible decides the same)
+            vx, vy, vz, vr, vp, vw = self._reach_v if self._reach_v is not None else \
+                cmd.velocity.tolist()
+            tx, ty, tz = vx * h, vy * h, vz * h
+            tn = math.sqrt(tx * tx + ty * ty + tz * tz) + self.FAST_MARGIN
+            ang = abs(vr * h) + abs(vp * h) + abs(vw * h)
+            d = [tn + r * ang for r in radii]
         for lj, dj, lo, hi in zip(length.tolist(), d, self._len_lo_f, self._len_hi_f,
                                   strict=True):
             if not (lj - dj >= lo and lj + dj <= hi):
