@@ -17,7 +17,7 @@ from mpc_cueing.platforms.base import PlatformCommand, PlatformState
 from mpc_cueing.platforms.safety import _viable
 
 DT = 0.01
-NAMES = ("hexapod", "hexapod-scale", "rpz-3dof")
+NAMES = ("hexapod", "hexapod-scale", "rpz-3dof", "vehicle-4post", "rail-yaw-2dof")
 
 
 @pytest.fixture(scope="module")

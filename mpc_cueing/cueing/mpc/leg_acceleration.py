@@ -5,8 +5,10 @@ layer's braking after it, so that the MPC's admissibility check
 ``v`` at the move and at every braking sample, and the chord speeds between the samples) without
 the kinematics of the braking samples on almost every step.
 
-The bound (:meth:`LegMotionBound.surely_fine`) is True only when the layer's test passes too;
-when it cannot decide, the MPC asks the layer itself.
+The bound (:meth:`LegMotionBound.surely_fine`) is True only when the layer's test passes too.
+Where it cannot decide, the same bound with the legs' speeds at the move from a forward
+difference of their lengths (one pose's kinematics), then with the move's Jacobian
+(:meth:`LegMotionBound.surely_fine_at`), then the layer itself decide.
 
 **Hexapod** (leg ``i``: ``l_i = |c_i + t + R(e) p_i|``, ``r = max |p_i|``). Along a pose
 direction ``w`` (translation ``w_t``, Euler-angle rates ``w_e``; ``sigma(w) = sum |w_e|``) the
@@ -102,6 +104,10 @@ class LegMotionBound:
         self.weights = None if weights is None else np.asarray(weights, dtype=float)
         self.amax = float(np.min(act.max_acceleration))
         self.vmax = float(np.min(act.max_velocity))
+        # per-leg limits where they differ (surely_fine_at compares leg by leg then)
+        self._per_leg = None if (np.all(act.max_acceleration == self.amax)
+                                 and np.all(act.max_velocity == self.vmax)) else (
+            np.asarray(act.max_acceleration, float), np.asarray(act.max_velocity, float))
         lmax = float(np.max(np.maximum(np.abs(act.min_length), np.abs(act.max_length))))
         self._noise = self.ROUNDING * (1.0 + lmax)
         # (twice the lengths' rounding, a few ulp of the longest, generously)
@@ -117,7 +123,10 @@ class LegMotionBound:
         # a DOF with no braking limit may not move: its braking is not bounded by T
         self._free = [i for i, x in enumerate(self._inv_brake) if x == 0.0]
         # (surely_fine's constants, read at once; it is for the B and K forms only)
-        self._float_off = self.weights is not None or bool(self._free)
+        self._float_off = self.weights is not None
+        #: the constant Jacobian of linear kinematics (None otherwise), for surely_fine_at
+        self.jacobian = (None if weights is None else
+                         np.asarray(platform.jacobian(np.zeros(6)), dtype=float))
         self._consts = (self.dt, self.r, self.kappa, None, self.amax, self.vmax, self._reach,
                         self._noise)
 
@@ -174,6 +183,9 @@ class LegMotionBound:
         """
         if self._float_off:
             return False
+        for i in self._free:
+            if v1[i] != 0.0:
+                return False
         dt, r, kappa, _, amax, vmax, reach, noise0 = self._consts
         ax, ay, az, ar, ap, aw = a
         vx, vy, vz, vr, vp, vw = v1
@@ -253,10 +265,20 @@ class LegMotionBound:
         k1 = self.kappa * b1 * b1 + self.r * s1 * s1
         vinf = max(ws)
         noise = self._noise * (1.0 + vinf * vinf)
+        tu = T * 1.0000001
+        if self._per_leg is not None:
+            amax, vmax = self._per_leg
+            sp = np.abs(jac @ v1)
+            if bool((np.maximum(np.abs(jac @ a), (sp + k1 * (tu + dt)) / T) + k1 + noise
+                     > amax).any()):
+                return False
+            kt = k1 * tu
+            top = np.where(sp >= kt, sp, (sp + kt) ** 2 / (4.0 * max(kt, 1e-300)))
+            top = np.maximum(top, min(1.0, dt / T * 1.0000001) * (sp + k1 * (tu + dt)))
+            return bool((top + 1e-12 <= vmax).all())
         # (every leg's terms are monotone in |J v1|_i and |J a|_i: their largest decide)
         g = max(map(abs, (jac @ v1).tolist()))
         ja = max(map(abs, (jac @ a).tolist()))
-        tu = T * 1.0000001
         if max(ja, (g + k1 * (tu + dt)) / T) + k1 + noise > self.amax:
             return False
         kt = k1 * tu

@@ -366,15 +366,17 @@ class MotionSafety:
                 T = b.stop_time(v1)
             else:
                 T = self._reach_T
-            al = cmd.acceleration.tolist()
-            if b.surely_fine(al, v1, T, chord):
-                return True
-            # the legs' speeds at the move by a forward difference (one pose's lengths)
-            ahead = np.asarray(self.platform.inverse_kinematics(
-                cmd.pose + b.EPS * cmd.velocity)) - l1
-            if b.surely_fine(al, v1, T, chord, float(np.abs(ahead).max())):
-                return True
-            jac = np.asarray(self.platform.jacobian(cmd.pose), dtype=float)
+            jac = b.jacobian
+            if jac is None:
+                al = cmd.acceleration.tolist()
+                if b.surely_fine(al, v1, T, chord):
+                    return True
+                # the legs' speeds at the move by a forward difference (one pose's lengths)
+                ahead = np.asarray(self.platform.inverse_kinematics(
+                    cmd.pose + b.EPS * cmd.velocity)) - l1
+                if b.surely_fine(al, v1, T, chord, float(np.abs(ahead).max())):
+                    return True
+                jac = np.asarray(self.platform.jacobian(cmd.pose), dtype=float)
             if b.surely_fine_at(jac, cmd.acceleration, state.velocity, cmd.velocity):
                 return True
         safe, clamps = self.platform.project(cmd, state, self.dt)
