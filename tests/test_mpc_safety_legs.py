@@ -91,6 +91,9 @@ def test_the_leg_bounds_never_pass_a_move_the_layer_rejects_for_its_legs(rigs, n
     fast = fast or b.surely_fine(cmd.acceleration.tolist(), v1, b.stop_time(v1), chord, ahead)
     at = b.surely_fine_at(np.asarray(platform.jacobian(cmd.pose)), cmd.acceleration,
                           state.velocity, cmd.velocity)
+    if b.jacobian is not None:
+        fast = fast or b.linear_fine(cmd.acceleration.tolist(), state.velocity.tolist(), v1,
+                                     b.stop_time(v1))
     code = _viable(platform, state.pose[None], state.velocity[None], cmd.acceleration[None],
                    DT)[0]
     if fast or at:
@@ -177,3 +180,25 @@ def test_a_move_over_a_legs_acceleration_limit_is_the_layers():
     frac = safe.acceleration[0] / acc[0]
     assert 0.0 <= frac < 1.0
     np.testing.assert_allclose(safe.acceleration, frac * acc, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["vehicle-4post", "rail-yaw-2dof"])
+def test_linear_kinematics_decide_in_floats(rigs, name):
+    """A constant Jacobian: moves within the DOF limits are decided leg by leg in floats, as
+    the layer's own ``J a`` and ``J v`` decide them."""
+    platform, safety = rigs[name]
+    b = safety._legs
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        state, cmd = _state_and_move(platform, 0.5 * rng.uniform(-1, 1, 6),
+                                     0.5 * rng.uniform(-1, 1, 6), 0.5 * rng.uniform(-1, 1, 6))
+        v1 = cmd.velocity.tolist()
+        ok = b.linear_fine(cmd.acceleration.tolist(), state.velocity.tolist(), v1,
+                           b.stop_time(v1))
+        jac = platform.jacobian(cmd.pose)
+        act = platform.actuator_limits
+        within = bool(np.all(np.abs(jac @ cmd.acceleration) < 0.999 * act.max_acceleration)
+                      and np.all(np.abs(jac @ cmd.velocity) < 0.999 * act.max_velocity)
+                      and np.all(np.abs(jac @ cmd.velocity) / b.stop_time(v1)
+                                 < 0.999 * act.max_acceleration))
+        assert ok == within

@@ -127,6 +127,11 @@ class LegMotionBound:
         #: the constant Jacobian of linear kinematics (None otherwise), for surely_fine_at
         self.jacobian = (None if weights is None else
                          np.asarray(platform.jacobian(np.zeros(6)), dtype=float))
+        # (linear_fine's rows: each leg's nonzero Jacobian entries and its limits)
+        self._linear = [] if self.jacobian is None else [
+            ([(j, float(x)) for j, x in enumerate(row) if x != 0.0], float(am), float(vm))
+            for row, am, vm in zip(self.jacobian, act.max_acceleration, act.max_velocity,
+                                   strict=True)]
         self._consts = (self.dt, self.r, self.kappa, None, self.amax, self.vmax, self._reach,
                         self._noise)
 
@@ -229,6 +234,39 @@ class LegMotionBound:
         if T > dt:
             last *= dt / T * 1.0000001
         return (top if top > last else last) + 1e-12 <= vmax
+
+    def linear_fine(self, a: list[float], v0: list[float], v1: list[float],
+                    T: float) -> bool:
+        """:meth:`surely_fine_at` of linear kinematics (the constant Jacobian), leg by leg in
+        plain floats: the legs' accelerations are ``J a`` at the move and ``J v1 / T`` (or
+        less) braking, their speeds at most ``|J v1|``, and the layer's curvature is its
+        rounding alone.
+
+        Parameters
+        ----------
+        a, v0, v1 : list of float
+            The move's acceleration and its start and end velocities (6 each, SI).
+        T : float
+            The layer's stopping time from ``v1``, at least a step (:meth:`stop_time`), s.
+
+        Returns
+        -------
+        bool
+            True only when the safety layer's leg speed and acceleration tests pass too.
+        """
+        vinf = 0.0
+        for x, y in zip(v0, v1, strict=True):
+            vinf = max(vinf, abs(x), abs(y))
+        noise = self._noise * (1.0 + vinf * vinf)
+        for terms, amax, vmax in self._linear:
+            sv = sa = 0.0
+            for j, w in terms:
+                sv += w * v1[j]
+                sa += w * a[j]
+            sv, sa = abs(sv), abs(sa)
+            if sv + 1e-12 > vmax or max(sa, sv / T) + noise > amax:
+                return False
+        return True
 
     def surely_fine_at(self, jac: np.ndarray, a: np.ndarray, v0: np.ndarray,
                        v1: np.ndarray) -> bool:

@@ -367,6 +367,9 @@ class MotionSafety:
             else:
                 T = self._reach_T
             jac = b.jacobian
+            if jac is not None and b.linear_fine(cmd.acceleration.tolist(),
+                                                 state.velocity.tolist(), v1, T):
+                return True
             if jac is None:
                 al = cmd.acceleration.tolist()
                 if b.surely_fine(al, v1, T, chord):
