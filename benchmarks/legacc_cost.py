@@ -2,12 +2,13 @@
 interleaved in one process on the same moves.
 
 Records every ``(move, state)`` that :meth:`MotionSafety.admissible` sees in a default run
-(hexapod, Reid & Nahon, 100 Hz, preview ``hold``, the first ``--steps`` samples of a scenario),
-then replays them through two checks alternately, ``--rounds`` times: this tree's
-:class:`~mpc_cueing.cueing.mpc.safety.MotionSafety` and the one of git revision ``--base``
-(loaded from ``git show``). Prints the CPU time per call of each (median over the rounds), their
-difference, the run's median step CPU time and the difference as a share of it, and how many
-moves reached the Jacobian tier and the layer.
+(``--platform``, default hexapod; Reid & Nahon, 100 Hz, preview ``hold``; the first ``--steps``
+samples of a scenario), then replays them through two checks alternately, ``--rounds`` times:
+this tree's :class:`~mpc_cueing.cueing.mpc.safety.MotionSafety` and the one of git revision
+``--base`` (loaded from ``git show``). Prints the CPU time per call of each (median over the
+rounds), their difference, the run's median step CPU time and the difference as a share of it,
+whether the two decide alike, and how many moves the legs' test's later tiers (the forward
+difference, the Jacobian, the layer) had to decide.
 
 Usage::
 
@@ -48,11 +49,12 @@ def _old_module(rev: str) -> types.ModuleType:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--base", default="c11243e")
+    ap.add_argument("--platform", default="hexapod")
     ap.add_argument("--scenario", default="city")
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--rounds", type=int, default=15)
     a = ap.parse_args(argv)
-    platform, perception = load_platform("hexapod"), get_perception("reid-nahon")
+    platform, perception = load_platform(a.platform), get_perception("reid-nahon")
     traj = make_scenario(a.scenario, 0.01).slice(0, a.steps)
     alg = MPCCueing(platform, 0.01, perception)
     calls: list[tuple] = []
@@ -88,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     for cmd, state in calls:
         b = s._legs
         s._check(cmd, state)
-        if b is None or s._chord is None:
+        if b is None or s._chord is None or b.jacobian is not None:
             continue
         v1, al = cmd.velocity.tolist(), cmd.acceleration.tolist()
         T = b.stop_time(v1)
