@@ -11,10 +11,12 @@ Feedback: the platform part of the initial condition is the achieved
 every step from the exact (nonlinear) motion the achieved state produces at the head, and the
 vehicle's from the actual reference sample, both exactly as the harness evaluates them.
 
-Preview: the harness fills the preview window (``oracle``, ``hold``, ``decay``), used as
-given or replaced by a prediction (:mod:`~mpc_cueing.cueing.mpc.reference`); the vehicle's
-perceived reference over the horizon is the vestibular model run on it from the current
-vehicle perception state.
+Preview: the harness fills the preview window (``oracle``, ``hold``, ``decay``, ``vehicle``,
+``lap``), used as given or replaced by a prediction (:mod:`~mpc_cueing.cueing.mpc.reference`);
+the vehicle's perceived reference over the horizon is the vestibular model run on it from the
+current vehicle perception state. A window that is a guess (held, or marked so by
+:meth:`MPCCueing.set_preview_guessed`) is solved with the hold weights, which discount what a
+guess cannot know; the true future with the base ones.
 
 Safety and fallbacks, each counted in :meth:`MPCCueing.diagnostics`: a solution's first move
 that the platform's safety projection would change materially, or from which the safety

@@ -60,7 +60,8 @@ class PredictorSettings(SettingsGroup):
 @dataclass(frozen=True)
 class HoldSettings(SettingsGroup):
     """What is done when the preview carries no prediction (``hold``): every row equal to the
-    first (the harness's ``hold`` mode, or no preview) with ``predictor.kind = "preview"``.
+    first (the harness's ``hold`` mode, or no preview) with ``predictor.kind = "preview"``; and
+    whether another real-time guess is weighed the same way (``guesses``).
 
     When ``perceived`` or ``perceived_decay_time`` differ from the base weights, a second QP
     with the same constraint rows and these weights is built and solved instead of the base

@@ -1,11 +1,13 @@
 """The MPC's safety checks and fallbacks: whether a move may be applied as it is, what is
 applied instead, and what when no solution may be.
 
-A solution's first move is applied as it is when the platform's safety projection would leave
-it essentially unchanged (:meth:`MotionSafety.check`) and the safety layer's own braking could
-still stop the platform from where it leads (:meth:`MotionSafety.stoppable`); otherwise the move
-the layer makes of it (:meth:`MotionSafety.made_safe`), so that the controller does not leave
-its corrections to the platform. After a failed solve the previous plan's next move is applied
+A solution's first move is applied as it is when the platform's safety layer would leave it
+unchanged (:meth:`MotionSafety.admissible`: the DOF limits, strokes and chord speeds of
+:meth:`MotionSafety.check`, the layer's braking within the DOF limits and strokes,
+:meth:`MotionSafety.stoppable`, and the legs' speeds and accelerations at the move and along
+that braking, :mod:`.leg_acceleration`); otherwise the move the layer makes of it
+(:meth:`MotionSafety.made_safe`), so that the controller does not leave its corrections to the
+platform (a clamp). After a failed solve the previous plan's next move is applied
 while it is admissible, else the safe washout (:meth:`MotionSafety.washout_acceleration`): every
 DOF decelerates in proportion to its velocity, at the layer's braking limits, so the path does
 not bend; then a critically damped return to neutral.
@@ -28,6 +30,7 @@ import numpy as np
 
 from ...platforms.base import Platform, PlatformCommand, PlatformState
 from ...platforms.braking import braking_limits, braking_samples
+from .leg_acceleration import leg_motion_bound
 
 __all__ = ["MotionSafety"]
 
@@ -75,6 +78,9 @@ class MotionSafety:
         # (and the second-order bound of the legs' lengths about their chord on a segment)
         self._deviation = (getattr(platform, "chord_deviation_bound", None)
                            if self._bound is not None else None)
+        #: the bound's per-leg radii when it is the hexapod's form (|t| + r_i times the sum
+        #: of the angles' magnitudes: checked on a few steps), for a float evaluation
+        self._bound_radii = self._radii_of(self._bound)
         self._act = act = platform.actuator_limits
         self._own_actuators_ok = type(platform).actuators_ok is Platform.actuators_ok
         if act is not None:
@@ -111,6 +117,31 @@ class MotionSafety:
         self._inv_brake = inv.tolist()
         self._vmax_f = self._vmax.tolist()
         self._half_inv_f = self._half_inv_brake.tolist()
+        #: the conservative bound of the legs' speeds and accelerations at the move and along
+        #: the braking (None: the layer decides every move the other checks pass)
+        self._legs = None if act is None else leg_motion_bound(platform, dt)
+        self._chord: float | None = None  # (the last actuator check's max |l1 - l0|, m)
+        # (the last braking reach's velocity as floats and its stopping time, s)
+        self._reach_v: list[float] | None = None
+        self._reach_T = self.dt
+
+    @staticmethod
+    def _radii_of(bound: Callable[[np.ndarray], np.ndarray] | None) -> list[float] | None:
+        """The ``r_i`` of a bound of the form ``|t| + r_i (|e_1| + |e_2| + |e_3|)``
+        (``length_change_bound`` of a hexapod), None when ``bound`` is not of that form."""
+        if bound is None:
+            return None
+        try:
+            radii = np.atleast_1d(np.asarray(bound(np.array([0, 0, 0, 1.0, 0, 0])), float))
+            rng = np.random.default_rng(0)
+            for _ in range(4):
+                step = rng.normal(size=6)
+                want = np.linalg.norm(step[:3]) + radii * np.abs(step[3:]).sum()
+                if not np.allclose(bound(step), want, rtol=1e-12, atol=0.0):
+                    return None
+        except (TypeError, ValueError):
+            return None
+        return radii.tolist() if np.all(np.isfinite(radii)) else None
 
     def _dofs_ok(self, p: list[float], v: list[float], p0: list[float]) -> bool:
         """:meth:`check`'s DOF test (position, speed and braking room) on all six DOFs in
@@ -151,9 +182,14 @@ class MotionSafety:
     def _actuators_ok_floats(self, L: list[float], P: list[float]) -> bool:
         """:meth:`_actuators_ok` leg by leg (finite, positive acceleration limits)."""
         lo_tol, hi_tol, chord_max, lo, hi, amax = self._act_floats
+        top = 0.0
         for l_, p_, a, b, c in zip(L, P, lo_tol, hi_tol, chord_max, strict=True):
-            if not (l_ >= a and l_ <= b and abs(l_ - p_) <= c):
+            d = abs(l_ - p_)
+            if not (l_ >= a and l_ <= b and d <= c):
                 return False
+            if d > top:
+                top = d
+        self._chord = top
         dt, tol_dt = self.dt, self._tol_dt
         shrink = 1.0 - 1e-12
         for l_, p_, lmin, lmax, am in zip(L, P, lo, hi, amax, strict=True):
@@ -178,6 +214,7 @@ class MotionSafety:
         ``v dt^2 / (8 T)`` beyond the continuous stop ``p + v T / 2``), and the DOF limits
         hold at all of them when they hold at both ends."""
         if self._bound is None or cmd.velocity is None:
+            self._reach_v = None
             return None
         # in plain floats: six numbers each, where numpy's per-call cost is most of the work
         v = cmd.velocity.tolist()
@@ -186,6 +223,8 @@ class MotionSafety:
         T = self.dt
         for vj, ij in zip(v, self._inv_brake, strict=True):
             T = max(T, abs(vj) * ij)
+        # (the legs' test reads them too)
+        self._reach_v, self._reach_T = v, T
         h = (0.5 * T + 0.125 * self.dt) * (1.0 + 1e-12)
         for pj, vj, lo, hi in zip(p, v, self._lim_lo_f, self._lim_hi_f, strict=True):
             e = pj + h * vj
@@ -205,7 +244,19 @@ class MotionSafety:
             return False
         if self._act is None:
             return True
-        d = (self._bound(cmd.velocity * h) + self.FAST_MARGIN).tolist()
+        radii = self._bound_radii
+        if radii is None:
+            d = (self._bound(cmd.velocity * h) + self.FAST_MARGIN).tolist()
+        else:
+            # the hexapod's bound |t| + r_i (|e_1| + |e_2| + |e_3|) of the step h v in plain
+            # floats (its rounding differs from the arrays' by ulps, far below FAST_MARGIN:
+            # conservative still, so admissible decides the same)
+            vx, vy, vz, vr, vp, vw = self._reach_v if self._reach_v is not None else \
+                cmd.velocity.tolist()
+            tx, ty, tz = vx * h, vy * h, vz * h
+            tn = math.sqrt(tx * tx + ty * ty + tz * tz) + self.FAST_MARGIN
+            ang = abs(vr * h) + abs(vp * h) + abs(vw * h)
+            d = [tn + r * ang for r in radii]
         for lj, dj, lo, hi in zip(length.tolist(), d, self._len_lo_f, self._len_hi_f,
                                   strict=True):
             if not (lj - dj >= lo and lj + dj <= hi):
@@ -257,10 +308,14 @@ class MotionSafety:
                     and (twice_mid.max(axis=0) + d <= self._twice_len_hi).all())
 
     def admissible(self, cmd: PlatformCommand, state: PlatformState) -> bool:
-        """Whether ``cmd`` may be applied from ``state``: the safety projection leaves it
-        essentially unchanged (:meth:`check`) and the washout can stop the platform from where
-        it leads (:meth:`stoppable`). One leg-kinematics call serves both (the start, the
-        command and the braking poses): it is most of their cost, and they run every step.
+        """Whether ``cmd`` may be applied from ``state``: the safety layer leaves it unchanged
+        (:meth:`check` without its allowance: a move the layer would change at all is not
+        admissible) and the washout can stop the platform from where it leads
+        (:meth:`stoppable`), with the legs' speeds and accelerations within their limits at
+        the move and along that braking, as the layer tests them (:meth:`_legs_ok`). One
+        leg-kinematics call serves the first two (the start, the command and the braking
+        poses): it is most of their cost, and they run every step; the legs' test is a bound
+        in a few float operations on almost every move.
 
         Parameters
         ----------
@@ -274,13 +329,14 @@ class MotionSafety:
         bool
         """
         if self._act is None:
-            return self.check(cmd, state) and self.stoppable(cmd)
+            return self._check(cmd, state) <= 1 and self.stoppable(cmd)
         if self._bound is None:
             brake = self.braking_poses(cmd)
             lengths = np.atleast_2d(self.platform.inverse_kinematics(
                 np.vstack([state.pose, cmd.pose, brake])))
-            return self.check(cmd, state, lengths[:2]) and self.stoppable(cmd, brake,
-                                                                           lengths[2:])
+            code = self._check(cmd, state, lengths[:2])
+            return (code <= 1 and self.stoppable(cmd, brake, lengths[2:])
+                    and (code == 1 or self._legs_ok(cmd, state, lengths[0], lengths[1])))
         # the start and the command first; the braking poses' kinematics only when the
         # conservative test of their segment cannot decide (near a stroke end)
         # one pose at a time (a pose's own kinematics cost a third of a batch of two, with the
@@ -292,11 +348,65 @@ class MotionSafety:
             l0 = ik(state.pose)
         l1 = ik(cmd.pose)
         self._last_pose, self._last_lengths = cmd.pose.copy(), l1
-        if not self.check(cmd, state, (l0, l1)):
+        code = self._check(cmd, state, (l0, l1))
+        if code > 1:
             return False
+        self._reach_v = None
         h = self._braking_reach(cmd)
-        return (self._surely_stoppable(cmd, l1, h) or self._chord_stoppable(cmd, l1, h)
-                or self._sampled_stoppable(cmd, l1, h) or self.stoppable(cmd))
+        if not (self._surely_stoppable(cmd, l1, h) or self._chord_stoppable(cmd, l1, h)
+                or self._sampled_stoppable(cmd, l1, h) or self.stoppable(cmd)):
+            return False
+        if code == 1:
+            return True
+        # the legs' bound in floats first (the usual answer), without _legs_ok's call
+        legs, v1, chord, a = self._legs, self._reach_v, self._chord, cmd.acceleration
+        if (legs is not None and v1 is not None and chord is not None and a is not None
+                and state.reference is None
+                and legs.surely_fine(a.tolist(), v1, self._reach_T, chord)):
+            return True
+        return self._legs_ok(cmd, state, l0, l1, v1)
+
+    def _legs_ok(self, cmd: PlatformCommand, state: PlatformState, l0: np.ndarray,
+                 l1: np.ndarray, v1: list[float] | None = None) -> bool:
+        """Whether the safety layer's leg speed and acceleration tests pass at the move and
+        along its braking (:func:`~mpc_cueing.platforms.safety.safe_acceleration`'s
+        viability), for a move the other checks passed without asking the layer.
+
+        The conservative bound (:class:`~.leg_acceleration.LegMotionBound`) decides almost
+        every move; the layer itself the rest (its projection is kept for
+        :meth:`made_safe`). ``l0``, ``l1`` are the leg lengths at ``state.pose`` and
+        ``cmd.pose`` (m); ``v1``, when given, ``cmd.velocity`` as floats with
+        :meth:`_braking_reach`'s stopping time from it (``_reach_T``)."""
+        b = self._legs
+        if (b is not None and state.reference is None and cmd.velocity is not None
+                and cmd.acceleration is not None):
+            chord = self._chord
+            if chord is None:
+                chord = float(np.abs(np.asarray(l1) - np.asarray(l0)).max(initial=0.0))
+            if v1 is None:
+                v1 = cmd.velocity.tolist()
+                T = b.stop_time(v1)
+            else:
+                T = self._reach_T
+            jac = b.jacobian
+            if jac is not None and b.linear_fine(cmd.acceleration.tolist(),
+                                                 state.velocity.tolist(), v1, T):
+                return True
+            if jac is None:
+                al = cmd.acceleration.tolist()
+                if b.surely_fine(al, v1, T, chord):
+                    return True
+                # the legs' speeds at the move by a forward difference (one pose's lengths)
+                ahead = np.asarray(self.platform.inverse_kinematics(
+                    cmd.pose + b.EPS * cmd.velocity)) - l1
+                if b.surely_fine(al, v1, T, chord, float(np.abs(ahead).max())):
+                    return True
+                jac = np.asarray(self.platform.jacobian(cmd.pose), dtype=float)
+            if b.surely_fine_at(jac, cmd.acceleration, state.velocity, cmd.velocity):
+                return True
+        safe, clamps = self.platform.project(cmd, state, self.dt)
+        self._projected = (cmd, state, safe)
+        return not clamps
 
     def made_safe(self, cmd: PlatformCommand, state: PlatformState) -> PlatformCommand:
         """``cmd`` itself when it is admissible (:meth:`admissible`), else the move the
@@ -351,6 +461,14 @@ class MotionSafety:
         -------
         bool
         """
+        return self._check(cmd, state, lengths) <= 2
+
+    def _check(self, cmd: PlatformCommand, state: PlatformState,
+               lengths: np.ndarray | None = None) -> int:
+        """:meth:`check` with how it decided: 0 the fast test passed (the layer was not
+        asked), 1 the layer leaves the move unchanged, 2 it changes it within the allowance,
+        3 the move fails."""
+        self._chord = None
         dofs = self.dofs
         lo, hi = self._pos_lo, self._pos_hi
         if self._bound is not None and cmd.velocity is not None:
@@ -371,14 +489,14 @@ class MotionSafety:
             ok = (self._actuators_ok(lengths[1], lengths[0]) if self._own_actuators_ok else
                   self.platform.actuators_ok(lengths[1], lengths[0], self.dt, braking=True))
         if ok:
-            return True
+            return 0
         safe, clamps = self.platform.project(cmd, state, self.dt)
         # made_safe applies this projection when the check rejects the move: not twice
         self._projected = (cmd, state, safe)
         if not clamps:
-            return True
+            return 1
         step = np.abs(cmd.pose - state.pose)
-        return bool(np.all(np.abs(safe.pose - cmd.pose) <= 0.02 * step + 1e-6))
+        return 2 if bool(np.all(np.abs(safe.pose - cmd.pose) <= 0.02 * step + 1e-6)) else 3
 
     def braking_poses(self, cmd: PlatformCommand) -> np.ndarray:
         """The poses of the safety layer's braking from the state ``cmd`` reaches
