@@ -12,7 +12,7 @@ difference, the Jacobian, the layer) had to decide.
 
 Usage::
 
-    python benchmarks/legacc_cost.py --base c11243e --scenario city --steps 2000
+    python benchmarks/leg_check_cost.py --base c11243e --scenario city --steps 2000
 """
 
 from __future__ import annotations

@@ -10,9 +10,9 @@ it has the case.
 
 Usage::
 
-    python benchmarks/legacc_clamps.py                      # print only
-    python benchmarks/legacc_clamps.py --write              # and results/legacc_clamps.md/.json
-    python benchmarks/legacc_clamps.py --platforms rpz-3dof --previews decay --max-duration 30
+    python benchmarks/leg_clamps.py                      # print only
+    python benchmarks/leg_clamps.py --write              # and results/leg_clamps.md/.json
+    python benchmarks/leg_clamps.py --platforms rpz-3dof --previews decay --max-duration 30
 """
 
 from __future__ import annotations
@@ -56,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-duration", type=float, default=None,
                     help="keep only the first seconds of each scenario (default: full length)")
     ap.add_argument("--write", action="store_true",
-                    help="write results/legacc_clamps.md and .json")
+                    help="write results/leg_clamps.md and .json")
     a = ap.parse_args(argv)
     before = _committed() if a.max_duration is None else {}
     rows: list[dict[str, Any]] = []
@@ -99,10 +99,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"total: {tot} clamps, {viol} violations over {len(rows)} runs")
     if a.write:
         RESULTS.mkdir(exist_ok=True)
-        (RESULTS / "legacc_clamps.json").write_text(json.dumps(
+        (RESULTS / "leg_clamps.json").write_text(json.dumps(
             {"max_duration": a.max_duration, "runs": rows}, indent=1))
         lines = ["# MPC clamps where the legs' accelerations bind", "",
-                 "`python benchmarks/legacc_clamps.py --write` (tuned tables, full length "
+                 "`python benchmarks/leg_clamps.py --write` (tuned tables, full length "
                  "unless `max_duration` says otherwise; before: the committed full suite).", "",
                  "| platform | preview | scenario | clamps before | clamps | violations | "
                  "projected moves | washouts | score before | score |",
@@ -114,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
                          f"{b.get('clamps', '-')} | {r['clamps']} | {r['violations']} | "
                          f"{r['projected_moves']} | {r['fallback_washout']} | {sb} | "
                          f"{r['score']:.4f} |")
-        (RESULTS / "legacc_clamps.md").write_text("\n".join(lines) + "\n")
+        (RESULTS / "leg_clamps.md").write_text("\n".join(lines) + "\n")
     return 0 if tot == 0 and viol == 0 else 1
 
 
