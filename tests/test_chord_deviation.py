@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from safety_moves import limit_move as _move
 
 from mpc_cueing.cueing.mpc.safety import MotionSafety
 from mpc_cueing.platforms import load_platform
-from mpc_cueing.platforms.base import PlatformCommand, PlatformState
 
 
 @pytest.fixture(scope="module")
@@ -75,16 +75,6 @@ def test_chord_bound_is_infinite_where_the_leg_may_pass_its_joint(hexapods):
 def hexapod_safety(hexapods):
     platform = hexapods["hexapod"]
     return platform, MotionSafety(platform, 0.01, np.arange(6), 0.2)
-
-
-def _move(platform, pose_frac, vel_frac, acc_frac, dt=0.01):
-    lim = platform.limits
-    pose = pose_frac * lim.position[:, 1]
-    vel = 2.0 * vel_frac * lim.velocity
-    acc = acc_frac * lim.acceleration
-    state = PlatformState(pose, vel, np.zeros(6), platform.inverse_kinematics(pose))
-    p1 = pose + vel * dt + 0.5 * dt * dt * acc
-    return state, PlatformCommand(p1, vel + acc * dt, acc)
 
 
 @settings(max_examples=300, deadline=None)

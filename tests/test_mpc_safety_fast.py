@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from safety_moves import limit_move as _move
 
 from mpc_cueing.cueing.mpc.safety import MotionSafety
 from mpc_cueing.platforms import load_platform
-from mpc_cueing.platforms.base import PlatformCommand, PlatformState
 
 
 @pytest.fixture(scope="module")
@@ -24,18 +24,6 @@ def hexapod_safety():
 
 unit = st.floats(-1.0, 1.0, allow_nan=False)
 vec6 = st.lists(unit, min_size=6, max_size=6).map(np.array)
-
-
-def _move(platform, pose_frac, vel_frac, acc_frac, dt=0.01):
-    lim = platform.limits
-    # poses up to the DOF limits (single-DOF extremes are far outside the strokes together),
-    # velocities up to twice their limit: many moves near and beyond a stroke end
-    pose = pose_frac * lim.position[:, 1]
-    vel = 2.0 * vel_frac * lim.velocity
-    acc = acc_frac * lim.acceleration
-    state = PlatformState(pose, vel, np.zeros(6), platform.inverse_kinematics(pose))
-    p1 = pose + vel * dt + 0.5 * dt * dt * acc
-    return state, PlatformCommand(p1, vel + acc * dt, acc)
 
 
 @settings(max_examples=300, deadline=None)
