@@ -30,6 +30,7 @@ import numpy as np
 
 from ...platforms.base import Platform, PlatformCommand, PlatformState
 from ...platforms.braking import braking_limits, braking_samples
+from ...platforms.hexapod import HexapodPlatform
 from .leg_acceleration import leg_motion_bound
 
 __all__ = ["MotionSafety"]
@@ -78,9 +79,13 @@ class MotionSafety:
         # (and the second-order bound of the legs' lengths about their chord on a segment)
         self._deviation = (getattr(platform, "chord_deviation_bound", None)
                            if self._bound is not None else None)
-        #: the bound's per-leg radii when it is the hexapod's form (|t| + r_i times the sum
-        #: of the angles' magnitudes: checked on a few steps), for a float evaluation
-        self._bound_radii = self._radii_of(self._bound)
+        #: the hexapod's per-leg joint radii when the bound is its own (``|t| + r_i`` times
+        #: the sum of the angles' magnitudes), for an evaluation in floats without an array
+        self._bound_radii = (
+            np.sqrt((platform.platform_joints ** 2).sum(axis=1)).tolist()
+            if (self._bound is not None and isinstance(platform, HexapodPlatform)
+                and type(platform).length_change_bound is HexapodPlatform.length_change_bound)
+            else None)
         self._act = act = platform.actuator_limits
         self._own_actuators_ok = type(platform).actuators_ok is Platform.actuators_ok
         if act is not None:
@@ -124,24 +129,6 @@ class MotionSafety:
         # (the last braking reach's velocity as floats and its stopping time, s)
         self._reach_v: list[float] | None = None
         self._reach_T = self.dt
-
-    @staticmethod
-    def _radii_of(bound: Callable[[np.ndarray], np.ndarray] | None) -> list[float] | None:
-        """The ``r_i`` of a bound of the form ``|t| + r_i (|e_1| + |e_2| + |e_3|)``
-        (``length_change_bound`` of a hexapod), None when ``bound`` is not of that form."""
-        if bound is None:
-            return None
-        try:
-            radii = np.atleast_1d(np.asarray(bound(np.array([0, 0, 0, 1.0, 0, 0])), float))
-            rng = np.random.default_rng(0)
-            for _ in range(4):
-                step = rng.normal(size=6)
-                want = np.linalg.norm(step[:3]) + radii * np.abs(step[3:]).sum()
-                if not np.allclose(bound(step), want, rtol=1e-12, atol=0.0):
-                    return None
-        except (TypeError, ValueError):
-            return None
-        return radii.tolist() if np.all(np.isfinite(radii)) else None
 
     def _dofs_ok(self, p: list[float], v: list[float], p0: list[float]) -> bool:
         """:meth:`check`'s DOF test (position, speed and braking room) on all six DOFs in
