@@ -214,3 +214,49 @@ def test_trajectory_refuses_bad_pedals():
                                                  beta=np.zeros(3), steer=np.zeros(3),
                                                  throttle=np.zeros(3),
                                                  brake=np.zeros(3)).optional())
+
+
+def _with_force(tr: Trajectory, k: int, df: np.ndarray) -> Sample:
+    """Sample ``k`` of ``tr`` with ``df`` (3,) added to its specific force (the model's state
+    reads the driver's inputs, the speeds and the rotation rates, not the force)."""
+    s = tr.sample(k)
+    return Sample(k=s.k, t=s.t, f=s.f + df, omega=s.omega, extras=s.extras)
+
+
+@settings(max_examples=8, deadline=None)
+@given(st.tuples(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0), st.floats(-2.0, 2.0)))
+def test_constant_offset_is_held(bias):
+    """A force the model does not know, constant over the run (the model's bias): the
+    prediction carries it whole over the horizon."""
+    tr = _held_run(2.0).trajectory
+    a, b = VehiclePredictor(DT, N), VehiclePredictor(DT, N)
+    c = np.array(bias)
+    for k in range(0, 150, 3):
+        ra, rb = a.predict(tr.sample(k)), b.predict(_with_force(tr, k, c))
+        np.testing.assert_allclose(rb[:, :3] - ra[:, :3], np.tile(c, (N, 1)), atol=1e-9)
+        np.testing.assert_allclose(rb[:, 3:], ra[:, 3:], atol=1e-12)
+
+
+def test_a_jolt_is_not_predicted_to_last():
+    """One sample's jolt of 2 m/s^2 in f_y (a bump): it is row 0 of that step's prediction
+    and is gone from the rows after 20 ``offset_decay_time``, but for what the bias low-pass took
+    of it (1 - exp(-dt / offset_time)); with the offset held whole (both times 0) it lasts
+    the horizon, as before this split."""
+    tr = _held_run(3.0).trajectory
+    kj, jolt = 200, np.array([0.0, 2.0, 0.0])
+    for times, far in (((0.3, 0.03), 2.0 * (1.0 - np.exp(-DT / 0.3))), ((0.0, 0.0), 2.0)):
+        a = VehiclePredictor(DT, N, offset_time=times[0], offset_decay_time=times[1])
+        b = VehiclePredictor(DT, N, offset_time=times[0], offset_decay_time=times[1])
+        for k in range(kj + 1):
+            ra = a.predict(tr.sample(k))
+            rb = b.predict(_with_force(tr, k, jolt) if k == kj else tr.sample(k))
+        d = rb[:, 1] - ra[:, 1]
+        assert d[0] == pytest.approx(2.0, abs=1e-9)
+        np.testing.assert_allclose(d[60:], far, atol=1e-8)  # (2 exp(-20) = 4e-9)
+        np.testing.assert_allclose(rb[0], _with_force(tr, kj, jolt).reference, atol=0)
+
+
+@pytest.mark.parametrize("key", ["offset_time", "offset_decay_time"])
+def test_offset_times_are_checked(key):
+    with pytest.raises(ValueError, match=key):
+        VehiclePredictor(DT, N, **{key: -0.1})

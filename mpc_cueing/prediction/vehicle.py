@@ -21,8 +21,14 @@ start and of Heun's predictor stage.
 What is not known at run time is estimated causally: the drive force's lag behind the pedals
 is run alongside the trajectory, the ride model's state is the ride model run on the
 predicted accelerations and the measured road, and the prediction is shifted so that its
-first row is the measured sample (the model's bias, from parameters that differ from the car
-that produced the data or from what the columns leave out, is held, not predicted).
+first row is the measured sample. The shift, the measured sample's offset from the model,
+has two parts that continue differently. Its slow part, a first-order low-pass of the
+offset (``offset_time``), is the model's bias (parameters that differ from the car that
+produced the data, what the columns leave out): it is held over the horizon. The rest is what
+the model cannot know ahead: a rough road's jolts in the forces and the rotations (the road
+columns give the wheels' heights now, not those to come) and a logger's noise. It decays
+within ``offset_decay_time``, so that a jolt of one sample is not predicted to last the
+horizon, which would make the MPC tilt and move for a force that is already gone.
 """
 
 from __future__ import annotations
@@ -291,15 +297,38 @@ class VehiclePredictor:
         and its rows interpolated linearly in between; 1: every control step).
     driver : DriverModel, optional
         How the inputs continue (default: held).
+    offset_time : float
+        Time constant of the low-pass that takes the held part (the model's bias) out of the
+        measured sample's offset from the model, s (default 0.3; module docstring). 0: the
+        whole offset is held over the horizon. Short enough to follow a bias that changes
+        with the manoeuvre (a pedal step: ``tests/test_predictors.py``), long against a
+        road's jolts.
+    offset_decay_time : float
+        Time constant in which the rest of the offset decays over the horizon, s (default
+        0.03). On ``rpz-3dof``'s bumpy road, where the offset held whole made the MPC worse
+        than the classical, the shorter this time the better the run
+        (``benchmarks/README.md``, "Prediction").
     """
 
     def __init__(self, dt: float, n: int, params: VehicleParams = MID_SIZE_CAR,
-                 stride: int = 2, driver: DriverModel | None = None) -> None:
+                 stride: int = 2, driver: DriverModel | None = None,
+                 offset_time: float = 0.3, offset_decay_time: float = 0.03) -> None:
         if not (dt > 0 and n >= 1 and stride >= 1):
             raise ValueError(f"VehiclePredictor: expected dt > 0, n >= 1 and stride >= 1, got "
                              f"dt = {dt!r}, n = {n!r}, stride = {stride!r}")
+        for key, v in (("offset_time", offset_time), ("offset_decay_time", offset_decay_time)):
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"VehiclePredictor: {key} expected a number of seconds >= 0, "
+                                 f"got {v!r}")
         self.dt, self.n, self.params, self.stride = float(dt), int(n), params, int(stride)
         self.driver = driver or DriverModel()
+        self.offset_time, self.offset_decay_time = float(offset_time), float(offset_decay_time)
+        # the low-pass's gain per step (1: no low-pass, the offset is held whole) and how
+        # the rest of the offset continues over the rows (column vector)
+        self._off_gain = 1.0 - math.exp(-self.dt / offset_time) if offset_time > 0 else 1.0
+        t_rows = self.dt * np.arange(self.n)[:, None]
+        self._off_decay = (np.exp(-t_rows / offset_decay_time) if offset_decay_time > 0
+                           else (t_rows == 0.0).astype(float))
         self.h = self.dt * self.stride
         self.n_model = -(-(self.n - 1) // self.stride) + 1
         self._horizon = _build_horizon(params, self.h, self.n_model)
@@ -319,6 +348,7 @@ class VehiclePredictor:
         self._z: np.ndarray | None = None
         self._u_prev: np.ndarray | None = None
         self._last: dict[str, float] | None = None
+        self._offset_lp: np.ndarray | None = None
         self.last_outputs: np.ndarray | None = None
 
     # ------------------------------------------------------------------ state
@@ -397,8 +427,15 @@ class VehiclePredictor:
             rows = np.column_stack([np.interp(self._t_rows, tm, rows[:, j]) for j in range(6)])
         else:
             rows = rows[:self.n]
-        # the measured sample is the truth now; the model's offset from it is held
-        return rows + (sample.reference - rows[0])[None, :]
+        # the measured sample is the truth now: the offset's slow part is held, the rest
+        # decays (module docstring)
+        offset = sample.reference - rows[0]
+        lp = self._offset_lp
+        lp = offset.copy() if lp is None else lp + self._off_gain * (offset - lp)
+        self._offset_lp = lp
+        out = rows + lp[None, :] + self._off_decay * (offset - lp)[None, :]
+        out[0] = sample.reference  # (exactly: the sum above may round in its last bit)
+        return out
 
     def _first_outputs(self, x0: np.ndarray, delta: np.ndarray, thr: np.ndarray,
                        brk: np.ndarray, road: np.ndarray) -> np.ndarray:
