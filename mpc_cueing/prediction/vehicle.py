@@ -79,16 +79,18 @@ class DriverModel:
     Attributes
     ----------
     steer_rate_time : float
-        s (default 0.6); 0: the road-wheel angle is held. Positive: the angle goes on at its
+        s (default 3.0); 0: the road-wheel angle is held. Positive: the angle goes on at its
         current rate (the difference of the last two samples), the rate decaying as
-        ``exp(-t / T)``: a steering movement that has begun is completed, not reversed
-        (on the hexapod's lane change and step steer 0.6 s did better than 0.3 s and than
-        the angle held).
+        ``exp(-t / T)``: a steering movement that has begun goes on, and the angle moves by
+        at most the rate times ``T``. The horizon's far part is faded into the held-preview
+        blend anyway (:data:`mpc_cueing.preview.VEHICLE_TRUST_TIME`), so what this time sets
+        is mostly the first second; the longer, the better the MPC did on the lane change,
+        the slalom and the step steer (``benchmarks/README.md``, "Prediction").
     pedal_rate_time : float
         s; the same for the pedals (0: held).
     """
 
-    steer_rate_time: float = 0.6
+    steer_rate_time: float = 3.0
     pedal_rate_time: float = 0.0
 
     def __post_init__(self) -> None:
@@ -296,7 +298,8 @@ class VehiclePredictor:
         Control steps per model step (default 2: the model is integrated at ``stride * dt``
         and its rows interpolated linearly in between; 1: every control step).
     driver : DriverModel, optional
-        How the inputs continue (default: held).
+        How the inputs continue (default: ``DriverModel()``, the steering's movement goes
+        on, the pedals are held).
     offset_time : float
         Time constant of the low-pass that takes the held part (the model's bias) out of the
         measured sample's offset from the model, s (default 0.3; module docstring). 0: the
