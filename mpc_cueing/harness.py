@@ -280,7 +280,7 @@ def simulate(algorithm: CueingAlgorithm, platform: Platform, trajectory: Traject
     clamps: list[tuple[int, Clamp]] = []
     previewer = Previewer(preview, trajectory, n_prev, decay_time) if n_prev else None
     if previewer is not None:
-        algorithm.set_preview_guessed(previewer.effective != "oracle")
+        algorithm.set_preview_guessed(previewer.effective != "oracle", previewer.effective)
     wall0 = time.perf_counter()
     algorithm.reset(trajectory.sample(0), state)
     bar = _progress(n, f"{algorithm.name} on {trajectory.name or 'input'}", progress)

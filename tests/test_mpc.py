@@ -16,6 +16,7 @@ from mpc_cueing.perception import IdentityPerception, get_perception
 from mpc_cueing.perception.base import REST
 from mpc_cueing.platforms import IdealPlatform, load_platform
 from mpc_cueing.signals import Trajectory
+from mpc_cueing.vehicle import make_scenario
 
 DT = 0.01
 
@@ -377,30 +378,39 @@ def test_a_held_preview_is_solved_with_the_hold_weights():
 
 
 def test_a_guessed_preview_is_solved_with_the_hold_weights():
-    """A preview the harness marks as a real-time guess (``decay`` here, as ``vehicle`` and
-    ``lap``) is solved with the hold QP's weights, every step; with ``hold.guesses`` off,
-    with the base ones like the true future, and the motion differs."""
+    """A preview the harness marks as a real-time guess is solved with the hold QP's weights:
+    a model's prediction (``vehicle``, ``lap``) under ``hold.guesses`` (the default), else
+    with the base ones like the true future; a decaying sample (``decay``) always, as a held
+    one is."""
     plat = load_platform("hexapod")
     perc = get_perception("reid-nahon")
-    traj = _busy_reference(120)
     params = {"horizon": 1.0, "n_blocks": 5}
-    guessed = simulate(MPCCueing(plat, DT, perc, params), plat, traj, perc, preview="decay")
-    assert guessed.diagnostics["hold_solves"] == traj.n
-    base = simulate(MPCCueing(plat, DT, perc, {**params, "hold": {"guesses": False}}), plat,
-                    traj, perc, preview="decay")
-    assert base.diagnostics["hold_solves"] <= 1
-    assert guessed.violations == [] and base.violations == []
-    assert np.abs(guessed.pose - base.pose).max() > 1e-6
+    off = {**params, "hold": {"guesses": False}}
+    traj = _busy_reference(120)
+    runs = {key: simulate(MPCCueing(plat, DT, perc, p), plat, traj, perc, preview="decay")
+            for key, p in (("on", params), ("off", off))}
+    for r in runs.values():
+        assert r.diagnostics["hold_solves"] == traj.n and r.violations == []
+    np.testing.assert_allclose(runs["off"].pose, runs["on"].pose, rtol=0, atol=1e-12)
+    car = make_scenario("lane-change", DT).slice(200, 320)
+    model = {key: simulate(MPCCueing(plat, DT, perc, p), plat, car, perc, preview="vehicle")
+             for key, p in (("on", params), ("off", off))}
+    assert model["on"].diagnostics["hold_solves"] == car.n
+    assert model["off"].diagnostics["hold_solves"] <= 1
+    assert model["on"].violations == [] and model["off"].violations == []
+    assert np.abs(model["on"].pose - model["off"].pose).max() > 1e-6
     # called directly, a window is taken for the true future until the caller says otherwise
-    alg = MPCCueing(plat, DT, perc, params)
     state = plat.neutral_state()
-    alg.reset(traj.sample(0), state)
-    window = np.repeat(traj.reference[:1], alg.preview_samples, axis=0) * np.linspace(
-        1.0, 0.5, alg.preview_samples)[:, None]
-    alg.step(traj.sample(0), window, state)
-    alg.set_preview_guessed(True)
-    alg.step(traj.sample(1), window, state)
-    assert alg.diagnostics()["hold_solves"] == 1
+    for guesses, mode, solves in ((True, None, 1), (True, "vehicle", 1), (False, "vehicle", 0),
+                                  (False, None, 0), (False, "decay", 1)):
+        alg = MPCCueing(plat, DT, perc, {**params, "hold": {"guesses": guesses}})
+        alg.reset(traj.sample(0), state)
+        window = np.repeat(traj.reference[:1], alg.preview_samples, axis=0) * np.linspace(
+            1.0, 0.5, alg.preview_samples)[:, None]
+        alg.step(traj.sample(0), window, state)
+        alg.set_preview_guessed(True, mode)
+        alg.step(traj.sample(1), window, state)
+        assert alg.diagnostics()["hold_solves"] == solves, (guesses, mode)
 
 
 def test_the_hold_predictor_replaces_only_held_previews():

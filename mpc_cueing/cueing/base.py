@@ -180,17 +180,21 @@ class CueingAlgorithm(ABC):
             The achieved platform state after the previous step.
         """
 
-    def set_preview_guessed(self, guessed: bool) -> None:  # noqa: B027 - optional hook
+    def set_preview_guessed(self, guessed: bool,  # noqa: B027 - optional hook
+                            mode: str | None = None) -> None:
         """Say what the preview windows of the coming runs are: a real-time guess (``hold``,
         ``decay``, ``vehicle``, ``lap``: nothing a simulator knows of the future but a model's
         prediction) when ``guessed``, else the true future (``oracle``). The harness and the
-        runtime call it before a run; an algorithm that weighs a guess differently from a known
-        future overrides it (:class:`~mpc_cueing.cueing.mpc.MPCCueing`). Ignored by default.
+        runtime call it before a run (the runtime again once its mode is chosen); an algorithm
+        that weighs a guess differently from a known future overrides it
+        (:class:`~mpc_cueing.cueing.mpc.MPCCueing`). Ignored by default.
 
         Parameters
         ----------
         guessed : bool
             Whether the windows are a prediction.
+        mode : str, optional
+            The preview mode the windows come from, when known.
         """
 
     def diagnostics(self) -> dict[str, Any]:

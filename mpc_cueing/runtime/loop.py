@@ -295,6 +295,8 @@ class Runtime:
                     events.append(f"error:{type(self.error).__name__}")
                 else:
                     self.requires = tuple(dict.fromkeys(self.requires + self.preview.needs))
+                    if self.n_preview:
+                        self.algorithm.set_preview_guessed(True, self.preview.effective)
                     events.append(f"preview:{self.preview.effective}")
                     if self.preview.message:
                         print(f"mpc-cueing run: {self.preview.message}", file=sys.stderr)

@@ -192,6 +192,7 @@ class MPCCueing(CueingAlgorithm):
         # whether a guessed preview (set_preview_guessed) is solved with the hold weights
         self._guesses_held = bool(st.hold.guesses) and self.qp_hold is not None
         self._guessed = False
+        self._crude_guess = False  # (a decaying sample: weighed as a held one, always)
         # the generic kinematics: the model's compiled CasADi expression of the same
         self._generic_head = type(self.platform).head_motion is Platform.head_motion
         self.fail_next = 0  # test hook: the next ``fail_next`` solves are reported failed
@@ -222,18 +223,23 @@ class MPCCueing(CueingAlgorithm):
         self.last_exception: str | None = None
         self.last_result: QPResult | None = None
 
-    def set_preview_guessed(self, guessed: bool) -> None:
+    def set_preview_guessed(self, guessed: bool, mode: str | None = None) -> None:
         """Whether the coming runs' preview windows are a real-time guess: with
         ``hold.guesses`` (the default) such a window is solved with the hold QP's weights,
         as a held preview is; a window not so marked is taken for the true future (the base
-        weights).
+        weights). A ``decay`` window (the current sample, fading) is solved with the hold
+        weights whatever ``hold.guesses`` says: it is a held sample's kind of guess, not a
+        model's prediction.
 
         Parameters
         ----------
         guessed : bool
             Whether the windows are a prediction.
+        mode : str, optional
+            The preview mode they come from (``decay``, ``vehicle``, ``lap``, ...), when known.
         """
         self._guessed = bool(guessed)
+        self._crude_guess = self._guessed and mode == "decay"
 
     def reset(self, initial: Sample, state: PlatformState) -> None:
         """Start a run; pins the process's BLAS to one thread
@@ -272,7 +278,8 @@ class MPCCueing(CueingAlgorithm):
         self._log.counts["hold_predictions"] += held and kind == "blend"
         # a preview that is the current sample held (no prediction), or another guess, is
         # solved with the hold weights; a known future with the base ones
-        hold = (held or (self._guessed and self._guesses_held)) and self.qp_hold is not None
+        guess = self._guessed and (self._guesses_held or self._crude_guess)
+        hold = (held or guess) and self.qp_hold is not None
         active = "hold" if hold else "preview"
         solver = self._solvers.hold if hold else self._solvers.preview
         qc = self.qp_hold if hold else qp

@@ -86,13 +86,14 @@ class HoldSettings(SettingsGroup):
         s, positive, of the blend prediction. The defaults hold a sustained longitudinal
         force (braking, accelerating) and let the rest decay.
     guesses : bool
-        Whether a preview the harness or the runtime marks as a real-time guess
-        (:meth:`~mpc_cueing.cueing.base.CueingAlgorithm.set_preview_guessed`: the ``decay``,
+        Whether a model's prediction that the harness or the runtime marks as a real-time
+        guess (:meth:`~mpc_cueing.cueing.base.CueingAlgorithm.set_preview_guessed`: the
         ``vehicle`` and ``lap`` modes) is solved with these weights too (the default), or with
-        the base ones like a known future. A model's prediction of the car is a guess as much
-        as a held sample: it knows the car's response to what the driver does now, not the
-        road's next bump nor the rotation rates the driver's next inputs will bring, which
-        these weights discount.
+        the base ones like a known future. A ``decay`` preview, the current sample fading, is
+        always solved with these weights, as a held one is. A model's prediction of the car
+        is a guess as much as a held sample: it knows the car's response to what the driver
+        does now, not the road's next bump nor the rotation rates the driver's next inputs
+        will bring, which these weights discount.
     band_time : float or sequence of 6 floats
         s, >= 0 (0 = none): the blend prediction's decaying part is the *band-limited* rest,
         a first-order low-pass of this time constant of the current deviation minus the held
