@@ -326,12 +326,6 @@ class VehiclePredictor:
         self.dt, self.n, self.params, self.stride = float(dt), int(n), params, int(stride)
         self.driver = driver or DriverModel()
         self.offset_time, self.offset_decay_time = float(offset_time), float(offset_decay_time)
-        # the low-pass's gain per step (1: no low-pass, the offset is held whole) and how
-        # the rest of the offset continues over the rows (column vector)
-        self._off_gain = 1.0 - math.exp(-self.dt / offset_time) if offset_time > 0 else 1.0
-        t_rows = self.dt * np.arange(self.n)[:, None]
-        self._off_decay = (np.exp(-t_rows / offset_decay_time) if offset_decay_time > 0
-                           else (t_rows == 0.0).astype(float))
         self.h = self.dt * self.stride
         self.n_model = -(-(self.n - 1) // self.stride) + 1
         self._horizon = _build_horizon(params, self.h, self.n_model)
@@ -341,6 +335,12 @@ class VehiclePredictor:
         self._phi, self._b_now, self._b_next = _foh(A, B, self.dt)
         self._t_model = self.h * np.arange(self.n_model)
         self._t_rows = self.dt * np.arange(self.n)
+        # the low-pass's gain per step (1: no low-pass, the offset is held whole) and how
+        # the rest of the offset continues over the rows (column vector)
+        self._off_gain = 1.0 - math.exp(-self.dt / offset_time) if offset_time > 0 else 1.0
+        t_rows = self._t_rows[:, None]
+        self._off_decay = (np.exp(-t_rows / offset_decay_time) if offset_decay_time > 0
+                           else (t_rows == 0.0).astype(float))
         self.reset()
 
     def reset(self) -> None:
@@ -436,9 +436,11 @@ class VehiclePredictor:
         lp = self._offset_lp
         lp = offset.copy() if lp is None else lp + self._off_gain * (offset - lp)
         self._offset_lp = lp
-        out = rows + lp[None, :] + self._off_decay * (offset - lp)[None, :]
-        out[0] = sample.reference  # (exactly: the sum above may round in its last bit)
-        return out
+        # (in place: rows is this call's own array)
+        rows += lp
+        rows += self._off_decay * (offset - lp)
+        rows[0] = sample.reference  # (exactly: the sums above may round in their last bit)
+        return rows
 
     def _first_outputs(self, x0: np.ndarray, delta: np.ndarray, thr: np.ndarray,
                        brk: np.ndarray, road: np.ndarray) -> np.ndarray:
