@@ -191,8 +191,7 @@ class MPCCueing(CueingAlgorithm):
         self._yaw_step = pb.yaw_step
         # whether a guessed preview (set_preview_guessed) is solved with the hold weights
         self._guesses_held = bool(st.hold.guesses) and self.qp_hold is not None
-        self._guessed = False
-        self._crude_guess = False  # (a decaying sample: weighed as a held one, always)
+        self._guess_on_hold = False  # (what set_preview_guessed decides for the coming runs)
         # the generic kinematics: the model's compiled CasADi expression of the same
         self._generic_head = type(self.platform).head_motion is Platform.head_motion
         self.fail_next = 0  # test hook: the next ``fail_next`` solves are reported failed
@@ -238,8 +237,8 @@ class MPCCueing(CueingAlgorithm):
         mode : str, optional
             The preview mode they come from (``decay``, ``vehicle``, ``lap``, ...), when known.
         """
-        self._guessed = bool(guessed)
-        self._crude_guess = self._guessed and mode == "decay"
+        # (a decaying sample is weighed as a held one whatever hold.guesses says)
+        self._guess_on_hold = bool(guessed) and (self._guesses_held or mode == "decay")
 
     def reset(self, initial: Sample, state: PlatformState) -> None:
         """Start a run; pins the process's BLAS to one thread
@@ -278,8 +277,7 @@ class MPCCueing(CueingAlgorithm):
         self._log.counts["hold_predictions"] += held and kind == "blend"
         # a preview that is the current sample held (no prediction), or another guess, is
         # solved with the hold weights; a known future with the base ones
-        guess = self._guessed and (self._guesses_held or self._crude_guess)
-        hold = (held or guess) and self.qp_hold is not None
+        hold = (held or self._guess_on_hold) and self.qp_hold is not None
         active = "hold" if hold else "preview"
         solver = self._solvers.hold if hold else self._solvers.preview
         qc = self.qp_hold if hold else qp
