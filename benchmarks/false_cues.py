@@ -1,16 +1,31 @@
-"""The MPC's false-cue hinge (``false_cue.weight``) against the tuned classical washout, in real
-time (``--preview hold``): score ratio, above-threshold false cues (all channels, roll and pitch
-rate), perceived roll- and pitch-rate RMS errors, and the QP's step time with and without the
-hinge.
+"""Rotation against force: the MPC's two knobs on rotation, swept against the tuned classical.
 
-Usage::
+Tilt coordination buys a sustained specific force with a platform rotation; the score weighs
+both, so the MPC tilts further and faster than the classical washout's rate-limited tilt
+channel. This script measures what each knob costs and buys, per platform, in one preview
+mode (the real-time default ``vehicle`` unless ``--preview``):
 
-    PYTHONPATH=. python benchmarks/false_cues.py [--platform hexapod] [--weights 0,10,30]
-        [--scenarios brake,lane-change,...] [--max-duration S] [--write]
+- ``shipped``: the platform's shipped MPC table as it is (the benchmark's MPC; the rotation
+  factor it has, if one of the sweep's, in brackets);
+- ``rotation K``: the perceived-error weights of roll and pitch rate (``weights.perceived``
+  and ``hold.perceived``, channels omega_x and omega_y) set to ``K`` times the table's weight
+  of the same preview on f_x (1 in every shipped table), the rest of the table kept;
+- ``hinge W``: the false-cue hinge ``false_cue.weight = W``
+  (:mod:`mpc_cueing.cueing.mpc.false_cue`) over the shipped table.
 
-``--write`` writes ``benchmarks/results/false_cues.md`` and ``.json`` (the lead's run); without
-it the tables go to stdout only. Step times are per-step QP wall times (median and p99 over
-the run) on whatever else the machine is doing: compare rows of one run, not runs.
+Each row: geometric-mean score ratio to the classical over the scenarios [worst scenario],
+scenarios worse than the classical, above-threshold false cues (all channels, and per
+channel), the perceived roll- and pitch-rate RMS errors (mean over the scenarios, deg/s),
+violations and clamps. The figure puts every row at (its mean roll and pitch RMS errors over
+the classical's, its score ratio): the classical sits at (1, 1), and a row meets issue 22's
+rotation and score targets together only in the lower-left box.
+
+Run (writes ``benchmarks/results/false_cues.md``, ``.json`` and ``false_cues.png``)::
+
+    PYTHONPATH=. python benchmarks/false_cues.py --platforms hexapod,vehicle-4post \\
+        --rotation 1,3,10,30 --hinge 30 --workers 2 --write
+
+Without ``--write`` the table goes to stdout only; ``--output-dir`` writes elsewhere.
 """
 
 from __future__ import annotations
@@ -24,82 +39,197 @@ from typing import Any
 
 import numpy as np
 
-from mpc_cueing.bench.runner import load_trajectory
-from mpc_cueing.cueing.registry import make_algorithm
-from mpc_cueing.harness import simulate
-from mpc_cueing.metrics import compute_metrics
-from mpc_cueing.perception import get_perception
+from mpc_cueing.bench.cases import Case, Variant
+from mpc_cueing.bench.runner import run_cases
+from mpc_cueing.cueing.base import find_tuned, merge_parameters
+from mpc_cueing.cueing.mpc.settings import MPCSettings
 from mpc_cueing.platforms import load_platform
 
 SCENARIOS = ("brake", "lane-change", "slalom", "step-steer", "city", "lap", "bumpy-road")
+CHANNELS = ("f_x", "f_y", "f_z", "omega_x", "omega_y", "omega_z")
 RAD2DEG = 180.0 / math.pi
+OUT = Path(__file__).resolve().parent / "results"
+#: Score-ratio targets of issue 22 in real time (geometric mean over the seven scenarios).
+TARGETS = {"hexapod": 0.5, "hexapod-scale": 0.8, "rpz-3dof": 0.8, "vehicle-4post": 0.8,
+           "rail-yaw-2dof": 0.95}
 
 
-def run(platform: str, scenario: str, weight: float | None, max_duration: float | None
-        ) -> dict[str, Any]:
-    """One run: the tuned classical (``weight`` None) or the MPC with that hinge weight."""
-    plat = load_platform(platform)
-    perc = get_perception("reid-nahon")
-    traj = load_trajectory(scenario, 0.01, max_duration=max_duration)
-    if weight is None:
-        alg = make_algorithm("classical", plat, traj.dt, perc)
-    else:
-        alg = make_algorithm("mpc", plat, traj.dt, perc, {"false_cue": {"weight": weight}})
-    m = compute_metrics(simulate(alg, plat, traj, perc, preview="hold"))
-    ch = m["channels"]
-    d = m.get("diagnostics") or {}
-    return {"score": m["score"], "false_cues": m["false_cues_total"],
-            "false_cues_roll": ch["omega_x"]["false_cues"],
-            "false_cues_pitch": ch["omega_y"]["false_cues"],
-            "roll_rms_deg_s": ch["omega_x"]["rms_error"] * RAD2DEG,
-            "pitch_rms_deg_s": ch["omega_y"]["rms_error"] * RAD2DEG,
-            "violations": m["violations"], "clamps": m["clamps"],
-            "qp_ms_median": d.get("qp_ms", {}).get("median"),
-            "qp_ms_p99": d.get("qp_ms", {}).get("p99"), "fallbacks": d.get("fallbacks", 0)}
+def effective_weights(platform: str) -> dict[str, list[float]]:
+    """The perceived-error weights (``weights`` and ``hold``) the MPC runs with on
+    ``platform``: its defaults under the platform's shipped table."""
+    eff = MPCSettings().to_dict()
+    tuned = find_tuned("mpc", load_platform(platform)).parameters
+    if tuned:
+        eff = merge_parameters(eff, tuned)
+    return {g: [float(v) for v in eff[g]["perceived"]] for g in ("weights", "hold")}
+
+
+def rotation_weights(platform: str, factor: float) -> dict[str, Any]:
+    """MPC overrides that set the roll- and pitch-rate perceived weights of the platform's
+    effective parameters to ``factor`` times their f_x weight, in the base and the
+    held-preview weights alike."""
+    out: dict[str, Any] = {}
+    for group, w in effective_weights(platform).items():
+        w[3] = w[4] = factor * w[0]
+        out[group] = {"perceived": w}
+    return out
+
+
+def cases(platform: str, preview: str, rotation: list[float], hinge: list[float],
+          scenarios: list[str]) -> tuple[list[str], list[Case]]:
+    """The row labels and the cases (label-major, scenario-minor) of one platform. A
+    rotation factor the shipped table already has is not run twice: its label goes on the
+    ``shipped`` row."""
+    shipped = effective_weights(platform)
+    same = [k for k in rotation
+            if {g: {"perceived": w} for g, w in shipped.items()} == rotation_weights(platform, k)]
+    rows: list[tuple[str, Variant]] = [
+        ("classical", Variant("classical")),
+        ("shipped" + "".join(f" (rotation {k:g})" for k in same), Variant("mpc", preview))]
+    for k in rotation:
+        if k not in same:
+            rows.append((f"rotation {k:g}", Variant("mpc", preview, tuple(
+                rotation_weights(platform, k).items()), f"rotation {k:g}")))
+    for w in hinge:
+        rows.append((f"hinge {w:g}", Variant("mpc", preview, (("false_cue", {"weight": w}),),
+                                             f"hinge {w:g}")))
+    out = [Case(platform=platform, variant=v, scenario=s, keep_trace=False)
+           for _, v in rows for s in scenarios]
+    return [label for label, _ in rows], out
+
+
+def summarise(label: str, per: dict[str, dict[str, Any]], base: dict[str, dict[str, Any]]
+              ) -> dict[str, Any]:
+    """One row of the table from the per-scenario metrics of a row and of the classical."""
+    ratios = {s: per[s]["score"] / base[s]["score"] for s in per}
+    fc = {c: sum(per[s]["channels"][c]["false_cues"] for s in per) for c in CHANNELS}
+    return {"row": label,
+            "ratio": float(np.exp(np.mean(np.log(list(ratios.values()))))),
+            "worst": max(ratios.values()),
+            "worst_scenario": max(ratios, key=ratios.get),
+            "worse_than_classical": sorted(s for s, r in ratios.items() if r > 1.0),
+            "ratios": ratios,
+            "false_cues": sum(fc.values()), "false_cues_by_channel": fc,
+            "roll_rms_deg_s": float(np.mean([per[s]["channels"]["omega_x"]["rms_error"]
+                                             for s in per])) * RAD2DEG,
+            "pitch_rms_deg_s": float(np.mean([per[s]["channels"]["omega_y"]["rms_error"]
+                                              for s in per])) * RAD2DEG,
+            "violations": sum(per[s]["violations"] for s in per),
+            "clamps": sum(per[s]["clamps"] for s in per)}
+
+
+def markdown(platform: str, preview: str, rows: list[dict[str, Any]]) -> str:
+    """The table of one platform."""
+    cl = rows[0]
+    target = TARGETS.get(platform)
+    goal = f"<= {target:.2f}x" if target else "none"
+    lines = [f"## {platform} (`{preview}` preview; score target {goal})", "",
+             "| row | ratio [worst] | worse than classical | false cues (f_x f_y f_z / "
+             "roll pitch yaw) | roll / pitch RMS deg/s | meets score, false cues, rates | "
+             "violations / clamps |",
+             "|:--|--:|:--|--:|--:|:--|--:|"]
+    for r in rows:
+        fc = r["false_cues_by_channel"]
+        by = (f"{r['false_cues']} ({fc['f_x']} {fc['f_y']} {fc['f_z']} / {fc['omega_x']} "
+              f"{fc['omega_y']} {fc['omega_z']})")
+        if r is cl:
+            meets = "-"
+        else:
+            ok = [target is None or (r["ratio"] <= target and not r["worse_than_classical"]),
+                  r["false_cues"] <= cl["false_cues"],
+                  r["roll_rms_deg_s"] <= cl["roll_rms_deg_s"] + 1e-9
+                  and r["pitch_rms_deg_s"] <= cl["pitch_rms_deg_s"] + 1e-9]
+            meets = " / ".join("yes" if o else "no" for o in ok)
+        worse = ", ".join(r["worse_than_classical"]) or "none"
+        lines.append(f"| {r['row']} | {r['ratio']:.3f}x [{r['worst']:.3f}x] | {worse} | {by} "
+                     f"| {r['roll_rms_deg_s']:.2f} / {r['pitch_rms_deg_s']:.2f} | {meets} | "
+                     f"{r['violations']} / {r['clamps']} |")
+    return "\n".join(lines) + "\n"
+
+
+def figure(tables: dict[str, list[dict[str, Any]]], path: Path) -> None:
+    """Score ratio against the rotation errors over the classical's, one panel per platform."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(tables)
+    fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.8), squeeze=False)
+    for ax, (platform, rows) in zip(axes[0], tables.items(), strict=True):
+        cl = rows[0]
+        for r in rows[1:]:
+            x = 0.5 * (r["roll_rms_deg_s"] / cl["roll_rms_deg_s"]
+                       + r["pitch_rms_deg_s"] / cl["pitch_rms_deg_s"])
+            kind = r["row"].split()[0]
+            marker, color = {"rotation": ("o", "C0"), "hinge": ("s", "C1")}.get(kind, ("D", "C3"))
+            ax.plot(x, r["ratio"], marker, color=color)
+            ax.annotate(r["row"].replace("rotation ", ""), (x, r["ratio"]), fontsize=7,
+                        xytext=(3, 3), textcoords="offset points")
+        ax.plot(1.0, 1.0, "k*", label="classical")
+        target = TARGETS.get(platform)
+        if target:
+            ax.axhline(target, color="0.6", ls="--", lw=0.8)
+        ax.axvline(1.0, color="0.6", ls=":", lw=0.8)
+        ax.set_title(platform, fontsize=9)
+        ax.set_xlabel("roll/pitch-rate RMS error over the classical's")
+        ax.set_ylabel("score ratio to the classical")
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--platform", default="hexapod")
-    ap.add_argument("--weights", default="0,10,30")
+    ap.add_argument("--platforms", default="hexapod")
+    ap.add_argument("--preview", default="vehicle")
+    ap.add_argument("--rotation", default="1,3,10,30",
+                    help="roll- and pitch-rate weights over the f_x weight ('' = none)")
+    ap.add_argument("--hinge", default="30", help="false_cue.weight values ('' = none)")
     ap.add_argument("--scenarios", default=",".join(SCENARIOS))
-    ap.add_argument("--max-duration", type=float, default=None)
+    ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--write", action="store_true")
+    ap.add_argument("--output-dir", type=Path, default=OUT)
     a = ap.parse_args(argv)
-    weights = [float(w) for w in a.weights.split(",")]
-    rows: dict[str, dict[str, Any]] = {}
-    for sc in a.scenarios.split(","):
-        rows.setdefault("classical", {})[sc] = run(a.platform, sc, None, a.max_duration)
-        for w in weights:
-            rows.setdefault(f"mpc hold, false_cue.weight = {w:g}", {})[sc] = run(
-                a.platform, sc, w, a.max_duration)
-        print(f"{sc} done", file=sys.stderr, flush=True)
-    base = rows["classical"]
-    lines = [f"# False-cue hinge on {a.platform} (hold, Reid & Nahon)\n",
-             "| row | ratio (geo. mean) [worst] | false cues all / roll / pitch | roll / pitch "
-             "RMS (deg/s) | violations / clamps | QP ms median / p99 (max over scenarios) |",
-             "|:--|--:|--:|--:|--:|--:|"]
-    for label, per in rows.items():
-        ratios = [per[s]["score"] / base[s]["score"] for s in per]
-        geo = float(np.exp(np.mean(np.log(ratios))))
-        tot = {k: sum(per[s][k] for s in per) for k in ("false_cues", "false_cues_roll",
-                                                          "false_cues_pitch", "violations",
-                                                          "clamps")}
-        rr = np.mean([per[s]["roll_rms_deg_s"] for s in per])
-        pr = np.mean([per[s]["pitch_rms_deg_s"] for s in per])
-        med = [per[s]["qp_ms_median"] for s in per if per[s]["qp_ms_median"] is not None]
-        p99 = [per[s]["qp_ms_p99"] for s in per if per[s]["qp_ms_p99"] is not None]
-        ms = f"{max(med):.2f} / {max(p99):.2f}" if med else "—"
-        lines.append(f"| {label} | {geo:.3f}x [{max(ratios):.3f}x] | {tot['false_cues']} / "
-                     f"{tot['false_cues_roll']} / {tot['false_cues_pitch']} | {rr:.2f} / "
-                     f"{pr:.2f} | {tot['violations']} / {tot['clamps']} | {ms} |")
-    text = "\n".join(lines) + "\n"
+    rotation = [float(v) for v in a.rotation.split(",") if v]
+    hinge = [float(v) for v in a.hinge.split(",") if v]
+    scenarios = a.scenarios.split(",")
+    labels: dict[str, list[str]] = {}
+    all_cases: list[Case] = []
+    for p in a.platforms.split(","):
+        labels[p], cs = cases(p, a.preview, rotation, hinge, scenarios)
+        all_cases += cs
+    results = run_cases(all_cases, jobs=a.workers, desc="false cues")
+    tables: dict[str, list[dict[str, Any]]] = {}
+    it = iter(results)
+    for p, names in labels.items():
+        per_row = {}
+        for label in names:
+            per = {}
+            for s in scenarios:
+                r = next(it)
+                if r.status != "ok":
+                    print(f"{p} {label} {s}: {r.status} {r.reason}", file=sys.stderr)
+                    return 1
+                per[s] = r.metrics
+            per_row[label] = per
+        base = per_row["classical"]
+        tables[p] = [summarise(label, per, base) for label, per in per_row.items()]
+    text = "# Rotation against force: the MPC's rotation weights and false-cue hinge\n\n" + (
+        f"`python benchmarks/false_cues.py --platforms {a.platforms} --preview {a.preview} "
+        f"--rotation {a.rotation} --hinge '{a.hinge}'`; scenarios: {', '.join(scenarios)}. "
+        "Rates are the perceived roll- and pitch-rate RMS errors, mean over the scenarios; "
+        "*meets*: the score target with no scenario worse than the classical / false cues no "
+        "more than the classical's / both rate errors no higher than the classical's.\n\n"
+        ) + "\n".join(markdown(p, a.preview, rows) for p, rows in tables.items())
     print(text)
     if a.write:
-        out = Path(__file__).parent / "results"
-        out.mkdir(exist_ok=True)
-        (out / "false_cues.md").write_text(text)
-        (out / "false_cues.json").write_text(json.dumps(rows, indent=1))
+        a.output_dir.mkdir(parents=True, exist_ok=True)
+        (a.output_dir / "false_cues.md").write_text(text)
+        (a.output_dir / "false_cues.json").write_text(json.dumps(
+            {"preview": a.preview, "scenarios": scenarios, "tables": tables}, indent=1))
+        figure(tables, a.output_dir / "false_cues.png")
     return 0
 
 
