@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from mpc_cueing.bench.runner import load_trajectory
+from mpc_cueing.cueing import make_algorithm
 from mpc_cueing.cueing.base import find_tuned, platform_fingerprint
 from mpc_cueing.cueing.mpc import MPCCueing
 from mpc_cueing.harness import simulate
@@ -98,3 +99,28 @@ def test_the_table_keeps_the_platform_off_the_roads_noise():
     assert out["table"][0] < 0.9 * out["default"][0]
     assert out["table"][1] <= out["default"][1]
     assert np.isfinite(out["table"][0])
+
+
+def test_the_rigs_rotation_weights_keep_the_roll_rate_error_below_the_classicals():
+    """vehicle-4post's table weighs the roll- and pitch-rate errors five times the forces'
+    (issue 22's rotation target): on the lane change, in the real-time default preview, the
+    perceived roll-rate RMS error is below the classical's, where the same table with those
+    weights at 1 tilts for the lateral force and is well above it; the score stays better
+    than the classical's, without a violation."""
+    rig = "vehicle-4post"
+    plat = load_platform(rig)
+    perc = get_perception("reid-nahon")
+    traj = load_trajectory("lane-change", DT)
+    tuned = find_tuned("mpc", plat).parameters
+    assert tuned["weights"]["perceived"][3] > 1.0 and tuned["hold"]["perceived"][4] > 1.0
+    unit = {g: {"perceived": [1.0] * 6} for g in ("weights", "hold")}
+    roll, scores = {}, {}
+    for label, alg in (("classical", make_algorithm("classical", plat, DT, perc)),
+                       ("table", MPCCueing(plat, DT, perc)),
+                       ("unit", MPCCueing(plat, DT, perc, unit))):
+        m = compute_metrics(simulate(alg, plat, traj, perc, preview="auto"))
+        assert m["violations"] == 0, label
+        roll[label] = m["channels"]["omega_x"]["rms_error"]
+        scores[label] = m["score"]
+    assert roll["table"] < 0.9 * roll["classical"] < 0.9 * roll["unit"]
+    assert scores["table"] < scores["classical"]
