@@ -17,12 +17,15 @@ from mpc_cueing.vehicle import make_scenario
 
 @pytest.fixture(scope="module")
 def runs():
-    """vehicle-4post on 4 s of the slalom with its tuned MPC table (the bench's case, whose
-    plain replay the layer clamps): the replay as it is, and with the step check bypassed."""
+    """vehicle-4post on 4 s of the slalom with its tuned MPC table, the rotation weights at 1
+    (the table's heavier ones tilt less, and their plan stays clear of the legs' limits; this
+    one's plain replay the layer clamps): the replay as it is, and with the step check
+    bypassed."""
     platform = load_platform("vehicle-4post")
     perception = get_perception("reid-nahon")
     traj = make_scenario("slalom", 0.01).slice(300, 700)
-    params = tuned_overrides("mpc", platform)[0]
+    params = {**(tuned_overrides("mpc", platform)[0] or {}),
+              "weights": {"perceived": [1.0] * 6}}
     plan = solve_offline(platform, perception, traj, params)
     safe = simulate(plan, platform, traj, perception, progress=False)
     projected = plan.diagnostics()["projected_moves"]
