@@ -31,7 +31,6 @@ Without ``--write`` the table goes to stdout only; ``--output-dir`` writes elsew
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from pathlib import Path
@@ -40,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from mpc_cueing.bench.cases import Case, Variant
+from mpc_cueing.bench.report import markdown_table, write_json, write_text
 from mpc_cueing.bench.runner import run_cases
 from mpc_cueing.cueing.base import find_tuned, merge_parameters
 from mpc_cueing.cueing.mpc.settings import MPCSettings
@@ -123,11 +123,7 @@ def markdown(platform: str, preview: str, rows: list[dict[str, Any]]) -> str:
     cl = rows[0]
     target = TARGETS.get(platform)
     goal = f"<= {target:.2f}x" if target else "none"
-    lines = [f"## {platform} (`{preview}` preview; score target {goal})", "",
-             "| row | ratio [worst] | worse than classical | false cues (f_x f_y f_z / "
-             "roll pitch yaw) | roll / pitch RMS deg/s | meets score, false cues, rates | "
-             "violations / clamps |",
-             "|:--|--:|:--|--:|--:|:--|--:|"]
+    cells = []
     for r in rows:
         fc = r["false_cues_by_channel"]
         by = (f"{r['false_cues']} ({fc['f_x']} {fc['f_y']} {fc['f_z']} / {fc['omega_x']} "
@@ -140,11 +136,16 @@ def markdown(platform: str, preview: str, rows: list[dict[str, Any]]) -> str:
                   r["roll_rms_deg_s"] <= cl["roll_rms_deg_s"] + 1e-9
                   and r["pitch_rms_deg_s"] <= cl["pitch_rms_deg_s"] + 1e-9]
             meets = " / ".join("yes" if o else "no" for o in ok)
-        worse = ", ".join(r["worse_than_classical"]) or "none"
-        lines.append(f"| {r['row']} | {r['ratio']:.3f}x [{r['worst']:.3f}x] | {worse} | {by} "
-                     f"| {r['roll_rms_deg_s']:.2f} / {r['pitch_rms_deg_s']:.2f} | {meets} | "
-                     f"{r['violations']} / {r['clamps']} |")
-    return "\n".join(lines) + "\n"
+        cells.append([r["row"], f"{r['ratio']:.3f}x [{r['worst']:.3f}x]",
+                      ", ".join(r["worse_than_classical"]) or "none", by,
+                      f"{r['roll_rms_deg_s']:.2f} / {r['pitch_rms_deg_s']:.2f}", meets,
+                      f"{r['violations']} / {r['clamps']}"])
+    table = markdown_table(
+        ["row", "ratio [worst]", "worse than classical",
+         "false cues (f_x f_y f_z / roll pitch yaw)", "roll / pitch RMS deg/s",
+         "meets score, false cues, rates", "violations / clamps"],
+        cells, align="lrlrrlr")
+    return f"## {platform} (`{preview}` preview; score target {goal})\n\n" + table
 
 
 def figure(tables: dict[str, list[dict[str, Any]]], path: Path) -> None:
@@ -226,9 +227,9 @@ def main(argv: list[str] | None = None) -> int:
     print(text)
     if a.write:
         a.output_dir.mkdir(parents=True, exist_ok=True)
-        (a.output_dir / "false_cues.md").write_text(text)
-        (a.output_dir / "false_cues.json").write_text(json.dumps(
-            {"preview": a.preview, "scenarios": scenarios, "tables": tables}, indent=1))
+        write_text(a.output_dir / "false_cues.md", text)
+        write_json(a.output_dir / "false_cues.json",
+                   {"preview": a.preview, "scenarios": scenarios, "tables": tables})
         figure(tables, a.output_dir / "false_cues.png")
     return 0
 

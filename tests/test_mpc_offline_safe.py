@@ -7,7 +7,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mpc_cueing.bench.runner import tuned_overrides
 from mpc_cueing.cueing.mpc import solve_offline
 from mpc_cueing.harness import simulate
 from mpc_cueing.perception import get_perception
@@ -24,8 +23,7 @@ def runs():
     platform = load_platform("vehicle-4post")
     perception = get_perception("reid-nahon")
     traj = make_scenario("slalom", 0.01).slice(300, 700)
-    params = {**(tuned_overrides("mpc", platform)[0] or {}),
-              "weights": {"perceived": [1.0] * 6}}
+    params = {"weights": {"perceived": [1.0] * 6}}  # over the table solve_offline applies
     plan = solve_offline(platform, perception, traj, params)
     safe = simulate(plan, platform, traj, perception, progress=False)
     projected = plan.diagnostics()["projected_moves"]
