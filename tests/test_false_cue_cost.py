@@ -109,11 +109,68 @@ def test_hinge_rows_measure_the_perceived_rate_beyond_the_band():
     qp.false_cue_bounds(s0, z_sim, z_veh, (preview - REST).ravel(), l, u)
     gh, gl = qp.groups["false_cue_hi"], qp.groups["false_cue_lo"]
     sl = x.copy()
-    sl[qp.nu + qp.n_soft:] = np.maximum(0, np.maximum(y_sim - hi, lo - y_sim))
+    sl[qp.nu:qp.nu + qp.n_fc] = np.maximum(0, np.maximum(y_sim - hi, lo - y_sim))
     assert np.all(qp.A[gh.start:gh.stop] @ sl <= u[gh.start:gh.stop] + 1e-9)
     assert np.all(qp.A[gl.start:gl.stop] @ sl >= l[gl.start:gl.stop] - 1e-9)
     # the slacks' cost: linear in thresholds times the time each instant stands for
     assert fc.q.sum() == pytest.approx(alg.H * DT * 3.0, rel=1e-12)
+
+
+def test_force_hinge_rows_measure_the_perceived_force_beyond_the_band():
+    """``force_weight`` puts the same rows on the specific force: the CasADi step's perceived
+    f_x and f_z deviations from rest at the hinge instants, in thresholds, and the band from
+    the vehicle's perceived force."""
+    alg = _mpc([0.0, 0.0, 0.0], false_cue={"weight": 0.0, "force_weight": [2.0, 0.0, 1.0],
+                                            "points": 6})
+    qp, m, fc = alg.qp, alg.model, alg.qp.fc
+    assert fc is not None and list(fc.channels) == [0, 2]
+    rng = np.random.default_rng(11)
+    nd = m.nd
+    s0 = np.concatenate([rng.uniform(-0.05, 0.05, nd), rng.uniform(-0.1, 0.1, nd)])
+    z_sim, z_veh = rng.normal(0, 0.2, m.nz), rng.normal(0, 0.2, m.nz)
+    preview = REST + rng.normal(0, 1.0, (alg.H, 6)) * np.array([1, 1, 1, 0.1, 0.1, 0.1])
+    x = np.zeros(qp.n)
+    x[:qp.nu] = rng.uniform(-1, 1, qp.nu)
+    acc = qp.accelerations(x)[alg.lifted.block_of_sample]
+    ys, s, z = [], s0.copy(), z_sim.copy()
+    for i in range(alg.H):
+        s, z, y = (np.array(v).ravel() for v in m.step(s, z, acc[i]))
+        ys.append(y)
+    thr = alg.perception.perceived_thresholds
+    y_sim = (np.array(ys)[fc.points][:, [0, 2]] / thr[[0, 2]]).ravel()
+    np.testing.assert_allclose(fc.perceived(s0, z_sim, x[:qp.nu]), y_sim, atol=1e-9)
+    y_ref = alg.perception.simulate(preview - REST, DT, x0=z_veh)
+    y_ref = (y_ref[fc.points][:, [0, 2]] / thr[[0, 2]]).ravel()
+    lo, hi = fc.band(z_veh, (preview - REST).ravel())
+    np.testing.assert_allclose(hi, np.maximum(1.0, y_ref), atol=1e-9)
+    np.testing.assert_allclose(lo, np.minimum(-1.0, y_ref), atol=1e-9)
+    # the slacks' cost: each channel's weight times the horizon's time
+    assert fc.q.sum() == pytest.approx(alg.H * DT * 3.0, rel=1e-12)
+
+
+def test_force_hinge_lowers_the_f_z_dip_of_a_large_tilt():
+    """A sustained lateral force tilts the platform; the tilt lowers f_z below the otoliths'
+    threshold (a cue the vehicle does not have). The f_z hinge keeps more of it inside."""
+    plat = load_platform("hexapod")
+    perc = get_perception("reid-nahon")
+    t = np.arange(600) * DT
+    f = np.tile([0.0, 0.0, G], (t.size, 1))
+    f[:, 1] = np.where(t >= 0.5, 4.0, 0.0)
+    traj = Trajectory(t, f, np.zeros((t.size, 3)), name="large-tilt")
+    thr = perc.perceived_thresholds[2]
+    base = {"horizon": 1.5, "n_blocks": 8, "first_block": 0.02}
+    over = {}
+    for w in (0.0, 20.0):
+        alg = MPCCueing(plat, DT, perc, {**base, "false_cue": {"force_weight": [0, 0, w]}})
+        res = simulate(alg, plat, traj, perc, preview="oracle")
+        assert not res.violations
+        # the simulator's perceived f_z off rest (the vehicle's at its first, resting
+        # sample, whose f_z it keeps) beyond threshold, integrated over the run
+        dev = np.abs(res.perceived_simulated[:, 2] - res.perceived_reference[0, 2])
+        assert np.ptp(res.perceived_reference[:, 2]) < 1e-9
+        over[w] = float(np.maximum(dev - thr, 0.0).sum() * DT)
+    assert over[0.0] > 0
+    assert over[20.0] < 0.5 * over[0.0]
 
 
 def test_false_cue_points_cover_the_horizon():
@@ -182,18 +239,24 @@ def test_weight_reduces_the_above_threshold_rotation_of_a_tilt_step():
     assert runs[20.0] < 0.5 * runs[0.0]
 
 
-def test_hinge_is_off_by_default_and_refused_by_the_c_export(tmp_path):
+def test_hinge_is_off_by_default_and_its_slacks_follow_the_inputs():
+    """Off by default; on, its slacks are the variables right after the inputs (before the
+    soft rows' slacks, which DAQP takes as soft rows and its C export needs last)."""
     plat = load_platform("hexapod")
     alg = MPCCueing(plat, DT, get_perception("reid-nahon"), SMALL)
     assert alg.qp.fc is None and alg.qp.n_fc == 0
-    from mpc_cueing.export.mpc_codegen import export_mpc_c
-
-    with pytest.raises(ValueError, match="false_cue.weight"):
-        export_mpc_c(_mpc(1.0, solver={"backend": "osqp"}), tmp_path)
+    qp = _mpc(1.0).qp
+    nu, K = qp.nu, qp.n_fc
+    assert K > 0 and qp.n == nu + K + qp.n_soft
+    cols = np.flatnonzero(np.any(qp.A[qp.groups["false_cue_slack"].start:
+                                      qp.groups["false_cue_slack"].stop] != 0, axis=0))
+    assert list(cols) == list(range(nu, nu + K))
+    np.testing.assert_array_equal(np.diag(qp.P)[nu:nu + K], qp.fc.p_diag)
 
 
 @pytest.mark.parametrize("bad", [{"weight": -1.0}, {"weight": [1.0, 2.0]}, {"weight": True},
                                  {"weight": "heavy"},
+                                 {"force_weight": -2.0}, {"force_weight": [1.0]},
                                  {"points": 0}, {"threshold": -0.5}, {"threshold": "one"}])
 def test_bad_false_cue_parameters_are_refused_by_name(bad):
     key = next(iter(bad))

@@ -118,14 +118,16 @@ def test_scenario_windows_load_the_same_samples_as_the_full_scenario():
             load_scenarios([bad], 0.01)
 
 
-def test_every_shipped_mpc_table_is_exportable_and_tuned_without_clamps():
-    """A shipped table must export to C: the export refuses the false-cue hinge, so no table
-    turns it on (the tilt-rate bound it may set is rows of the QP, which the export carries);
-    and a tuned table records zero violations and zero clamps on its training set."""
+def test_every_shipped_mpc_table_is_exportable_and_tuned_without_clamps(tmp_path):
+    """A shipped table exports to C (the default DAQP export, written, not compiled: the
+    export tests compile and replay it), its false-cue hinge included; and a tuned table
+    records zero violations and zero clamps on its training set."""
     import json
+    import warnings
     from pathlib import Path
 
     from mpc_cueing.cueing.mpc import MPCCueing
+    from mpc_cueing.export.mpc_daqp_c import export_mpc_daqp_c
 
     tables = sorted((Path(__file__).resolve().parents[1] / "mpc_cueing" / "tuned")
                     .glob("*-mpc.json"))
@@ -133,10 +135,15 @@ def test_every_shipped_mpc_table_is_exportable_and_tuned_without_clamps():
     for path in tables:
         doc = json.loads(path.read_text())
         params = doc["parameters"]
-        assert params.get("false_cue", {}).get("weight", 0.0) == 0.0, path.name
         alg = MPCCueing(load_platform(doc["platform"]), 0.01, get_perception("reid-nahon"))
-        assert alg.parameters["false_cue"]["weight"] == 0.0, path.name
+        weight = params.get("false_cue", {}).get("weight", 0.0)
+        assert alg.parameters["false_cue"]["weight"] == weight, path.name
         assert alg.parameters["constraints"]["tilt_rate_limit"] >= 0.0
+        with warnings.catch_warnings():  # (the neutral-yaw linearisation's warning)
+            warnings.simplefilter("ignore", UserWarning)
+            out = export_mpc_daqp_c(alg, tmp_path / path.stem)
+        header = (out / "mc_mpc.h").read_text()
+        assert f"#define MC_MPC_FALSE_CUE {int(alg.qp.fc is not None)}" in header, path.name
         tuning = doc.get("tuning") or {}
         if "nfev" in tuning:  # a table the tuner wrote (not one chosen by hand)
             assert tuning["violations"] == 0 and tuning["clamps"] == 0, path.name

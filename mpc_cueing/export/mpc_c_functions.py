@@ -53,14 +53,20 @@ def _inner_solver(alg: Any, mode: str) -> Any:
     return getattr(solver, "inner", solver)
 
 
-def _refuse_false_cue(alg: Any) -> None:
-    """Raise for a controller with the false-cue hinge: its rows' bounds need the vehicle's
-    perception state and the predicted reference's perceived rates, which the generated
-    bounds function does not compute."""
-    if getattr(alg.qp, "fc", None) is not None:
-        raise ValueError("the MPC C export does not carry the false-cue hinge: export a "
-                         "controller with false_cue.weight = 0 (got "
-                         f"{alg.parameters['false_cue']['weight']!r})")
+def _hinge_bounds(alg: Any, lv: Any, uv: Any, s0: Any, z_sim: Any, y_ref: Any) -> tuple[Any, Any]:
+    """``lv``, ``uv`` with the false-cue hinge's rows set as
+    :meth:`~mpc_cueing.cueing.mpc.qp_step.CondensedStep.false_cue_bounds` sets them, from the
+    vehicle's perceived rates ``y_ref`` (K,) over the predicted reference (in thresholds)."""
+    qp = alg.qp
+    fc = qp.fc
+    big = 1e30
+    off = ca.mtimes(ca.DM(fc.Phi), s0) + ca.mtimes(ca.DM(fc.Psi), z_sim)
+    hi = ca.fmin(ca.fmax(ca.fmax(fc.threshold, y_ref) - off, -big), big)
+    lo = ca.fmin(ca.fmax(ca.fmin(-fc.threshold, y_ref) - off, -big), big)
+    gh, gl = qp.groups["false_cue_hi"], qp.groups["false_cue_lo"]
+    uv = ca.vertcat(uv[:gh.start], hi, uv[gh.stop:])
+    lv = ca.vertcat(lv[:gl.start], lo, lv[gl.stop:])
+    return lv, uv
 
 
 def mpc_functions(alg: Any, mode: str = "preview") -> list[Any]:
@@ -79,7 +85,6 @@ def mpc_functions(alg: Any, mode: str = "preview") -> list[Any]:
     list of casadi.Function
         The functions the generated C is made of.
     """
-    _refuse_false_cue(alg)
     qp, m = alg.qp, alg.model
     qc = _cost_qp(alg, mode)
     nd, nz, H = m.nd, m.nz, alg.H
@@ -92,18 +97,31 @@ def mpc_functions(alg: Any, mode: str = "preview") -> list[Any]:
     T = _whitening(alg, mode)
     # in whitened inputs the linear cost is T' q and the first move T[:nd] v
     Tq = np.eye(nu) if T is None else T.T
+    # the slacks' linear cost: the false-cue hinge's (its slacks first), the soft rows' zero
+    q_slack = np.zeros(n - nu)
+    fc = qp.fc
+    if fc is not None:
+        q_slack[:qp.n_fc] = fc.q
     qv = (ca.mtimes(ca.DM(Tq @ qc.Q_s), s0) + ca.mtimes(ca.DM(Tq @ qc.Q_z), dz)
           + ca.mtimes(ca.DM(Tq @ qc.Q_r), r) + ca.mtimes(ca.DM(Tq @ qc.Q_a), ap))
     if n > nu:
-        qv = ca.vertcat(qv, ca.DM.zeros(n - nu, 1))
+        qv = ca.vertcat(qv, ca.DM(q_slack))
     off = ca.mtimes(ca.DM(qp.F), s0)
     big = 1e30
     lo = np.clip(np.asarray(qp.L0, dtype=float), -big, big)
     hi = np.clip(np.asarray(qp.U0, dtype=float), -big, big)
     lv = ca.fmin(ca.fmax(ca.DM(lo) - off, -big), big)
     uv = ca.fmin(ca.fmax(ca.DM(hi) - off, -big), big)
-    f_vec = ca.Function("mc_mpc_qp_vectors", [s0, dz, r, ap], [qv, lv, uv],
-                        ["s0", "dz", "r", "a_prev"], ["q", "l", "u"])
+    # with the hinge, its rows' bounds read both perception states (the simulator's for its
+    # own prediction, the vehicle's for the band), passed after the others
+    zs, zv = ca.MX.sym("z_sim", nz), ca.MX.sym("z_veh", nz)
+    extra, extra_names = ([zs, zv], ["z_sim", "z_veh"]) if fc is not None else ([], [])
+    lr, ur = lv, uv
+    if fc is not None:
+        y_ref = ca.mtimes(ca.DM(fc.Psi), zv) + ca.mtimes(ca.DM(fc.Xi), r)
+        lr, ur = _hinge_bounds(alg, lv, uv, s0, zs, y_ref)
+    f_vec = ca.Function("mc_mpc_qp_vectors", [s0, dz, r, ap, *extra], [qv, lr, ur],
+                        ["s0", "dz", "r", "a_prev", *extra_names], ["q", "l", "u"])
     blend = []
     prediction = alg.hold_prediction() if mode == "hold" else None
     if prediction is not None:
@@ -119,9 +137,17 @@ def mpc_functions(alg: Any, mode: str = "preview") -> list[Any]:
               + ca.mtimes(ca.DM(M_lp), lp) + ca.mtimes(ca.DM(M_dev), band)
               + ca.mtimes(ca.DM(M_0), dev - lp - band) + ca.mtimes(ca.DM(Tq @ qc.Q_a), ap))
         if n > nu:
-            qb = ca.vertcat(qb, ca.DM.zeros(n - nu, 1))
-        blend = [ca.Function("mc_mpc_qp_vectors_blend", [s0, dz, lp, band, dev, ap],
-                             [qb, lv, uv], ["s0", "dz", "lp", "band", "dev", "a_prev"],
+            qb = ca.vertcat(qb, ca.DM(q_slack))
+        lb, ub = lv, uv
+        if fc is not None:  # the same three sums of the hinge's Xi r
+            Xi = np.asarray(fc.Xi, dtype=float).reshape(fc.K, H, 6)
+            y_ref = (ca.mtimes(ca.DM(fc.Psi), zv) + ca.mtimes(ca.DM(Xi.sum(axis=1)), lp)
+                     + ca.mtimes(ca.DM(np.einsum("kji,ji->ki", Xi, decay)), band)
+                     + ca.mtimes(ca.DM(Xi[:, 0, :]), dev - lp - band))
+            lb, ub = _hinge_bounds(alg, lv, uv, s0, zs, y_ref)
+        blend = [ca.Function("mc_mpc_qp_vectors_blend", [s0, dz, lp, band, dev, ap, *extra],
+                             [qb, lb, ub],
+                             ["s0", "dz", "lp", "band", "dev", "a_prev", *extra_names],
                              ["q", "l", "u"])]
     x = ca.MX.sym("x", n)
     sa = np.asarray(qp.sa, dtype=float).reshape(-1)[:nd]

@@ -76,6 +76,7 @@ def header_text(alg: Any, score: float | None, scenarios: list[str],
 #define MC_MPC_NX {qp.n}
 #define MC_MPC_NC {qp.m}
 #define MC_MPC_HAS_ACTUATOR_ROWS {1 if qp.na else 0}
+#define MC_MPC_FALSE_CUE {0 if qp.fc is None else 1}  /* the false-cue hinge ({qp.n_fc} slacks) */
 static const int MC_MPC_DOFS[MC_MPC_ND] = {{{dofs}}};  /* indices into x, y, z, roll, pitch, yaw */
 
 {act_defs}
@@ -259,15 +260,24 @@ int mc_mpc_step(mc_mpc_t *s, const double ref[6], const double *preview,
         ap[j] = acc[MC_MPC_DOFS[j]];
     }
     for (int i = 0; i < MC_MPC_NZ; ++i) dz[i] = s->z_sim[i] - s->z_veh[i];
+    /* (with the false-cue hinge, its rows' bounds read both perception states) */
 #if MC_MPC_HOLD_BLEND
     if (blend) {
+#if MC_MPC_FALSE_CUE
+        const double *a[8] = {s0, dz, s->lp, s->band, dev, ap, s->z_sim, s->z_veh};
+#else
         const double *a[6] = {s0, dz, s->lp, s->band, dev, ap};
+#endif
         double *o[3] = {q, l, u};
         call(mc_mpc_qp_vectors_blend, a, o);
     } else
 #endif
     {
+#if MC_MPC_FALSE_CUE
+        const double *a[6] = {s0, dz, r, ap, s->z_sim, s->z_veh};
+#else
         const double *a[4] = {s0, dz, r, ap};
+#endif
         double *o[3] = {q, l, u};
         call(mc_mpc_qp_vectors, a, o);
     }

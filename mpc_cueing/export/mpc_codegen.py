@@ -27,6 +27,13 @@ predictors are not (the caller passes the preview, or NULL to hold).
     * ``mc_mpc_qp_vectors_blend(s0, dz, lp, band, dev, a_prev) -> (q, l, u)`` (``hold``
       mode with the blend prediction): the same for the blend prediction of a held preview,
       from the low-passed, the band-limited and the current reference deviation alone;
+    * with the false-cue hinge (``false_cue.weight > 0``,
+      :mod:`~mpc_cueing.cueing.mpc.false_cue`, ``MC_MPC_FALSE_CUE`` in ``mc_mpc.h``), both
+      take the simulator's and the vehicle's perception states ``z_sim, z_veh`` after
+      ``a_prev`` and set the hinge rows' bounds as
+      :meth:`CondensedQP.false_cue_bounds` does (the vehicle's perceived rates over the
+      predicted reference, in the blend case from the same three sums as the cost), and
+      ``q`` carries the hinge slacks' linear cost;
     * ``mc_mpc_first_move(x) -> a0``: the first block's DOF accelerations of a solution;
     * ``mc_mpc_command(s0, a0) -> s1``: the DOF pose and velocity one step of ``a0`` reaches;
     * ``mc_mpc_sensed(pose, velocity, acceleration) -> u``: the exact (nonlinear) motion at the
@@ -82,7 +89,6 @@ from .._version import __version__
 from .c_header import _array
 from .mpc_c_functions import (
     _inner_solver,
-    _refuse_false_cue,
     actuator_functions,
     exported_controller,
     generate_functions,
@@ -156,7 +162,6 @@ def export_mpc_c(alg: Any, outdir: str | os.PathLike[str], *, score: float | Non
 
     if alg.qp is None:
         raise ValueError("the MPC C export needs a configured MPC controller")
-    _refuse_false_cue(alg)
     # the generated solver is OSQP's: the same controller on the OSQP backend
     alg, mode = exported_controller(alg, "osqp", mode)
     out = Path(outdir)

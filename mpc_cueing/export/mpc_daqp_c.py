@@ -246,7 +246,7 @@ _REPLACEMENTS = [
      '    const double *xsol = mc_mpc_solver.solution->x;\n'
      '    s->iterations = (long)mc_mpc_solver.info->iter; s->stages = 1; s->certified = 0;\n',
      '#if !MC_MPC_HAS_ACTUATOR_ROWS\n    int a_changed = 0;\n#endif\n'
-     '    memcpy(mc_daqp_f, q, sizeof mc_daqp_f);  /* (the slacks\' zero cost left out) */\n'
+     '    memcpy(mc_daqp_f, q, sizeof mc_daqp_f);  /* (the soft slacks\' zero cost left out) */\n'
      '    memcpy(mc_daqp_bl, l, sizeof mc_daqp_bl);\n'
      '    memcpy(mc_daqp_bu, u, sizeof mc_daqp_bu);\n'
      '    int eq_changed = mc_daqp_eq_changed();\n'

@@ -11,7 +11,7 @@ the same QPs and their answers can be compared step for step.
 from __future__ import annotations
 
 import subprocess
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +21,7 @@ from ..harness import simulate
 from ..signals import Trajectory
 
 __all__ = ["PythonRun", "record_python_run", "build_program", "run_program", "build_and_run",
-           "moving_reference"]
+           "moving_reference", "tilting_reference"]
 
 
 def moving_reference(n: int, dt: float = 0.01) -> np.ndarray:
@@ -49,6 +49,29 @@ def moving_reference(n: int, dt: float = 0.01) -> np.ndarray:
     return ref
 
 
+def tilting_reference(n: int, dt: float = 0.01) -> np.ndarray:
+    """:func:`moving_reference` with sustained forces (f_x 3 m/s^2 from 0.1 s, f_y -2.5
+    m/s^2 from 0.4 s) that tilt coordination follows fast enough for its rotation to go
+    beyond the canals' thresholds: a reference on which the false-cue hinge acts.
+
+    Parameters
+    ----------
+    n : int
+        Samples.
+    dt : float
+        Sample time, s.
+
+    Returns
+    -------
+    ndarray, shape (n, 6)
+    """
+    ref = moving_reference(n, dt)
+    t = np.arange(n) * dt
+    ref[t >= 0.1, 0] = 3.0
+    ref[t >= 0.4, 1] = -2.5
+    return ref
+
+
 @dataclass
 class PythonRun:
     """A recorded run of the Python controller.
@@ -70,6 +93,8 @@ class PythonRun:
         2 washed out): the input of the test programs.
     result : SimulationResult or None
         The harness's run itself (its metrics and per-step times).
+    solutions : list of ndarray or None
+        Per solve, the QP's solution (None when the solve returned nothing).
     """
 
     moves: list[np.ndarray]
@@ -79,6 +104,7 @@ class PythonRun:
     stages: list[int]
     state: np.ndarray  # (n, 19): pose, velocity, acceleration fed at step k, then the code
     result: Any = None
+    solutions: list[Any] = field(default_factory=list)
 
 
 def record_python_run(alg: Any, plat: Any, ref: np.ndarray, per: Any, preview: str,
@@ -142,7 +168,7 @@ def record_python_run(alg: Any, plat: Any, ref: np.ndarray, per: Any, preview: s
     state[:, 18] = codes
     state[1:, :6], state[1:, 6:12], state[1:, 12:18] = (res.pose[:-1], res.velocity[:-1],
                                                       res.acceleration[:-1])
-    return PythonRun(moves, iters, used, certified, stages, state, res)
+    return PythonRun(moves, iters, used, certified, stages, state, res, xs)
 
 
 def build_program(out: Path, program: str, includes: list[Path],

@@ -1,5 +1,5 @@
 """False-cue control in the MPC's cost: perceived rotation below the canals' threshold is free,
-rotation beyond it is not.
+rotation beyond it is not (and, optionally, the same for the otoliths' specific force).
 
 Tilt coordination buys a sustained specific force with a rotation of the platform; the
 semicircular canals feel that rotation when its perceived rate exceeds their threshold, and a
@@ -22,10 +22,18 @@ Hessian stays positive definite for the active-set backend. A rotation the vehic
 itself is never penalised by the hinge (the band reaches it), only one of the wrong sign or
 one the vehicle does not make, the two kinds the metrics count.
 
+The same rows on a specific-force channel (``force_weight``) penalise a perceived force
+beyond the otoliths' threshold that the vehicle does not have: the force a tilt leaves when
+the vehicle's has gone, the dip of f_z under a large tilt, a rail's washout. The channel's
+``y`` is then the perceived specific force's deviation from rest.
+
 The rotation rows of the perceived output do not depend on the platform's yaw (the canals
 read the Euler-angle rates; the yaw linearisation of
 :class:`~mpc_cueing.cueing.mpc.model.PredictionModel` rotates the translational
-accelerations only), so the rows are built once.
+accelerations only), so the rows are built once. The force rows are built once too, at
+neutral yaw: on a platform that yaws they are those of the neutral-yaw linearisation (a
+hinge of a force in the platform's frame turned by the yaw), which the C export keeps for
+the whole QP anyway.
 """
 
 from __future__ import annotations
@@ -40,8 +48,8 @@ __all__ = ["FalseCueRows", "QUADRATIC", "false_cue_points"]
 #: hinge is linear to this fraction over the first threshold beyond the band.
 QUADRATIC = 1e-2
 
-#: The rotation channels (indices in f_x .. omega_z) the hinge may act on.
-ROTATION = (3, 4, 5)
+#: The channels (indices in f_x .. omega_z) the hinge may act on, in its weights' order.
+CHANNELS = (0, 1, 2, 3, 4, 5)
 
 
 def false_cue_points(blocks: tuple[int, ...] | list[int], n_points: int) -> np.ndarray:
@@ -79,9 +87,9 @@ class FalseCueRows:
         Input scaling (``U = sa * U~``) of the condensed QP.
     thresholds : ndarray, shape (6,)
         Perceived thresholds of the six channels (SI, as the model perceives them).
-    weights : ndarray, shape (3,)
-        Hinge weight of omega_x, omega_y, omega_z (per threshold beyond the band, per
-        second); 0 = no hinge on that channel.
+    weights : ndarray, shape (6,)
+        Hinge weight of f_x, f_y, f_z, omega_x, omega_y, omega_z (per threshold beyond the
+        band, per second); 0 = no hinge on that channel.
     n_points : int
         Hinge instants in the horizon (:func:`false_cue_points`).
     threshold : float
@@ -94,7 +102,7 @@ class FalseCueRows:
     K : int
         Number of slacks (instants x channels), instant-major.
     channels : ndarray of int
-        The channels (3..5) with a hinge.
+        The channels (0..5) with a hinge.
     points : ndarray of int
         The hinge instants.
     q : ndarray, shape (K,)
@@ -106,7 +114,7 @@ class FalseCueRows:
     def __init__(self, lifted: Any, sa: np.ndarray, thresholds: np.ndarray,
                  weights: np.ndarray, n_points: int, threshold: float, dt: float) -> None:
         w = np.asarray(weights, float)
-        self.channels = np.array([ROTATION[i] for i in np.flatnonzero(w > 0)], dtype=int)
+        self.channels = np.array([CHANNELS[i] for i in np.flatnonzero(w > 0)], dtype=int)
         self.points = false_cue_points(lifted.blocks, n_points)
         H = lifted.H
         thr = np.asarray(thresholds, float)[self.channels]
@@ -124,7 +132,7 @@ class FalseCueRows:
         t = pts.astype(float)
         edges = np.concatenate([[-0.5], 0.5 * (t[1:] + t[:-1]), [H - 0.5]])
         tau = np.diff(edges) * dt
-        wk = np.repeat(tau, nch) * np.tile(w[ch - 3], npt)
+        wk = np.repeat(tau, nch) * np.tile(w[ch], npt)
         self.q = wk
         self.p_diag = 2.0 * QUADRATIC * wk
 

@@ -96,8 +96,9 @@ class CondensedQP(YawCost, CondensedStep):
     """The cueing QP, condensed in the move-blocked accelerations, assembled once.
 
     Decision variables ``x = (U~, delta)``: the block accelerations scaled by each DOF's
-    acceleration limit (``U = a_max U~``, so the input box is ``|U~| <= 1``), then one slack per
-    soft constraint row (in units of that row's limit).
+    acceleration limit (``U = a_max U~``, so the input box is ``|U~| <= 1``), then the false-cue
+    hinge's slacks when it is on (``n_fc``, :mod:`~mpc_cueing.cueing.mpc.false_cue`), then one
+    slack per soft constraint row (in units of that row's limit).
 
     Cost (the weights: :class:`~mpc_cueing.cueing.mpc.settings.WeightSettings`)::
 
@@ -315,21 +316,24 @@ class CondensedQP(YawCost, CondensedStep):
                                    ) if any(g.soft for g in rows) else np.zeros(0, int)
         n_soft = soft_rows.size
         self.n_soft = n_soft
-        # false-cue hinge (false_cue.py): its slacks after the soft ones, three rows per slack
+        # false-cue hinge (false_cue.py), three rows per slack. Its slacks come before the
+        # soft rows' ones: the soft slacks, which DAQP takes as soft rows, are then the last
+        # variables, and the variables DAQP keeps the first ones (as its C export needs)
         fc = config.get("false_cue") or {}
-        fcw = np.broadcast_to(np.asarray(fc.get("weight", 0.0), float), (3,))
+        fcw = np.concatenate([np.broadcast_to(np.asarray(fc.get(key, 0.0), float), (3,))
+                              for key in ("force_weight", "weight")])
         self.fc = (FalseCueRows(lifted, sa, thr, fcw, int(fc.get("points", 16)),
                                 float(fc.get("threshold", 1.0)), dt)
                    if np.any(fcw > 0) else None)
         K = self.fc.K if self.fc is not None else 0
         self.n_fc = K
-        n = nu + n_soft + K
+        n = nu + K + n_soft
         self.n, self.m = n, m + 3 * K
         A = np.zeros((m + 3 * K, n))
         A[:m, :nu] = A_U
-        A[soft_rows, nu + np.arange(n_soft)] = 1.0
+        A[soft_rows, nu + K + np.arange(n_soft)] = 1.0
         if self.fc is not None:
-            cols = nu + n_soft + np.arange(K)
+            cols = nu + np.arange(K)
             for k, (name, sign) in enumerate((("false_cue_hi", -1.0), ("false_cue_lo", 1.0))):
                 r0 = m + k * K
                 A[r0:r0 + K, :nu] = self.fc.G
@@ -366,7 +370,7 @@ class CondensedQP(YawCost, CondensedStep):
         self.P = np.zeros((n, n))
         self.P[:nu, :nu] = 2.0 * P
         self.P[nu:, nu:] = np.diag(np.concatenate(
-            [2.0 * soft_w, self.fc.p_diag if self.fc is not None else []]))
+            [self.fc.p_diag if self.fc is not None else [], 2.0 * soft_w]))
         self.Q_s, self.Q_z, self.Q_r, self.Q_a = (2.0 * self.Q_s, 2.0 * self.Q_z,
                                                   2.0 * self.Q_r, 2.0 * self.Q_a)
         #: whether Q_r is the yaw linearisation's (its sums then come from the parts')

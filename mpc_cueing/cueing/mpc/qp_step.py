@@ -42,7 +42,7 @@ class CondensedStep:
             qr = self.Q_r @ r
         q[:self.nu] = self.Q_s @ s0 + self.Q_z @ dz + qr + self.Q_a @ a_prev
         if self.fc is not None:
-            q[self.nu + self.n_soft:] = self.fc.q
+            q[self.nu:self.nu + self.n_fc] = self.fc.q
         return q
 
     def false_cue_bounds(self, s0: np.ndarray, z_sim: np.ndarray, z_veh: np.ndarray,

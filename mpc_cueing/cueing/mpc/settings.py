@@ -330,13 +330,17 @@ class FalseCueSettings(SettingsGroup):
     A rotation the vehicle does not make, or of the opposite sign, costs linearly beyond the
     band ``[-threshold, threshold]`` perceived thresholds, widened to the vehicle's own
     perceived rate; rotation below the canals' threshold stays free and the quadratic error
-    cost is unchanged. The offline design and the C export do not carry it.
+    cost is unchanged. ``force_weight`` does the same for the otoliths' specific force (the
+    force a tilt or a washout gives that the vehicle does not have). The C export carries
+    it; the offline design does not.
 
     Attributes
     ----------
     weight : float or sequence of 3 floats
         Cost of the simulator's perceived rotation rate (omega_x, omega_y, omega_z) beyond the
         band, per perceived threshold, per second; 0 (the default) = off.
+    force_weight : float or sequence of 3 floats
+        The same for the perceived specific force (f_x, f_y, f_z); 0 (the default) = off.
     points : int
         Hinge instants in the horizon (16: as many as the default blocks).
     threshold : float
@@ -345,18 +349,22 @@ class FalseCueSettings(SettingsGroup):
     """
 
     weight: Any = 0.0
+    force_weight: Any = 0.0
     points: int = 16
     threshold: float = 1.0
 
     def _validate(self) -> None:
-        try:
-            fcw = None if isinstance(self.weight, bool) else np.asarray(self.weight, float)
-        except (TypeError, ValueError):
-            fcw = None
-        if (fcw is None or fcw.shape not in ((), (3,)) or np.any(fcw < 0)
-                or not np.all(np.isfinite(fcw))):
-            raise ConfigError(f"mpc: false_cue.weight must be a non-negative number or three "
-                              f"(omega_x, omega_y, omega_z; 0 = off), got {self.weight!r}")
+        for key, names in (("weight", "omega_x, omega_y, omega_z"),
+                           ("force_weight", "f_x, f_y, f_z")):
+            value = getattr(self, key)
+            try:
+                fcw = None if isinstance(value, bool) else np.asarray(value, float)
+            except (TypeError, ValueError):
+                fcw = None
+            if (fcw is None or fcw.shape not in ((), (3,)) or np.any(fcw < 0)
+                    or not np.all(np.isfinite(fcw))):
+                raise ConfigError(f"mpc: false_cue.{key} must be a non-negative number or "
+                                  f"three ({names}; 0 = off), got {value!r}")
         if not is_int(self.points) or self.points < 1:
             raise ConfigError(f"mpc: false_cue.points must be a positive integer, got "
                               f"{self.points!r}")
