@@ -275,6 +275,11 @@ def test_a_bound_with_an_off_value_puts_it_at_the_top_of_its_axis():
     assert space.decode(space.encode({"constraints": {"tilt_rate_limit": 0.0}})) == {
         "constraints": {"tilt_rate_limit": 0.0}}
     assert space.to_dict()["constraints.tilt_rate_limit"]["off"] == 0.0
+    # a start table with per-channel values on a one-number axis: refused by its key
+    fc = ParameterSpace({"false_cue.weight": (0.0, 40.0)})
+    with pytest.raises(ValueError, match=r"false_cue\.weight is \[30"):
+        fc.encode({"false_cue": {"weight": [30.0, 30.0, 0.0]}})
+    assert fc.decode(fc.encode({"false_cue": {"weight": 30.0}})) == {"false_cue": {"weight": 30.0}}
 
 
 def test_a_space_reduced_to_some_keys_keeps_their_order():

@@ -318,6 +318,10 @@ class ParameterSpace:
                 lo, hi = b.z_bounds
                 z.append(0.5 * (lo + hi))
                 continue
+            if np.ndim(v) != 0:
+                raise ValueError(f"tuning: the start table's {key} is {v!r}, the search axis "
+                                 f"is one number; search its entries ({key}[i]) or start "
+                                 f"from a number")
             z.append(b.to_z(v))
         return np.array(z)
 
