@@ -78,13 +78,13 @@ def _mpc(weight, **extra):
     return MPCCueing(plat, DT, perc, p)
 
 
-def test_hinge_rows_measure_the_perceived_rate_beyond_the_band():
-    """The rows' perceived rates are those of the CasADi step function run sample by sample,
-    the band is the vehicle's perceived rate (its own simulator) widened to +-threshold."""
-    alg = _mpc([1.0, 2.0, 0.0])
+def _check_rows_against_the_step(alg, channels: list[int], seed: int):
+    """The hinge rows' perceived values against the CasADi step function run sample by
+    sample, and the band against the vehicle's perception (its own simulator) widened to
+    +-threshold, on a random state, plan and preview; returns them for more checks."""
     qp, m, fc = alg.qp, alg.model, alg.qp.fc
-    assert fc is not None and list(fc.channels) == [3, 4]
-    rng = np.random.default_rng(3)
+    assert fc is not None and list(fc.channels) == channels
+    rng = np.random.default_rng(seed)
     nd = m.nd
     s0 = np.concatenate([rng.uniform(-0.05, 0.05, nd), rng.uniform(-0.1, 0.1, nd)])
     z_sim, z_veh = rng.normal(0, 0.2, m.nz), rng.normal(0, 0.2, m.nz)
@@ -97,13 +97,22 @@ def test_hinge_rows_measure_the_perceived_rate_beyond_the_band():
         s, z, y = (np.array(v).ravel() for v in m.step(s, z, acc[i]))
         ys.append(y)
     thr = alg.perception.perceived_thresholds
-    y_sim = (np.array(ys)[fc.points][:, [3, 4]] / thr[[3, 4]]).ravel()
+    y_sim = (np.array(ys)[fc.points][:, channels] / thr[channels]).ravel()
     np.testing.assert_allclose(fc.perceived(s0, z_sim, x[:qp.nu]), y_sim, atol=1e-9)
     y_ref = alg.perception.simulate(preview - REST, DT, x0=z_veh)
-    y_ref = (y_ref[fc.points][:, [3, 4]] / thr[[3, 4]]).ravel()
+    y_ref = (y_ref[fc.points][:, channels] / thr[channels]).ravel()
     lo, hi = fc.band(z_veh, (preview - REST).ravel())
     np.testing.assert_allclose(hi, np.maximum(1.0, y_ref), atol=1e-9)
     np.testing.assert_allclose(lo, np.minimum(-1.0, y_ref), atol=1e-9)
+    return s0, z_sim, z_veh, preview, x, y_sim, lo, hi
+
+
+def test_hinge_rows_measure_the_perceived_rate_beyond_the_band():
+    """The rows' perceived rates are those of the CasADi step function run sample by sample,
+    the band is the vehicle's perceived rate (its own simulator) widened to +-threshold."""
+    alg = _mpc([1.0, 2.0, 0.0])
+    qp, fc = alg.qp, alg.qp.fc
+    s0, z_sim, z_veh, preview, x, y_sim, lo, hi = _check_rows_against_the_step(alg, [3, 4], 3)
     # the rows of the assembled QP, with the bounds the controller sets
     l, u = qp.bounds(s0)
     qp.false_cue_bounds(s0, z_sim, z_veh, (preview - REST).ravel(), l, u)
@@ -122,28 +131,8 @@ def test_force_hinge_rows_measure_the_perceived_force_beyond_the_band():
     the vehicle's perceived force."""
     alg = _mpc([0.0, 0.0, 0.0], false_cue={"weight": 0.0, "force_weight": [2.0, 0.0, 1.0],
                                             "points": 6})
-    qp, m, fc = alg.qp, alg.model, alg.qp.fc
-    assert fc is not None and list(fc.channels) == [0, 2]
-    rng = np.random.default_rng(11)
-    nd = m.nd
-    s0 = np.concatenate([rng.uniform(-0.05, 0.05, nd), rng.uniform(-0.1, 0.1, nd)])
-    z_sim, z_veh = rng.normal(0, 0.2, m.nz), rng.normal(0, 0.2, m.nz)
-    preview = REST + rng.normal(0, 1.0, (alg.H, 6)) * np.array([1, 1, 1, 0.1, 0.1, 0.1])
-    x = np.zeros(qp.n)
-    x[:qp.nu] = rng.uniform(-1, 1, qp.nu)
-    acc = qp.accelerations(x)[alg.lifted.block_of_sample]
-    ys, s, z = [], s0.copy(), z_sim.copy()
-    for i in range(alg.H):
-        s, z, y = (np.array(v).ravel() for v in m.step(s, z, acc[i]))
-        ys.append(y)
-    thr = alg.perception.perceived_thresholds
-    y_sim = (np.array(ys)[fc.points][:, [0, 2]] / thr[[0, 2]]).ravel()
-    np.testing.assert_allclose(fc.perceived(s0, z_sim, x[:qp.nu]), y_sim, atol=1e-9)
-    y_ref = alg.perception.simulate(preview - REST, DT, x0=z_veh)
-    y_ref = (y_ref[fc.points][:, [0, 2]] / thr[[0, 2]]).ravel()
-    lo, hi = fc.band(z_veh, (preview - REST).ravel())
-    np.testing.assert_allclose(hi, np.maximum(1.0, y_ref), atol=1e-9)
-    np.testing.assert_allclose(lo, np.minimum(-1.0, y_ref), atol=1e-9)
+    fc = alg.qp.fc
+    _check_rows_against_the_step(alg, [0, 2], 11)
     # the slacks' cost: each channel's weight times the horizon's time
     assert fc.q.sum() == pytest.approx(alg.H * DT * 3.0, rel=1e-12)
 
