@@ -102,18 +102,20 @@ def test_the_table_keeps_the_platform_off_the_roads_noise():
 
 
 def test_the_rigs_rotation_weights_keep_the_roll_rate_error_below_the_classicals():
-    """vehicle-4post's table weighs the roll- and pitch-rate errors five times the forces'
-    (issue 22's rotation target): on the lane change, in the real-time default preview, the
-    perceived roll-rate RMS error is below the classical's, where the same table with those
-    weights at 1 tilts for the lateral force and is well above it; the score stays better
-    than the classical's, without a violation."""
+    """vehicle-4post's table weighs the roll- and pitch-rate errors five times the forces' and
+    turns on the false-cue hinge (issue 22's rotation targets): on the lane change, in the
+    real-time default preview, the perceived roll-rate RMS error is below the classical's,
+    where the same table with those weights at 1 and no hinge tilts for the lateral force and
+    is well above it; the score stays better than the classical's, without a violation."""
     rig = "vehicle-4post"
     plat = load_platform(rig)
     perc = get_perception("reid-nahon")
     traj = load_trajectory("lane-change", DT)
     tuned = find_tuned("mpc", plat).parameters
     assert tuned["weights"]["perceived"][3] > 1.0 and tuned["hold"]["perceived"][4] > 1.0
-    unit = {g: {"perceived": [1.0] * 6} for g in ("weights", "hold")}
+    assert tuned["false_cue"]["weight"] > 0
+    unit = {**{g: {"perceived": [1.0] * 6} for g in ("weights", "hold")},
+            "false_cue": {"weight": 0.0}}
     roll, scores = {}, {}
     for label, alg in (("classical", make_algorithm("classical", plat, DT, perc)),
                        ("table", MPCCueing(plat, DT, perc)),
