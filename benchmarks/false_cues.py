@@ -6,12 +6,14 @@ channel. This script measures what each knob costs and buys, per platform, in on
 mode (the real-time default ``vehicle`` unless ``--preview``):
 
 - ``shipped``: the platform's shipped MPC table as it is (the benchmark's MPC; the rotation
-  factor it has, if one of the sweep's, in brackets);
+  factor and the hinge weight it has, if among the sweep's, in brackets);
 - ``rotation K``: the perceived-error weights of roll and pitch rate (``weights.perceived``
   and ``hold.perceived``, channels omega_x and omega_y) set to ``K`` times the table's weight
-  of the same preview on f_x (1 in every shipped table), the rest of the table kept;
+  of the same preview on f_x (1 in every shipped table), the rest of the table kept (its
+  hinge too);
 - ``hinge W``: the false-cue hinge ``false_cue.weight = W``
-  (:mod:`mpc_cueing.cueing.mpc.false_cue`) over the shipped table.
+  (:mod:`mpc_cueing.cueing.mpc.false_cue`) over the shipped table (``hinge 0``: a table's
+  hinge off).
 
 Each row: geometric-mean score ratio to the classical over the scenarios [worst scenario],
 scenarios worse than the classical, above-threshold false cues (all channels, and per
@@ -23,7 +25,7 @@ rotation and score targets together only in the lower-left box.
 Run (writes ``benchmarks/results/false_cues.md``, ``.json`` and ``false_cues.png``)::
 
     PYTHONPATH=. python benchmarks/false_cues.py --platforms hexapod,vehicle-4post \\
-        --rotation 1,3,10,30 --hinge 30 --workers 2 --write
+        --rotation 1,3,10,30 --hinge 0,30 --workers 2 --write
 
 Without ``--write`` the table goes to stdout only; ``--output-dir`` writes elsewhere.
 """
@@ -54,13 +56,18 @@ TARGETS = {"hexapod": 0.5, "hexapod-scale": 0.8, "rpz-3dof": 0.8, "vehicle-4post
            "rail-yaw-2dof": 0.95}
 
 
-def effective_weights(platform: str) -> dict[str, list[float]]:
-    """The perceived-error weights (``weights`` and ``hold``) the MPC runs with on
-    ``platform``: its defaults under the platform's shipped table."""
+def effective_parameters(platform: str) -> dict[str, Any]:
+    """The MPC parameters the benchmark runs on ``platform``: its defaults under the
+    platform's shipped table."""
     eff = MPCSettings().to_dict()
     tuned = find_tuned("mpc", load_platform(platform)).parameters
-    if tuned:
-        eff = merge_parameters(eff, tuned)
+    return merge_parameters(eff, tuned) if tuned else eff
+
+
+def effective_weights(platform: str) -> dict[str, list[float]]:
+    """The perceived-error weights (``weights`` and ``hold``) the MPC runs with on
+    ``platform``."""
+    eff = effective_parameters(platform)
     return {g: [float(v) for v in eff[g]["perceived"]] for g in ("weights", "hold")}
 
 
@@ -78,21 +85,26 @@ def rotation_weights(platform: str, factor: float) -> dict[str, Any]:
 def cases(platform: str, preview: str, rotation: list[float], hinge: list[float],
           scenarios: list[str]) -> tuple[list[str], list[Case]]:
     """The row labels and the cases (label-major, scenario-minor) of one platform. A
-    rotation factor the shipped table already has is not run twice: its label goes on the
-    ``shipped`` row."""
+    rotation factor or a hinge weight the shipped table already has is not run twice: its
+    label goes on the ``shipped`` row."""
     shipped = effective_weights(platform)
     same = [k for k in rotation
             if {g: {"perceived": w} for g, w in shipped.items()} == rotation_weights(platform, k)]
+    table_hinge = np.broadcast_to(np.asarray(
+        effective_parameters(platform)["false_cue"]["weight"], float), (3,))
+    same_hinge = [w for w in hinge if np.all(table_hinge == w)]
     rows: list[tuple[str, Variant]] = [
         ("classical", Variant("classical")),
-        ("shipped" + "".join(f" (rotation {k:g})" for k in same), Variant("mpc", preview))]
+        ("shipped" + "".join(f" (rotation {k:g})" for k in same)
+         + "".join(f" (hinge {w:g})" for w in same_hinge), Variant("mpc", preview))]
     for k in rotation:
         if k not in same:
             rows.append((f"rotation {k:g}", Variant("mpc", preview, tuple(
                 rotation_weights(platform, k).items()), f"rotation {k:g}")))
     for w in hinge:
-        rows.append((f"hinge {w:g}", Variant("mpc", preview, (("false_cue", {"weight": w}),),
-                                             f"hinge {w:g}")))
+        if w not in same_hinge:
+            rows.append((f"hinge {w:g}", Variant(
+                "mpc", preview, (("false_cue", {"weight": w}),), f"hinge {w:g}")))
     out = [Case(platform=platform, variant=v, scenario=s, keep_trace=False)
            for _, v in rows for s in scenarios]
     return [label for label, _ in rows], out
