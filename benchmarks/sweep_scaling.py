@@ -26,6 +26,7 @@ import math
 import os
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -130,14 +131,21 @@ def overhead(name: str, tasks: int) -> dict[str, Any]:
 
 
 def run_suite(suite_name: str, engines: list[str],
-              platforms: list[str] | None = None) -> dict[str, Any]:
+              platforms: list[str] | None = None,
+              on_run: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
     """Run one suite on every engine (on ``platforms`` only, when given: the suite's cases
-    of those platforms); times, speed-ups and the identity check."""
+    of those platforms); times, speed-ups and the identity check.
+
+    ``on_run`` is called with the suite's entry so far after every engine, so that a run of
+    hours keeps what it has measured if a later engine fails.
+    """
     suite = replace(SUITES[suite_name])
     if platforms:
         suite = replace(suite, platforms=list(platforms))
         suite_name = f"{suite_name} ({', '.join(platforms)})"
-    runs, base_fp = [], None
+    runs: list[dict[str, Any]] = []
+    base_fp = None
+    entry = {"suite": suite_name, "runs": runs}
     for name in engines:
         load0 = _load()
         t0 = time.perf_counter()
@@ -159,12 +167,18 @@ def run_suite(suite_name: str, engines: list[str],
         print(f"{suite_name} {name}: {wall:.1f} s wall, {len(results)} cases, "
               f"largest difference to serial {diff:.3g} ({where}), {len(other)} other",
               file=sys.stderr)
+        _speedups(runs)
+        if on_run is not None:
+            on_run(entry)
+    return entry
+
+
+def _speedups(runs: list[dict[str, Any]]) -> None:
     serial = runs[0]["wall_s"]
     for r in runs:
         n = 1 if r["engine"] == "serial" else int(r["engine"])
         r["speedup"] = serial / r["wall_s"]
         r["efficiency"] = serial / (n * r["wall_s"])
-    return {"suite": suite_name, "runs": runs}
 
 
 def markdown(doc: dict[str, Any]) -> str:
@@ -219,12 +233,19 @@ def main(argv: list[str] | None = None) -> int:
         "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
         "machine": machine_description(),
         "overhead": [overhead(e, args.overhead_tasks) for e in engines],
-        "suites": [run_suite(s, engines, [p for p in args.platforms.split(",") if p])
-                   for s in suites]}
+        "suites": []}
     out = Path(args.output_dir)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "sweep_scaling.json").write_text(json.dumps(doc, indent=1, default=str))
-    (out / "sweep_scaling.md").write_text(markdown(doc))
+
+    def write(entry: dict[str, Any]) -> None:
+        if not any(e is entry for e in doc["suites"]):
+            doc["suites"].append(entry)
+        (out / "sweep_scaling.json").write_text(json.dumps(doc, indent=1, default=str))
+        (out / "sweep_scaling.md").write_text(markdown(doc))
+
+    platforms = [p for p in args.platforms.split(",") if p]
+    for s in suites:
+        run_suite(s, engines, platforms, on_run=write)
     print(markdown(doc))
     return 0
 
