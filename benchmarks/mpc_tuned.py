@@ -7,7 +7,7 @@ Usage::
 
     PYTHONPATH=. python benchmarks/mpc_tuned.py [--platforms hexapod,...] [--sets heldout,training]
         [--candidates DIR] [--oracle] [--rows A,B] [--workers 2] [--max-duration S]
-        [--cache DIR] [--write]
+        [--cache DIR] [--write [--merge]]
 
 Rows per platform: ``classical`` (its shipped table), ``mpc default`` (the MPC's built-in
 settings, no table), ``mpc shipped`` (the table ``mpc_cueing/tuned/<platform>-mpc.json`` the
@@ -23,7 +23,9 @@ clamps.
 A run is one closed-loop harness run; ``--cache DIR`` keeps each run's metrics under a hash
 of the platform, the scenario, the preview and the algorithm's complete parameters, so that a
 candidate shipped later is not run again. ``--write`` writes ``benchmarks/results/
-mpc_tuned.md`` and ``.json``; without it the tables go to stdout only.
+mpc_tuned.md`` and ``.json``; without it the tables go to stdout only. ``--merge`` keeps the
+written results of the platforms this run does not make (rerun the platforms whose tables
+changed and rewrite the whole report).
 """
 
 from __future__ import annotations
@@ -173,6 +175,21 @@ def markdown(summary: dict[str, Any], tables: dict[str, str],
     return "\n".join(lines) + "\n"
 
 
+def _merged(path: Path, records: list[dict[str, Any]], tables: dict[str, Any],
+            tuning: dict[str, Any]) -> tuple[list[dict[str, Any]], dict[str, Any],
+                                             dict[str, Any]]:
+    """The written results of ``path`` for the platforms not in ``tables``, with this run's."""
+    if not path.is_file():
+        raise SystemExit(f"mpc_tuned: --merge: {path} does not exist (run without --merge)")
+    old = json.loads(path.read_text())
+    kept = [r for r in old["runs"] if isinstance(r, dict) and r["platform"] not in tables]
+    order = [p for p in PLATFORMS if p in tables or p in old["tables"]]
+    both = {**old["tables"], **tables}
+    tun = {**{k: v for k, v in old["tuning"].items() if k not in tables}, **tuning}
+    merged = sorted(kept + records, key=lambda r: order.index(r["platform"]))
+    return merged, {p: both[p] for p in order}, tun
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the rows and print (or write) the tables.
 
@@ -197,6 +214,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rows", metavar="A,B", help="run only these rows (e.g. 'classical,mpc "
                     "candidate'); default all")
     ap.add_argument("--write", action="store_true")
+    ap.add_argument("--merge", action="store_true",
+                    help="with --write: keep the written results of the platforms not run "
+                    "(rerun the platforms whose tables changed)")
     a = ap.parse_args(argv)
     cases, tables, tuning = [], {}, {}
     for plat in a.platforms.split(","):
@@ -230,11 +250,14 @@ def main(argv: list[str] | None = None) -> int:
         cases[i]["scenario"], DT, max_duration=a.max_duration).n)
     with Engine(workers=a.workers) as engine:
         records = engine.map(run_case, cases, desc="mpc_tuned", order=order)
-    summary = summarise([r for r in records if isinstance(r, dict)])
+    records = [r for r in records if isinstance(r, dict)]
+    out = Path(__file__).resolve().parent / "results"
+    if a.merge:
+        records, tables, tuning = _merged(out / "mpc_tuned.json", records, tables, tuning)
+    summary = summarise(records)
     text = markdown(summary, tables, tuning)
     print(text)
     if a.write:
-        out = Path(__file__).resolve().parent / "results"
         (out / "mpc_tuned.md").write_text(text)
         (out / "mpc_tuned.json").write_text(json.dumps(
             {"tables": tables, "tuning": tuning, "sets": {k: list(v) for k, v in SETS.items()},

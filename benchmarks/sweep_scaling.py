@@ -13,7 +13,7 @@ itself costs when there is nothing to gain from parallelism.
 Run (a quiet machine; the load average is recorded at the start and end of every run)::
 
     python benchmarks/sweep_scaling.py --suites quick            # about 10 minutes here
-    python benchmarks/sweep_scaling.py --suites quick,full       # about an hour
+    python benchmarks/sweep_scaling.py --suites quick,full       # about 2.5 hours here
 
 Results: ``benchmarks/results/sweep_scaling.md`` and ``.json`` (``--output-dir``).
 """
