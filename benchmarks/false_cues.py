@@ -13,7 +13,9 @@ mode (the real-time default ``vehicle`` unless ``--preview``):
   hinge too);
 - ``hinge W``: the false-cue hinge ``false_cue.weight = W``
   (:mod:`mpc_cueing.cueing.mpc.false_cue`) over the shipped table (``hinge 0``: a table's
-  hinge off).
+  hinge off);
+- ``tilt W``: the hinge's tilt rows ``false_cue.tilt_weight = W`` over the shipped table: the
+  perceived f_z dip of a held tilt, which the MPC's level linearisation does not see.
 
 Each row: geometric-mean score ratio to the classical over the scenarios [worst scenario],
 scenarios worse than the classical, above-threshold false cues (all channels, and per
@@ -27,7 +29,11 @@ Run (writes ``benchmarks/results/false_cues.md``, ``.json`` and ``false_cues.png
     PYTHONPATH=. python benchmarks/false_cues.py --platforms hexapod,vehicle-4post \\
         --rotation 1,3,10,30 --hinge 0,30 --workers 2 --write
 
-Without ``--write`` the table goes to stdout only; ``--output-dir`` writes elsewhere.
+Without ``--write`` the table goes to stdout only; ``--output-dir`` writes elsewhere and
+``--name`` under another name (``false_cues_tilt`` for the tilt rows' table)::
+
+    PYTHONPATH=. python benchmarks/false_cues.py --platforms hexapod,ideal-6dof \
+        --rotation '' --hinge '' --tilt 30,100,300 --workers 2 --name false_cues_tilt --write
 """
 
 from __future__ import annotations
@@ -83,7 +89,7 @@ def rotation_weights(platform: str, factor: float) -> dict[str, Any]:
 
 
 def cases(platform: str, preview: str, rotation: list[float], hinge: list[float],
-          scenarios: list[str]) -> tuple[list[str], list[Case]]:
+          scenarios: list[str], tilt: tuple[float, ...] = ()) -> tuple[list[str], list[Case]]:
     """The row labels and the cases (label-major, scenario-minor) of one platform. A
     rotation factor or a hinge weight the shipped table already has is not run twice: its
     label goes on the ``shipped`` row."""
@@ -105,6 +111,9 @@ def cases(platform: str, preview: str, rotation: list[float], hinge: list[float]
         if w not in same_hinge:
             rows.append((f"hinge {w:g}", Variant(
                 "mpc", preview, (("false_cue", {"weight": w}),), f"hinge {w:g}")))
+    for w in tilt:
+        rows.append((f"tilt {w:g}", Variant(
+            "mpc", preview, (("false_cue", {"tilt_weight": w}),), f"tilt {w:g}")))
     out = [Case(platform=platform, variant=v, scenario=s, keep_trace=False)
            for _, v in rows for s in scenarios]
     return [label for label, _ in rows], out
@@ -200,6 +209,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rotation", default="1,3,10,30",
                     help="roll- and pitch-rate weights over the f_x weight ('' = none)")
     ap.add_argument("--hinge", default="30", help="false_cue.weight values ('' = none)")
+    ap.add_argument("--tilt", default="", help="false_cue.tilt_weight values ('' = none)")
+    ap.add_argument("--name", default="false_cues", help="the written files' stem")
     ap.add_argument("--scenarios", default=",".join(SCENARIOS))
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--write", action="store_true")
@@ -207,11 +218,12 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     rotation = [float(v) for v in a.rotation.split(",") if v]
     hinge = [float(v) for v in a.hinge.split(",") if v]
+    tilt = tuple(float(v) for v in a.tilt.split(",") if v)
     scenarios = a.scenarios.split(",")
     labels: dict[str, list[str]] = {}
     all_cases: list[Case] = []
     for p in a.platforms.split(","):
-        labels[p], cs = cases(p, a.preview, rotation, hinge, scenarios)
+        labels[p], cs = cases(p, a.preview, rotation, hinge, scenarios, tilt)
         all_cases += cs
     results = run_cases(all_cases, jobs=a.workers, desc="false cues")
     tables: dict[str, list[dict[str, Any]]] = {}
@@ -231,7 +243,8 @@ def main(argv: list[str] | None = None) -> int:
         tables[p] = [summarise(label, per, base) for label, per in per_row.items()]
     text = "# Rotation against force: the MPC's rotation weights and false-cue hinge\n\n" + (
         f"`python benchmarks/false_cues.py --platforms {a.platforms} --preview {a.preview} "
-        f"--rotation {a.rotation} --hinge '{a.hinge}'`; scenarios: {', '.join(scenarios)}. "
+        f"--rotation '{a.rotation}' --hinge '{a.hinge}'"
+        + (f" --tilt '{a.tilt}'" if tilt else "") + f"`; scenarios: {', '.join(scenarios)}. "
         "Rates are the perceived roll- and pitch-rate RMS errors, mean over the scenarios; "
         "*meets*: the score target with no scenario worse than the classical / false cues no "
         "more than the classical's / both rate errors no higher than the classical's.\n\n"
@@ -239,10 +252,10 @@ def main(argv: list[str] | None = None) -> int:
     print(text)
     if a.write:
         a.output_dir.mkdir(parents=True, exist_ok=True)
-        write_text(a.output_dir / "false_cues.md", text)
-        write_json(a.output_dir / "false_cues.json",
+        write_text(a.output_dir / f"{a.name}.md", text)
+        write_json(a.output_dir / f"{a.name}.json",
                    {"preview": a.preview, "scenarios": scenarios, "tables": tables})
-        figure(tables, a.output_dir / "false_cues.png")
+        figure(tables, a.output_dir / f"{a.name}.png")
     return 0
 
 

@@ -215,7 +215,8 @@ def test_merge_keeps_an_earlier_run_for_the_cases_not_rerun(tmp_path, capsys):
                         "--output-dir", str(second)]) == 0
     new = json.loads((second / "fidelity.json").read_text())
     key = lambda r: (r["case"]["platform"], r["case"]["variant"], r["case"]["scenario"])  # noqa: E731
-    assert sorted(map(key, new["runs"])) == sorted(map(key, old["runs"]))
+    # the earlier report's order: its rows and scenarios stay where they were
+    assert list(map(key, new["runs"])) == list(map(key, old["runs"]))
     by_old, by_new = ({key(r): r for r in d["runs"]} for d in (old, new))
     for k, r in by_new.items():
         kept = k[0] == "ideal-6dof" or k[1] == "neutral"

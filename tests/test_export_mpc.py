@@ -32,18 +32,23 @@ PARAMS = {"horizon": 1.0, "n_blocks": 10, "first_block": 0.05,
     # solves stopped at the iteration cap: both reset OSQP after such a solve
     ("rpz-3dof", False, "preview", 6, 0.0),
     # the false-cue hinge, on a reference where it acts (the blend prediction's in hold)
-    ("rpz-3dof", False, "preview", None, 30.0), ("hexapod", True, "hold", None, 30.0)])
+    ("rpz-3dof", False, "preview", None, 30.0), ("hexapod", True, "hold", None, 30.0),
+    # the hinge's tilt rows alone (false_cue.tilt_weight; a narrow band, so that they act)
+    ("hexapod", False, "preview", None, {"weight": 0.0, "tilt_weight": 30.0,
+                                         "threshold": 0.3})])
 def test_generated_mpc_reproduces_the_first_moves(tmp_path, name, actuators, mode, max_iter,
                                                   hinge):
     """The same statuses, OSQP iterations and first moves (to 1e-8) as the Python controller
     on the OSQP backend in one stage at the tight tolerance (what the generated OSQP
-    solves), also where solves stop at the iteration cap, and with the false-cue hinge."""
+    solves), also where solves stop at the iteration cap, and with the false-cue hinge
+    (its rows on the perceived rates, or on the tilt)."""
     from mpc_cueing.export.mpc_codegen import MPC_TEST_PROGRAM, export_mpc_c
 
     plat = load_platform(name)
     per = get_perception("reid-nahon")
     params = {**PARAMS, "constraints": {**PARAMS["constraints"], "actuators": actuators},
-              "false_cue": {"weight": hinge, "points": 6}}
+              "false_cue": {"weight": hinge, "points": 6} if not isinstance(hinge, dict)
+              else {**hinge, "points": 6}}
     osqp = {"finish": "none"} if max_iter is None else {"finish": "none", "max_iter": max_iter}
     params["solver"] = {"backend": "osqp", "max_time_ms": 0.0, "osqp": osqp}
     out = export_mpc_c(mpc_controller.MPCCueing(plat, 0.01, per, params), tmp_path / "gen",
@@ -54,7 +59,7 @@ def test_generated_mpc_reproduces_the_first_moves(tmp_path, name, actuators, mod
     assert (out / "mc_mpc_act_data.h").exists() == actuators
     assert (out / "osqp" / "mc_mpc_workspace.c").exists()
     assert (out / "mc_mpc_functions.c").exists()
-    assert f"#define MC_MPC_FALSE_CUE {int(hinge > 0)}" in header
+    assert f"#define MC_MPC_FALSE_CUE {int(bool(hinge))}" in header
 
     n = 120
     ref = tilting_reference(n) if hinge else moving_reference(n)
@@ -79,7 +84,7 @@ def test_generated_mpc_reproduces_the_first_moves(tmp_path, name, actuators, mod
     assert [int(r[3]) for r in rows[:k]] == py.certified[:k]
     scale = max(1.0, float(np.max(np.abs(py.moves[:k]))))
     assert np.max(np.abs(c_moves[:k] - np.array(py.moves[:k]))) <= 1e-8 * scale
-    if hinge:  # the hinge acted: a rate beyond its band in some plan
+    if hinge:  # the hinge acted: a rate (or a tilt) beyond its band in some plan
         nu, n_fc = alg.qp.nu, alg.qp.n_fc
         assert max(float(np.max(x[nu:nu + n_fc])) for x in py.solutions[:k]) > 1e-3
 

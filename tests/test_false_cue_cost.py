@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from mpc_cueing.constants import G
 from mpc_cueing.cueing.base import ConfigError
 from mpc_cueing.cueing.mpc import MPCCueing
-from mpc_cueing.cueing.mpc.false_cue import QUADRATIC, false_cue_points
+from mpc_cueing.cueing.mpc.false_cue import QUADRATIC, false_cue_points, tilt_band
 from mpc_cueing.harness import simulate
 from mpc_cueing.perception import get_perception
 from mpc_cueing.perception.base import REST
@@ -162,6 +162,84 @@ def test_force_hinge_lowers_the_f_z_dip_of_a_large_tilt():
     assert over[20.0] < 0.5 * over[0.0]
 
 
+@settings(max_examples=60, deadline=None)
+@given(theta=st.floats(0.05, 3.0), thr=st.floats(0.02, 1.0), gain=st.floats(0.1, 2.0))
+def test_tilt_band_is_where_a_held_tilt_reaches_the_f_z_band(theta, thr, gain):
+    """``phi_band``: the held tilt whose perceived f_z deviation ``gain g (1 - cos phi)`` is
+    ``theta`` thresholds (pi/2 when none reaches it); the slope: that deviation's
+    derivative there in thresholds per unit of ``y = theta phi / phi_band`` (numerically)."""
+    phi, slope = tilt_band(theta, thr, gain)
+    dev = lambda a: gain * G * (1.0 - np.cos(a)) / thr  # noqa: E731
+    if theta * thr < gain * G:
+        assert dev(phi) == pytest.approx(theta, rel=1e-9)
+        h = 1e-6 * phi
+        num = (dev(phi + h) - dev(phi - h)) / (2 * h) * phi / theta
+        assert slope == pytest.approx(num, rel=1e-5)
+        assert 0 < phi < np.pi / 2
+    else:
+        assert phi == pytest.approx(np.pi / 2)
+
+
+def test_tilt_rows_are_the_predicted_tilt_over_its_band_angle():
+    """``tilt_weight`` adds rows on roll and pitch: ``theta phi / phi_band`` of the CasADi
+    step's predicted pose at the hinge instants, a band of +-theta that no perception state
+    moves, and the slope of the f_z deviation as their cost; the otoliths' peak gain (0.891
+    in the Reid-Nahon model) sets the angle, 13.7 deg."""
+    alg = _mpc([0.0, 0.0, 0.0], false_cue={"tilt_weight": 3.0, "threshold": 1.0, "points": 6})
+    qp, m, fc = alg.qp, alg.model, alg.qp.fc
+    assert fc is not None and fc.channels.size == 0
+    roll, pitch = list(m.dofs).index(3), list(m.dofs).index(4)
+    assert list(fc.tilt_states) == [roll, pitch]
+    thr = alg.perception.perceived_thresholds[2]
+    phi, slope = tilt_band(1.0, thr, float(alg.perception.peak_gain[2]))
+    assert fc.tilt_angle == pytest.approx(phi, rel=1e-9)
+    assert np.degrees(phi) == pytest.approx(13.7, abs=0.1)
+    rng = np.random.default_rng(2)
+    nd = m.nd
+    s0 = np.concatenate([rng.uniform(-0.2, 0.2, nd), rng.uniform(-0.3, 0.3, nd)])
+    x = np.zeros(qp.n)
+    x[:qp.nu] = rng.uniform(-1, 1, qp.nu)
+    acc = qp.accelerations(x)[alg.lifted.block_of_sample]
+    poses, s, z = [], s0.copy(), np.zeros(m.nz)
+    for i in range(alg.H):
+        s, z, _ = (np.array(v).ravel() for v in m.step(s, z, acc[i]))
+        poses.append(s[[roll, pitch]])
+    want = (np.array(poses)[fc.points] / phi).ravel()
+    z_sim, z_veh = rng.normal(0, 0.2, m.nz), rng.normal(0, 0.2, m.nz)
+    np.testing.assert_allclose(fc.perceived(s0, z_sim, x[:qp.nu]), want, atol=1e-9)
+    lo, hi = fc.band(z_veh, rng.normal(0, 1.0, alg.H * 6))
+    np.testing.assert_array_equal(hi, 1.0)
+    np.testing.assert_array_equal(lo, -1.0)
+    assert fc.q.sum() == pytest.approx(alg.H * DT * 3.0 * slope * 2, rel=1e-12)
+
+
+def test_tilt_hinge_lowers_the_f_z_dip_the_rest_linearisation_misses():
+    """A sustained lateral force of 4.5 m/s^2 asks for a 27 deg tilt, whose perceived f_z dip
+    is beyond the otoliths' threshold; the level linearisation sees no dip (its f_z does not
+    depend on the tilt), so without the tilt rows the plan tilts beyond 20 deg. With them
+    it tilts less and the achieved motion's perceived f_z (the harness's nonlinear
+    kinematics) goes less beyond the threshold, at a price in f_y."""
+    plat = load_platform("hexapod")
+    perc = get_perception("reid-nahon")
+    t = np.arange(800) * DT
+    f = np.tile([0.0, 0.0, G], (t.size, 1))
+    f[:, 1] = np.where(t >= 0.5, 4.5, 0.0)
+    traj = Trajectory(t, f, np.zeros((t.size, 3)), name="large-tilt")
+    thr = perc.perceived_thresholds[2]
+    base = {"horizon": 1.5, "n_blocks": 8, "first_block": 0.02}
+    over, tilt = {}, {}
+    for w in (0.0, 20.0):
+        alg = MPCCueing(plat, DT, perc, {**base, "false_cue": {"tilt_weight": w}})
+        res = simulate(alg, plat, traj, perc, preview="oracle")
+        assert not res.violations
+        dev = np.abs(res.perceived_simulated[:, 2] - res.perceived_reference[0, 2])
+        over[w] = float(np.maximum(dev - thr, 0.0).sum() * DT)
+        tilt[w] = float(np.degrees(np.max(np.abs(res.pose[:, 3]))))
+    assert over[0.0] > 0 and tilt[0.0] > 20.0
+    assert over[20.0] < 0.7 * over[0.0]
+    assert tilt[20.0] < tilt[0.0]
+
+
 def test_false_cue_points_cover_the_horizon():
     pts = false_cue_points([1, 2, 4, 8, 16], 3)
     assert pts[0] == 0 and pts[-1] == 30 and np.all(np.diff(pts) > 0)
@@ -246,7 +324,9 @@ def test_hinge_is_off_by_default_and_its_slacks_follow_the_inputs():
 @pytest.mark.parametrize("bad", [{"weight": -1.0}, {"weight": [1.0, 2.0]}, {"weight": True},
                                  {"weight": "heavy"},
                                  {"force_weight": -2.0}, {"force_weight": [1.0]},
-                                 {"points": 0}, {"threshold": -0.5}, {"threshold": "one"}])
+                                 {"points": 0}, {"threshold": -0.5}, {"threshold": "one"},
+                                 {"tilt_weight": -1.0}, {"tilt_weight": [1.0, 2.0]},
+                                 {"tilt_weight": 2.0, "threshold": 0.0}])
 def test_bad_false_cue_parameters_are_refused_by_name(bad):
     key = next(iter(bad))
     with pytest.raises(ConfigError, match=f"false_cue.{key}"):

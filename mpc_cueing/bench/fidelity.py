@@ -192,8 +192,9 @@ def run_fidelity(suite: FidelitySuite, jobs: int = 1, progress: bool | None = No
     Runs on ``engine`` (:class:`mpc_cueing.sweeps.Engine`), else on the enclosing one, else
     as :func:`~mpc_cueing.bench.runner.run_cases` does with ``jobs``. ``keep``: results of an
     earlier run (:func:`~mpc_cueing.bench.runner.load_results`) reported with this run's for
-    the cases (platform, row, scenario) this run does not make; they carry no traces, so the
-    figures are of this run's platforms only.
+    the cases (platform, row, scenario) this run does not make, in the earlier run's order
+    (this run's results in place of those they redo, its new cases last); they carry no
+    traces, so the figures are of this run's platforms only.
 
     Parameters
     ----------
@@ -219,9 +220,17 @@ def run_fidelity(suite: FidelitySuite, jobs: int = 1, progress: bool | None = No
     load_start = _load()
     results = run_cases(cases, jobs=jobs, progress=progress, desc=f"fidelity ({suite.name})",
                         engine=engine)
-    made = {r.case.key for r in results}
-    kept = [replace(r, extra={**r.extra, "kept": True}) for r in keep if r.case.key not in made]
-    results = list(results) + kept
+    # in the earlier run's order, this run's results in place of the ones they redo (a
+    # rerun of one row leaves the report's rows and scenarios where they were), new cases last
+    fresh = {r.case.key: r for r in results}
+    ordered, n_kept = [], 0
+    for r in keep:
+        if r.case.key in fresh:
+            ordered.append(fresh.pop(r.case.key))
+        else:
+            ordered.append(replace(r, extra={**r.extra, "kept": True}))
+            n_kept += 1
+    results = ordered + list(fresh.values())
     wall = time.perf_counter() - t0
     eng = engine or current_engine()
     where = (eng.description if eng is not None
@@ -230,7 +239,7 @@ def run_fidelity(suite: FidelitySuite, jobs: int = 1, progress: bool | None = No
             "summary": summarize(results, suite.baseline), "wall_s": wall,
             "jobs": eng.n_workers if eng is not None else jobs, "engine": where,
             "machine": machine_description(), "load": [load_start, _load()],
-            "kept": len(kept)}
+            "kept": n_kept}
 
 
 def _lean_summary(summary: dict[str, Any]) -> dict[str, Any]:

@@ -24,8 +24,24 @@ one the vehicle does not make, the two kinds the metrics count.
 
 The same rows on a specific-force channel (``force_weight``) penalise a perceived force
 beyond the otoliths' threshold that the vehicle does not have: the force a tilt leaves when
-the vehicle's has gone, the dip of f_z under a large tilt, a rail's washout. The channel's
-``y`` is then the perceived specific force's deviation from rest.
+the vehicle's has gone, a rail's washout. The channel's ``y`` is then the perceived specific
+force's deviation from rest.
+
+A tilt's own dip of f_z is the one false cue these rows cannot see: the prediction model is
+linearised about level, where ``d f_z / d theta = 0``, while a held tilt ``theta`` leaves a
+perceived f_z deviation of about ``G0 g (1 - cos theta)``, above the f_z threshold beyond
+about 14 deg with the Reid-Nahon otoliths. ``G0`` is their peak gain (0.89), not their
+static gain (0.4): a tilt held for the seconds of a corner is felt before the otoliths' slow
+pole (5.3 s) lets the perceived force fall to the static gain. The deviation is convex in
+the tilt, so the hinge takes it as rows on the roll and pitch positions themselves
+(``tilt_weight``): ``y = theta_band phi / phi_band`` with ``phi_band`` the angle whose
+deviation is ``theta_band`` f_z thresholds, the band ``[-theta_band, theta_band]``, and a
+cost per unit of ``y`` beyond it equal to the deviation's slope there in f_z thresholds
+(about 2): the tangent of the true deviation at the band's edge, a lower bound of it beyond.
+Roll and pitch are hinged apart (a box, not the disc ``phi^2 + theta^2 <= phi_band^2``: a
+combined tilt at both edges dips by about twice the threshold before it costs). These rows
+read neither perception state (their ``Psi`` and ``Xi`` are zero: the vehicle does not
+tilt), so every consumer of the hinge's matrices, the C export too, takes them as they are.
 
 The rotation rows of the perceived output do not depend on the platform's yaw (the canals
 read the Euler-angle rates; the yaw linearisation of
@@ -38,11 +54,14 @@ the whole QP anyway.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 
-__all__ = ["FalseCueRows", "QUADRATIC", "false_cue_points"]
+from ...constants import G as GRAVITY
+
+__all__ = ["FalseCueRows", "QUADRATIC", "false_cue_points", "tilt_band"]
 
 #: Quadratic part of the hinge's cost relative to its linear part, per threshold: the
 #: hinge is linear to this fraction over the first threshold beyond the band.
@@ -50,6 +69,38 @@ QUADRATIC = 1e-2
 
 #: The channels (indices in f_x .. omega_z) the hinge may act on, in its weights' order.
 CHANNELS = (0, 1, 2, 3, 4, 5)
+
+
+def tilt_band(threshold: float, f_z_threshold: float, gain: float) -> tuple[float, float]:
+    """The tilt at which a held tilt's perceived f_z deviation reaches the band, and the
+    deviation's slope there.
+
+    Parameters
+    ----------
+    threshold : float
+        The band's half width in perceived thresholds (``theta_band`` > 0).
+    f_z_threshold : float
+        The perceived f_z threshold, m/s^2 (as the model perceives it).
+    gain : float
+        The otoliths' gain on f_z (perceived per sensed specific force).
+
+    Returns
+    -------
+    (float, float)
+        ``phi_band``, rad, with ``gain g (1 - cos phi_band) = threshold f_z_threshold``
+        (pi/2 when no tilt reaches it), and the slope of the deviation at ``phi_band`` in f_z
+        thresholds per unit of ``y = threshold phi / phi_band``.
+
+    Examples
+    --------
+    >>> phi, slope = tilt_band(1.0, 0.249, 1.0)
+    >>> round(float(np.degrees(phi)), 1), round(slope, 2)
+    (12.9, 1.99)
+    """
+    c = 1.0 - threshold * f_z_threshold / (gain * GRAVITY)
+    phi = float(np.arccos(np.clip(c, 0.0, 1.0)))
+    slope = gain * GRAVITY * np.sin(phi) * phi / (f_z_threshold * threshold)
+    return phi, float(slope)
 
 
 def false_cue_points(blocks: tuple[int, ...] | list[int], n_points: int) -> np.ndarray:
@@ -96,13 +147,25 @@ class FalseCueRows:
         The band's half width in perceived thresholds (``theta``).
     dt : float
         Control step, s.
+    tilt_weight : float
+        Cost of a tilt's perceived f_z deviation beyond the band, per f_z threshold, per
+        second (see the module docstring); 0 = no tilt rows.
+    tilt_states : sequence of int
+        The roll and pitch positions' indices in the platform state (none: no tilt rows).
+    gain : float
+        The otoliths' gain on f_z for a tilt held for seconds (their peak gain).
 
     Attributes
     ----------
     K : int
-        Number of slacks (instants x channels), instant-major.
+        Number of slacks: the perceived channels' (instants x channels, instant-major), then
+        the tilt rows' (instants x tilts, instant-major).
     channels : ndarray of int
         The channels (0..5) with a hinge.
+    tilt_states : ndarray of int
+        The state indices of the hinged tilts.
+    tilt_angle : float
+        ``phi_band``, rad (:func:`tilt_band`; nan without tilt rows).
     points : ndarray of int
         The hinge instants.
     q : ndarray, shape (K,)
@@ -112,29 +175,49 @@ class FalseCueRows:
     """
 
     def __init__(self, lifted: Any, sa: np.ndarray, thresholds: np.ndarray,
-                 weights: np.ndarray, n_points: int, threshold: float, dt: float) -> None:
+                 weights: np.ndarray, n_points: int, threshold: float, dt: float,
+                 tilt_weight: float = 0.0, tilt_states: Any = (),
+                 gain: float = 1.0) -> None:
         w = np.asarray(weights, float)
         self.channels = np.array([CHANNELS[i] for i in np.flatnonzero(w > 0)], dtype=int)
         self.points = false_cue_points(lifted.blocks, n_points)
         H = lifted.H
-        thr = np.asarray(thresholds, float)[self.channels]
+        thr_all = np.asarray(thresholds, float)
+        thr = thr_all[self.channels]
         npt, nch = self.points.size, self.channels.size
-        self.K = npt * nch
+        k_rate = npt * nch
         self.threshold = float(threshold)
         pts, ch = self.points, self.channels
-        inv = np.tile(1.0 / thr, npt)  # (K,), instant-major
-        self.G = lifted.Gam_e[pts][:, ch, :].reshape(self.K, -1) * sa[None, :] * inv[:, None]
-        self.Phi = lifted.Phi_e[pts][:, ch, :].reshape(self.K, -1) * inv[:, None]
-        self.Psi = lifted.Psi[pts][:, ch, :].reshape(self.K, -1) * inv[:, None]
+        inv = np.tile(1.0 / thr, npt)  # (k_rate,), instant-major
+        nu, ns, nz = lifted.Gam_e.shape[-1], lifted.Phi_e.shape[-1], lifted.Psi.shape[-1]
+        G = [lifted.Gam_e[pts][:, ch, :].reshape(k_rate, nu) * sa[None, :] * inv[:, None]]
+        Phi = [lifted.Phi_e[pts][:, ch, :].reshape(k_rate, ns) * inv[:, None]]
+        Psi = [lifted.Psi[pts][:, ch, :].reshape(k_rate, nz) * inv[:, None]]
         rows = (6 * pts[:, None] + ch[None, :]).ravel()
-        self.Xi = lifted.Xi[rows] * inv[:, None]
+        Xi = [lifted.Xi[rows] * inv[:, None]]
         # each instant stands for the horizon time between the midpoints to its neighbours
         t = pts.astype(float)
         edges = np.concatenate([[-0.5], 0.5 * (t[1:] + t[:-1]), [H - 0.5]])
         tau = np.diff(edges) * dt
-        wk = np.repeat(tau, nch) * np.tile(w[ch], npt)
-        self.q = wk
-        self.p_diag = 2.0 * QUADRATIC * wk
+        wk = [np.repeat(tau, nch) * np.tile(w[ch], npt)]
+        self.tilt_states = np.asarray(tilt_states if tilt_weight > 0 else (), dtype=int)
+        self.tilt_angle = math.nan
+        nt = self.tilt_states.size
+        if nt:
+            phi, slope = tilt_band(self.threshold, float(thr_all[2]), gain)
+            self.tilt_angle = phi
+            st = self.tilt_states
+            k_tilt = npt * nt
+            scale = self.threshold / phi  # y = theta_band tilt / phi_band
+            G.append(lifted.Gam_s[pts][:, st, :].reshape(k_tilt, nu) * sa[None, :] * scale)
+            Phi.append(lifted.Phi_s[pts][:, st, :].reshape(k_tilt, ns) * scale)
+            Psi.append(np.zeros((k_tilt, nz)))
+            Xi.append(np.zeros((k_tilt, Xi[0].shape[1])))
+            wk.append(np.repeat(tau, nt) * float(tilt_weight) * slope)
+        self.G, self.Phi, self.Psi, self.Xi = (np.vstack(a) for a in (G, Phi, Psi, Xi))
+        self.K = self.G.shape[0]
+        self.q = np.concatenate(wk)
+        self.p_diag = 2.0 * QUADRATIC * self.q
 
     def perceived(self, s0: np.ndarray, z_sim: np.ndarray, x_u: np.ndarray) -> np.ndarray:
         """The simulator's perceived rates at the hinge instants (the prediction the rows
@@ -152,7 +235,7 @@ class FalseCueRows:
         Returns
         -------
         ndarray, shape (K,)
-            In perceived thresholds.
+            In perceived thresholds (the tilt rows: ``y``, see the module docstring).
         """
         return self.Phi @ s0 + self.Psi @ z_sim + self.G @ x_u
 

@@ -109,12 +109,14 @@ class OfflinePlan(CueingAlgorithm):
         return {**self.info, "projected_moves": self._projected}
 
 
-#: PIQP settings of :func:`solve_offline`. The lower limit on PIQP's regularisation is raised
-#: from its default (1e-10): on the long problems of short intervals the KKT system
-#: degenerated at the default and the iterates diverged to the iteration cap, where this
-#: limit solves them in a few tens of iterations without changing the design's score.
+#: PIQP settings of :func:`solve_offline`. The lower limits on PIQP's regularisation are
+#: raised from its defaults (1e-10, and 1e-13 for its fine-tuning near the end): on the long
+#: problems of short intervals the KKT system degenerated at the defaults and the iterates
+#: diverged to the iteration cap. The hexapod's city (6,001 intervals, 270,084 variables) stalled
+#: with the fine-tuning at 1e-13 for 200 and for 500 iterations; at 1e-10 it solves in 21.
 OFFLINE_PIQP_SETTINGS: dict[str, Any] = {"eps_abs": 1e-7, "eps_rel": 1e-8, "max_iter": 200,
-                                         "reg_lower_limit": 1e-8, "verbose": False}
+                                         "reg_lower_limit": 1e-8,
+                                         "reg_finetune_lower_limit": 1e-10, "verbose": False}
 
 
 def solve_offline(platform: Platform, perception: PerceptionModel | None,

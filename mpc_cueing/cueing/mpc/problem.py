@@ -170,7 +170,10 @@ class MPCProblem:
         c = settings.constraints.to_dict()
         cfg = {"weights": w,
                "constraints": {**c, "tilt_rate_limit": float(c["tilt_rate_limit"]) or None},
-               "false_cue": settings.false_cue.to_dict()}
+               # a tilt held for seconds (a corner) is felt with about the otoliths' peak
+               # gain, their static gain coming only after the slow pole (5 s, Reid-Nahon)
+               "false_cue": {**settings.false_cue.to_dict(),
+                             "f_z_gain": float(np.asarray(perception.peak_gain)[2])}}
         thr = six_thresholds(perception)
         qp = CondensedQP(model, lifted, platform, cfg, thr)
         l, u = qp.bounds(np.zeros(2 * model.nd))

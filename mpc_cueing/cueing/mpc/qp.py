@@ -322,9 +322,12 @@ class CondensedQP(YawCost, CondensedStep):
         fc = config.get("false_cue") or {}
         fcw = np.concatenate([np.broadcast_to(np.asarray(fc.get(key, 0.0), float), (3,))
                               for key in ("force_weight", "weight")])
+        tilt_w = float(fc.get("tilt_weight", 0.0))
         self.fc = (FalseCueRows(lifted, sa, thr, fcw, int(fc.get("points", 16)),
-                                float(fc.get("threshold", 1.0)), dt)
-                   if np.any(fcw > 0) else None)
+                                float(fc.get("threshold", 1.0)), dt, tilt_w,
+                                [j for j, d in enumerate(dofs) if d in (3, 4)],
+                                float(fc.get("f_z_gain", 1.0)))
+                   if np.any(fcw > 0) or tilt_w > 0 else None)
         K = self.fc.K if self.fc is not None else 0
         self.n_fc = K
         n = nu + K + n_soft

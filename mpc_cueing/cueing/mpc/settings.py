@@ -341,6 +341,10 @@ class FalseCueSettings(SettingsGroup):
         band, per perceived threshold, per second; 0 (the default) = off.
     force_weight : float or sequence of 3 floats
         The same for the perceived specific force (f_x, f_y, f_z); 0 (the default) = off.
+    tilt_weight : float
+        Cost of the perceived f_z deviation a held roll or pitch tilt gives beyond the band
+        (``G0 g (1 - cos tilt)``, which the level linearisation does not see), per f_z
+        threshold, per second; 0 (the default) = off. Needs ``threshold`` > 0.
     points : int
         Hinge instants in the horizon (16: as many as the default blocks).
     threshold : float
@@ -350,6 +354,7 @@ class FalseCueSettings(SettingsGroup):
 
     weight: Any = 0.0
     force_weight: Any = 0.0
+    tilt_weight: float = 0.0
     points: int = 16
     threshold: float = 1.0
 
@@ -372,6 +377,13 @@ class FalseCueSettings(SettingsGroup):
         if not is_number(fct) or not 0 <= fct < math.inf:
             raise ConfigError(f"mpc: false_cue.threshold must be a number >= 0 (in perceived "
                               f"thresholds), got {fct!r}")
+        tw = self.tilt_weight
+        if not is_number(tw) or not 0 <= tw < math.inf:
+            raise ConfigError(f"mpc: false_cue.tilt_weight must be a number >= 0 (per f_z "
+                              f"threshold per second; 0 = off), got {tw!r}")
+        if tw > 0 and fct == 0:
+            raise ConfigError("mpc: false_cue.tilt_weight needs false_cue.threshold > 0 (a "
+                              "tilt's f_z deviation is quadratic at level: no slope to hinge)")
 
 
 @dataclass(frozen=True)
