@@ -17,6 +17,10 @@ mode (the real-time default ``vehicle`` unless ``--preview``):
 - ``tilt W``: the hinge's tilt rows ``false_cue.tilt_weight = W`` over the shipped table: the
   perceived f_z dip of a held tilt, which the MPC's level linearisation does not see.
 
+``--preview offline`` runs the offline design instead (``mpc-offline``: the whole run as one
+QP, the future known) with the rotation factors over the MPC's default weights: what the
+rotation knob can give when prediction is not the limit.
+
 Each row: geometric-mean score ratio to the classical over the scenarios [worst scenario],
 scenarios worse than the classical, above-threshold false cues (all channels, and per
 channel), the perceived roll- and pitch-rate RMS errors (mean over the scenarios, deg/s),
@@ -32,8 +36,10 @@ Run (writes ``benchmarks/results/false_cues.md``, ``.json`` and ``false_cues.png
 Without ``--write`` the table goes to stdout only; ``--output-dir`` writes elsewhere and
 ``--name`` under another name (``false_cues_tilt`` for the tilt rows' table)::
 
-    PYTHONPATH=. python benchmarks/false_cues.py --platforms hexapod,ideal-6dof \
+    PYTHONPATH=. python benchmarks/false_cues.py --platforms hexapod,ideal-6dof \\
         --rotation '' --hinge '' --tilt 30,100,300 --workers 2 --name false_cues_tilt --write
+    PYTHONPATH=. python benchmarks/false_cues.py --platforms hexapod --preview offline \\
+        --rotation 1,10,30 --hinge '' --workers 2 --name false_cues_offline --write
 """
 
 from __future__ import annotations
@@ -46,7 +52,7 @@ from typing import Any
 
 import numpy as np
 
-from mpc_cueing.bench.cases import Case, Variant
+from mpc_cueing.bench.cases import OFFLINE, Case, Variant
 from mpc_cueing.bench.report import markdown_table, write_json, write_text
 from mpc_cueing.bench.runner import run_cases
 from mpc_cueing.cueing.base import find_tuned, merge_parameters
@@ -114,6 +120,26 @@ def cases(platform: str, preview: str, rotation: list[float], hinge: list[float]
     for w in tilt:
         rows.append((f"tilt {w:g}", Variant(
             "mpc", preview, (("false_cue", {"tilt_weight": w}),), f"tilt {w:g}")))
+    out = [Case(platform=platform, variant=v, scenario=s, keep_trace=False)
+           for _, v in rows for s in scenarios]
+    return [label for label, _ in rows], out
+
+
+def offline_cases(platform: str, rotation: list[float], scenarios: list[str]
+                  ) -> tuple[list[str], list[Case]]:
+    """:func:`cases` for ``--preview offline``: the offline design (``mpc-offline``, the
+    future known, the MPC's default weights: no table applies to it) with the roll- and
+    pitch-rate weights at ``K`` times the f_x weight; the hinge has no offline form."""
+    base = list(MPCSettings().weights.to_dict()["perceived"])
+    rows: list[tuple[str, Variant]] = [("classical", Variant("classical")),
+                                       ("offline" + (" (rotation 1)" if 1.0 in rotation
+                                                     else ""), Variant(OFFLINE))]
+    for k in rotation:
+        if k != 1.0:
+            w = base.copy()
+            w[3] = w[4] = k * w[0]
+            rows.append((f"rotation {k:g}", Variant(
+                OFFLINE, None, (("weights", {"perceived": w}),), f"rotation {k:g}")))
     out = [Case(platform=platform, variant=v, scenario=s, keep_trace=False)
            for _, v in rows for s in scenarios]
     return [label for label, _ in rows], out
@@ -222,8 +248,12 @@ def main(argv: list[str] | None = None) -> int:
     scenarios = a.scenarios.split(",")
     labels: dict[str, list[str]] = {}
     all_cases: list[Case] = []
+    if a.preview == "offline" and (hinge or tilt):
+        ap.error("--preview offline: the offline design has no hinge (give --hinge '' and no "
+                 "--tilt)")
     for p in a.platforms.split(","):
-        labels[p], cs = cases(p, a.preview, rotation, hinge, scenarios, tilt)
+        labels[p], cs = (offline_cases(p, rotation, scenarios) if a.preview == "offline"
+                         else cases(p, a.preview, rotation, hinge, scenarios, tilt))
         all_cases += cs
     results = run_cases(all_cases, jobs=a.workers, desc="false cues")
     tables: dict[str, list[dict[str, Any]]] = {}
