@@ -137,27 +137,38 @@ def test_force_hinge_rows_measure_the_perceived_force_beyond_the_band():
     assert fc.q.sum() == pytest.approx(alg.H * DT * 3.0, rel=1e-12)
 
 
-def test_force_hinge_lowers_the_f_z_dip_of_a_large_tilt():
-    """A sustained lateral force tilts the platform; the tilt lowers f_z below the otoliths'
-    threshold (a cue the vehicle does not have). The f_z hinge keeps more of it inside."""
+def _large_tilt_runs(f_y: float, seconds: float, false_cues: dict[float, dict]
+                     ) -> dict[float, tuple[float, float]]:
+    """A sustained lateral force ``f_y`` (m/s^2) from 0.5 s, which tilt coordination follows
+    with a large tilt, run with oracle preview for each ``false_cue`` table: per key, the
+    simulator's perceived f_z off rest (the vehicle's at its first, resting sample, whose
+    f_z it keeps) beyond threshold integrated over the run (m/s^2 s), and the largest roll
+    (deg)."""
     plat = load_platform("hexapod")
     perc = get_perception("reid-nahon")
-    t = np.arange(600) * DT
+    t = np.arange(int(round(seconds / DT))) * DT
     f = np.tile([0.0, 0.0, G], (t.size, 1))
-    f[:, 1] = np.where(t >= 0.5, 4.0, 0.0)
+    f[:, 1] = np.where(t >= 0.5, f_y, 0.0)
     traj = Trajectory(t, f, np.zeros((t.size, 3)), name="large-tilt")
     thr = perc.perceived_thresholds[2]
     base = {"horizon": 1.5, "n_blocks": 8, "first_block": 0.02}
-    over = {}
-    for w in (0.0, 20.0):
-        alg = MPCCueing(plat, DT, perc, {**base, "false_cue": {"force_weight": [0, 0, w]}})
+    out = {}
+    for key, fc in false_cues.items():
+        alg = MPCCueing(plat, DT, perc, {**base, "false_cue": fc})
         res = simulate(alg, plat, traj, perc, preview="oracle")
         assert not res.violations
-        # the simulator's perceived f_z off rest (the vehicle's at its first, resting
-        # sample, whose f_z it keeps) beyond threshold, integrated over the run
         dev = np.abs(res.perceived_simulated[:, 2] - res.perceived_reference[0, 2])
         assert np.ptp(res.perceived_reference[:, 2]) < 1e-9
-        over[w] = float(np.maximum(dev - thr, 0.0).sum() * DT)
+        out[key] = (float(np.maximum(dev - thr, 0.0).sum() * DT),
+                    float(np.degrees(np.max(np.abs(res.pose[:, 3])))))
+    return out
+
+
+def test_force_hinge_lowers_the_f_z_dip_of_a_large_tilt():
+    """A sustained lateral force tilts the platform; the tilt lowers f_z below the otoliths'
+    threshold (a cue the vehicle does not have). The f_z hinge keeps more of it inside."""
+    runs = _large_tilt_runs(4.0, 6.0, {w: {"force_weight": [0, 0, w]} for w in (0.0, 20.0)})
+    over = {w: r[0] for w, r in runs.items()}
     assert over[0.0] > 0
     assert over[20.0] < 0.5 * over[0.0]
 
@@ -219,22 +230,9 @@ def test_tilt_hinge_lowers_the_f_z_dip_the_rest_linearisation_misses():
     depend on the tilt), so without the tilt rows the plan tilts beyond 20 deg. With them
     it tilts less and the achieved motion's perceived f_z (the harness's nonlinear
     kinematics) goes less beyond the threshold, at a price in f_y."""
-    plat = load_platform("hexapod")
-    perc = get_perception("reid-nahon")
-    t = np.arange(800) * DT
-    f = np.tile([0.0, 0.0, G], (t.size, 1))
-    f[:, 1] = np.where(t >= 0.5, 4.5, 0.0)
-    traj = Trajectory(t, f, np.zeros((t.size, 3)), name="large-tilt")
-    thr = perc.perceived_thresholds[2]
-    base = {"horizon": 1.5, "n_blocks": 8, "first_block": 0.02}
-    over, tilt = {}, {}
-    for w in (0.0, 20.0):
-        alg = MPCCueing(plat, DT, perc, {**base, "false_cue": {"tilt_weight": w}})
-        res = simulate(alg, plat, traj, perc, preview="oracle")
-        assert not res.violations
-        dev = np.abs(res.perceived_simulated[:, 2] - res.perceived_reference[0, 2])
-        over[w] = float(np.maximum(dev - thr, 0.0).sum() * DT)
-        tilt[w] = float(np.degrees(np.max(np.abs(res.pose[:, 3]))))
+    runs = _large_tilt_runs(4.5, 8.0, {w: {"tilt_weight": w} for w in (0.0, 20.0)})
+    over = {w: r[0] for w, r in runs.items()}
+    tilt = {w: r[1] for w, r in runs.items()}
     assert over[0.0] > 0 and tilt[0.0] > 20.0
     assert over[20.0] < 0.7 * over[0.0]
     assert tilt[20.0] < tilt[0.0]
