@@ -35,7 +35,7 @@ import numpy as np
 
 from mpc_cueing.bench.cases import Case, Variant
 from mpc_cueing.bench.report import markdown_table, write_json, write_text
-from mpc_cueing.bench.runner import _merged, load_trajectory, run_case, tuned_overrides
+from mpc_cueing.bench.runner import load_trajectory, run_case
 from mpc_cueing.cueing.mpc import solve_offline
 from mpc_cueing.harness import simulate
 from mpc_cueing.perception import get_perception
@@ -70,8 +70,8 @@ def floor_score(platform_name: str, scenario: str, interval: float) -> tuple[flo
     platform = load_platform(platform_name)
     perception = get_perception("reid-nahon")
     traj = load_trajectory(scenario, 0.01, None, None, None)
-    params = _merged(tuned_overrides("mpc-offline", platform)[0], NO_REGULARISATION)
-    plan = solve_offline(platform, perception, traj, params, interval=interval)
+    # no tuned table applies to the offline design (the benchmark runs it on its defaults)
+    plan = solve_offline(platform, perception, traj, NO_REGULARISATION, interval=interval)
     res = simulate(plan, platform, traj, perception, progress=False)
     return float(res.metrics()["score"]), len(res.violations)
 
